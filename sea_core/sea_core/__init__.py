@@ -1,0 +1,3 @@
+"""ROS-free numerical core of the SEA stack: parameters, plant (eqs. 1-3), DOB controller (Fig. 4), closed-loop model (eqs. 12-15)."""
+
+__all__ = []

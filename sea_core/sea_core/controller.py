@@ -1,0 +1,214 @@
+"""The impedance controller cascaded with DOB-based torque control (Fig. 4), in discrete time.
+
+One call of :meth:`DobImpedanceController.step` per tick: measurements in (output angle
+theta_L [rad], spring torque tau_k [N*m]) and the impedance reference, motor current out [A].
+
+Per tick, with the paper's symbols:
+
+- impedance (11): ``tau_imp = Kpi e + Kdi de/dt (+ tau_ff)``, ``e = theta_ref - theta_L``;
+- DOB (Fig. 4): ``d_hat = Pn^-1 Q tau_k - Q tau_d`` and ``tau_d = tau_imp - d_hat``, with
+  Pn^-1 of eq. (9) and Q of eq. (10); this loop through Q's feed-through is solved exactly;
+- torque PD (8) plus feed-forward: ``i = FF tau_d + Kpt (tau_d - tau_k) + Kdt d(tau_d - tau_k)/dt``;
+- current limit; while saturated, tau_d is recomputed from the limited current
+  (back-calculation) before it enters Q and the derivative filter, so neither winds up.
+
+Derivative terms use a first-order filter, ``s wf/(s + wf)`` at ``derivative_cutoff_hz``
+(250 Hz in the paper, Section II-B). Every continuous block is discretized with Tustin.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .filters import DiscreteFilter
+from .model import dob_filter, pn_inverse, filtered_derivative
+from .params import ControllerConfig
+
+__all__ = ['ControllerOutput', 'DobImpedanceController']
+
+
+@dataclass(frozen=True)
+class ControllerOutput:
+    """What one tick computed (every field of the per-tick state message).
+
+    Attributes
+    ----------
+    current : float
+        Current command after the limit [A].
+    current_unlimited : float
+        Current command before the limit [A].
+    saturated : bool
+        The limit was active this tick.
+    position_error : float
+        theta_ref - theta_L [rad].
+    impedance_torque : float
+        Output of I(s) plus feed-forward torque [N*m].
+    disturbance_estimate : float
+        DOB estimate d_hat subtracted from the impedance torque [N*m] (0 with the DOB off).
+    torque_command : float
+        Torque command tau_d after the DOB [N*m] (as realised by the limited current).
+    dob_enabled : bool
+        DOB switch as of this tick.
+    """
+
+    current: float
+    current_unlimited: float
+    saturated: bool
+    position_error: float
+    impedance_torque: float
+    disturbance_estimate: float
+    torque_command: float
+    dob_enabled: bool
+
+
+class DobImpedanceController:
+    """Discrete DOB impedance controller with explicit, inspectable state.
+
+    Parameters
+    ----------
+    config : ControllerConfig
+        Gains, cutoffs, limit, rate and nominal plant.
+
+    Notes
+    -----
+    Switching the DOB (:meth:`set_dob_enabled`) is bumpless: on enable the observer filters
+    are primed at steady state with the present spring torque, so the estimate starts at zero
+    and grows in with Q's dynamics; on disable the last estimate is faded to zero through a
+    copy of Q (time scale 1/wq), never dropped.
+    """
+
+    #: A fading estimate below this magnitude [N*m] is dropped.
+    FADE_EPS = 1e-9
+
+    def __init__(self, config: ControllerConfig):
+        self.config = config
+        dt = config.period
+        wf = 2.0 * math.pi * config.derivative_cutoff_hz
+        self._d_error = DiscreteFilter.from_continuous(*filtered_derivative(wf), dt)
+        self._d_torque = DiscreteFilter.from_continuous(*filtered_derivative(wf), dt)
+        num_p, den_p = pn_inverse(config.nominal, config.Kpt, config.Kdt)
+        num_q, den_q = dob_filter(config.wq)
+        # Pn^-1 Q is proper (relative degree 1) although Pn^-1 alone is not.
+        self._pn_inv_q = DiscreteFilter.from_continuous(np.polymul(num_p, num_q),
+                                                        np.polymul(den_p, den_q), dt)
+        self._q = DiscreteFilter.from_continuous(num_q, den_q, dt)
+        self._fade = DiscreteFilter.from_continuous(num_q, den_q, dt)
+        self._dob_on = False
+        self._fading = False
+        self._dob_requested = config.dob_enabled
+        self._last_estimate = 0.0
+
+    # -- configuration -------------------------------------------------------------------------
+
+    @property
+    def dob_enabled(self) -> bool:
+        """The DOB switch as last requested."""
+        return self._dob_requested
+
+    def set_dob_enabled(self, enabled: bool) -> None:
+        """Switch the DOB at the next tick, bumplessly."""
+        self._dob_requested = bool(enabled)
+
+    def set_impedance_gains(self, Kpi: float, Kdi: float) -> None:
+        """Change Kpi [N*m/rad] and Kdi [N*m*s/rad] from the next tick (validated)."""
+        self.config = self.config.replace(Kpi=Kpi, Kdi=Kdi)
+
+    def prime(self, theta_L: float, tau_k: float, theta_ref: float = 0.0,
+              tau_ff: float = 0.0) -> None:
+        """Set the derivative filters at rest on these signals, so the first tick has no kick.
+
+        A new controller starts from zero filter states, the model's "at rest" (a reference
+        step at the first tick then gets the derivative kick of I(s), as in eq. (15)). A node
+        that takes over a live actuator primes instead.
+        """
+        error = theta_ref - theta_L
+        self._d_error.prime(error)
+        self._d_torque.prime(self.config.Kpi * error + tau_ff - tau_k)
+
+    # -- the tick ---------------------------------------------------------------------------------
+
+    def _apply_switch(self, tau_k: float) -> None:
+        if self._dob_requested and not self._dob_on:
+            # Zero estimate primed with the present signal: both observer paths at steady
+            # state for tau_k, so d_hat = Pn^-1 Q tau_k - Q tau_k = 0 (Pn^-1(0) = Q(0) = 1).
+            self._pn_inv_q.prime(tau_k)
+            self._q.prime(tau_k)
+            if self._fading:
+                # Re-enabled while fading: hand the remaining estimate back to Q's path.
+                self._q.prime(tau_k - self._fade.output(0.0))
+                self._fading = False
+            self._dob_on = True
+        elif not self._dob_requested and self._dob_on:
+            self._fade.prime(self._last_estimate)
+            self._fading = True
+            self._dob_on = False
+
+    def step(self, theta_L: float, tau_k: float, theta_ref: float = 0.0,
+             omega_ref: float = 0.0, tau_ff: float = 0.0) -> ControllerOutput:
+        """Compute one tick.
+
+        Parameters
+        ----------
+        theta_L : float
+            Measured output angle [rad].
+        tau_k : float
+            Measured spring torque [N*m].
+        theta_ref : float
+            Reference output angle [rad].
+        omega_ref : float
+            Reference velocity [rad/s]; unused: the derivative acts on the error, as I(s)
+            does in eq. (15), so a reference given as samples of a smooth trajectory gets its
+            velocity from them. Accepted so that callers can pass a whole reference.
+        tau_ff : float
+            Feed-forward torque added to the impedance torque [N*m].
+
+        Returns
+        -------
+        ControllerOutput
+        """
+        cfg = self.config
+        error = theta_ref - theta_L
+        self._apply_switch(tau_k)
+
+        # Impedance PD, eq. (11), derivative filtered.
+        tau_imp = cfg.Kpi * error + cfg.Kdi * self._d_error.advance(error) + tau_ff
+
+        # DOB, Fig. 4: tau_d = tau_imp - (Pn^-1 Q tau_k - Q tau_d), solved for tau_d.
+        if self._dob_on:
+            pq = self._pn_inv_q.output(tau_k)
+            q_b0 = self._q.feedthrough
+            tau_d = (tau_imp - pq + self._q.free_output) / (1.0 - q_b0)
+        elif self._fading:
+            tau_d = tau_imp - self._fade.output(0.0)
+        else:
+            tau_d = tau_imp
+
+        # Torque PD, eq. (8), plus feed-forward FF = 1/(N kt).
+        ff = cfg.feedforward
+        d_b0 = self._d_torque.feedthrough
+        d_free = self._d_torque.free_output
+        slope = ff + cfg.Kpt + cfg.Kdt * d_b0        # d current / d tau_d this tick
+        current_unlimited = (ff * tau_d + cfg.Kpt * (tau_d - tau_k)
+                             + cfg.Kdt * (d_b0 * (tau_d - tau_k) + d_free))
+        limit = cfg.current_limit
+        current = min(max(current_unlimited, -limit), limit)
+        saturated = current != current_unlimited
+        if saturated:
+            # Back-calculation: the torque command the limited current realises.
+            tau_d = tau_d + (current - current_unlimited) / slope
+
+        self._d_torque.advance(tau_d - tau_k)
+        if self._dob_on:
+            estimate = self._pn_inv_q.advance(tau_k) - self._q.advance(tau_d)
+        elif self._fading:
+            estimate = self._fade.advance(0.0)
+            if abs(estimate) < self.FADE_EPS and abs(self._fade.output(0.0)) < self.FADE_EPS:
+                self._fading = False
+        else:
+            estimate = 0.0
+        self._last_estimate = estimate
+        return ControllerOutput(current, current_unlimited, saturated, error,
+                                tau_imp, estimate, tau_d, self._dob_requested)

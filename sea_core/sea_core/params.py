@@ -1,0 +1,391 @@
+"""Typed parameters of the SEA stack, one table for all of them.
+
+Every parameter is declared once in :data:`PLANT_TABLE` or :data:`CONTROLLER_TABLE` with its
+type, default, SI unit, allowed range and whether it may change at runtime. The same table
+validates values loaded from a ROS parameter file, builds the frozen configs that the plant,
+the controller and the model consume, and (later) declares the ROS parameters of the nodes.
+
+Defaults are Table I of Mehling, Holley, O'Malley ("Leveraging disturbance observer based
+torque control for improved impedance rendering with series elastic actuators"), with the
+impedance gains of its Fig. 5 (Kpi = 100 N*m/rad, Kdi = 7.36 N*m*s/rad).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from dataclasses import dataclass
+from typing import Any, Iterable, Mapping
+
+import yaml
+
+__all__ = [
+    'SeaParameterError',
+    'ParameterSpec',
+    'PLANT_TABLE',
+    'CONTROLLER_TABLE',
+    'PlantParameters',
+    'ControllerConfig',
+    'load_parameter_file',
+    'plant_from_mapping',
+    'controller_from_mapping',
+]
+
+
+class SeaParameterError(ValueError):
+    """A parameter value, a combination of values or a parameter file is not acceptable."""
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """One row of the parameter table.
+
+    Parameters
+    ----------
+    name : str
+        Parameter name as seen by ROS (dots separate groups, e.g. ``nominal.Jm``).
+    type : type
+        ``float``, ``int`` or ``bool``.
+    default : float or int or bool
+        Value used when a parameter file does not set it.
+    unit : str
+        SI unit (REP 103), ``'-'`` when unitless.
+    low, high : float
+        Inclusive range; ``low_open``/``high_open`` make a bound exclusive.
+    read_only : bool
+        True when a change at runtime makes no sense (the loop rate, the plant).
+    description : str
+        One line for ``ros2 param describe`` and the README.
+    """
+
+    name: str
+    type: type
+    default: Any
+    unit: str
+    low: float = -math.inf
+    high: float = math.inf
+    read_only: bool = False
+    description: str = ''
+    low_open: bool = False
+
+    def range_text(self) -> str:
+        """Human-readable allowed range, e.g. ``'(0, 10] kg*m^2'``."""
+        if self.type is bool:
+            return 'true or false'
+        left = '(' if self.low_open else '['
+        return f'{left}{self.low:g}, {self.high:g}] {self.unit}'.rstrip(' -')
+
+    def validate(self, value: Any) -> Any:
+        """Return ``value`` converted to this parameter's type, or raise.
+
+        Raises
+        ------
+        SeaParameterError
+            If the value has the wrong type, is not finite or lies outside the range; the
+            message names the parameter, the value and the allowed range.
+        """
+        if self.type is bool:
+            if not isinstance(value, bool):
+                raise SeaParameterError(
+                    f'{self.name} = {value!r} must be a bool (true or false)')
+            return value
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise SeaParameterError(
+                f'{self.name} = {value!r} must be a number in {self.range_text()}')
+        if self.type is int and (not float(value).is_integer()):
+            raise SeaParameterError(
+                f'{self.name} = {value!r} must be an integer in {self.range_text()}')
+        number = float(value)
+        if not math.isfinite(number):
+            raise SeaParameterError(
+                f'{self.name} = {value!r} must be finite, in {self.range_text()}')
+        too_low = number <= self.low if self.low_open else number < self.low
+        if too_low or number > self.high:
+            raise SeaParameterError(
+                f'{self.name} = {value!r} is out of range {self.range_text()}')
+        return int(number) if self.type is int else number
+
+
+def _spec(*args, **kwargs) -> ParameterSpec:
+    return ParameterSpec(*args, **kwargs)
+
+
+#: Physical parameters of the SEA (Table I, left). The simulator uses them as ``plant.<name>``,
+#: the controller's nominal model (Pn^-1, eq. 9) as ``nominal.<name>``.
+PLANT_TABLE: tuple[ParameterSpec, ...] = (
+    _spec('Jm', float, 0.00013, 'kg*m^2', 0.0, 10.0, True,
+          'motor inertia J_m, motor side of the gear', low_open=True),
+    _spec('bm', float, 0.0076, 'N*m*s/rad', 0.0, 100.0, True,
+          'motor viscous damping b_m, motor side of the gear'),
+    _spec('JL', float, 0.15, 'kg*m^2', 0.0, 1000.0, True,
+          'load (output) inertia J_L', low_open=True),
+    _spec('bL', float, 0.0, 'N*m*s/rad', 0.0, 1000.0, True,
+          'load (output) viscous damping b_L'),
+    _spec('k', float, 3700.0, 'N*m/rad', 0.0, 1.0e6, True,
+          'series spring rate k', low_open=True),
+    _spec('kt', float, 0.05, 'N*m/A', 0.0, 10.0, True,
+          'motor torque constant k_t', low_open=True),
+    _spec('N', float, 120.0, '-', 1.0, 10000.0, True,
+          'gear ratio N (motor angle / output angle)'),
+)
+
+#: Parameters of the DOB impedance controller of Fig. 4 (Table I right, Fig. 5 impedance gains).
+CONTROLLER_TABLE: tuple[ParameterSpec, ...] = (
+    _spec('Kpi', float, 100.0, 'N*m/rad', 0.0, 1.0e5, False,
+          'impedance stiffness K_pi of I(s), eq. (11)'),
+    _spec('Kdi', float, 7.36, 'N*m*s/rad', 0.0, 1.0e4, False,
+          'impedance damping K_di of I(s), eq. (11)'),
+    _spec('Kpt', float, 1.0, 'A/(N*m)', 0.0, 1000.0, False,
+          'torque-loop proportional gain K_pt of T(s), eq. (8)'),
+    _spec('Kdt', float, 0.0143, 'A*s/(N*m)', 0.0, 100.0, False,
+          'torque-loop derivative gain K_dt of T(s), eq. (8)'),
+    _spec('wq', float, 188.5, 'rad/s', 0.0, 1.0e6, False,
+          'cutoff of the DOB low-pass Q(s), eq. (10); must stay below pi*control_rate_hz',
+          low_open=True),
+    _spec('dob_enabled', bool, True, '-', description='disturbance observer on (bumpless switch)'),
+    _spec('derivative_cutoff_hz', float, 250.0, 'Hz', 0.0, 1.0e5, False,
+          'cutoff of the first-order filters on the derivative terms of I(s) and T(s); '
+          'must stay below control_rate_hz/2', low_open=True),
+    _spec('current_limit', float, 30.0, 'A', 0.0, 1.0e5, False,
+          'largest motor current command magnitude', low_open=True),
+    _spec('control_rate_hz', float, 5000.0, 'Hz', 10.0, 100000.0, True,
+          'controller tick rate (the paper runs at 5 kHz)'),
+)
+
+
+def _table_defaults(table: Iterable[ParameterSpec]) -> dict[str, Any]:
+    return {spec.name: spec.default for spec in table}
+
+
+def _validated(table: Iterable[ParameterSpec], values: Mapping[str, Any],
+               prefix: str) -> dict[str, Any]:
+    specs = {spec.name: spec for spec in table}
+    unknown = sorted(set(values) - set(specs))
+    if unknown:
+        names = ', '.join(prefix + name for name in unknown)
+        raise SeaParameterError(
+            f'unknown parameter(s) {names}; known: {", ".join(prefix + n for n in specs)}')
+    result = _table_defaults(table)
+    for name, value in values.items():
+        try:
+            result[name] = specs[name].validate(value)
+        except SeaParameterError as error:
+            raise SeaParameterError(prefix + str(error)) from None
+    return result
+
+
+@dataclass(frozen=True)
+class PlantParameters:
+    """Physical SEA parameters of eqs. (1)-(2), SI units (Table I defaults).
+
+    Attributes
+    ----------
+    Jm : float > 0
+        Motor inertia [kg*m^2].
+    bm : float >= 0
+        Motor viscous damping [N*m*s/rad].
+    JL : float > 0
+        Load inertia [kg*m^2].
+    bL : float >= 0
+        Load viscous damping [N*m*s/rad].
+    k : float > 0
+        Spring rate [N*m/rad].
+    kt : float > 0
+        Motor torque constant [N*m/A].
+    N : float >= 1
+        Gear ratio [-].
+    """
+
+    Jm: float = 0.00013
+    bm: float = 0.0076
+    JL: float = 0.15
+    bL: float = 0.0
+    k: float = 3700.0
+    kt: float = 0.05
+    N: float = 120.0
+
+    def __post_init__(self):
+        values = _validated(PLANT_TABLE, dataclasses.asdict(self), '')
+        for name, value in values.items():
+            object.__setattr__(self, name, value)
+
+    def replace(self, **changes) -> 'PlantParameters':
+        """Return a copy with some fields changed (validated)."""
+        return dataclasses.replace(self, **changes)
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Frozen configuration of the DOB impedance controller (Fig. 4).
+
+    Attributes
+    ----------
+    Kpi : float >= 0
+        Impedance stiffness [N*m/rad], eq. (11).
+    Kdi : float >= 0
+        Impedance damping [N*m*s/rad], eq. (11).
+    Kpt : float >= 0
+        Torque proportional gain [A/(N*m)], eq. (8).
+    Kdt : float >= 0
+        Torque derivative gain [A*s/(N*m)], eq. (8).
+    wq : float > 0
+        DOB filter cutoff [rad/s], eq. (10); below pi * control_rate_hz (Nyquist).
+    dob_enabled : bool
+        Disturbance observer on.
+    derivative_cutoff_hz : float > 0
+        Cutoff of the derivative filters [Hz]; below control_rate_hz / 2.
+    current_limit : float > 0
+        Largest current command magnitude [A].
+    control_rate_hz : float > 0
+        Tick rate [Hz].
+    nominal : PlantParameters
+        Nominal plant the DOB inverts (Pn^-1, eq. 9) and feed-forward FF = 1/(N kt) uses.
+    """
+
+    Kpi: float = 100.0
+    Kdi: float = 7.36
+    Kpt: float = 1.0
+    Kdt: float = 0.0143
+    wq: float = 188.5
+    dob_enabled: bool = True
+    derivative_cutoff_hz: float = 250.0
+    current_limit: float = 30.0
+    control_rate_hz: float = 5000.0
+    nominal: PlantParameters = PlantParameters()
+
+    def __post_init__(self):
+        flat = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+                if f.name != 'nominal'}
+        for name, value in _validated(CONTROLLER_TABLE, flat, '').items():
+            object.__setattr__(self, name, value)
+        if not isinstance(self.nominal, PlantParameters):
+            raise SeaParameterError(
+                f'nominal = {self.nominal!r} must be PlantParameters')
+        nyquist = math.pi * self.control_rate_hz
+        if self.wq >= nyquist:
+            raise SeaParameterError(
+                f'wq = {self.wq:g} rad/s must be < pi*control_rate_hz = {nyquist:g} rad/s '
+                '(the Nyquist frequency)')
+        if self.derivative_cutoff_hz >= self.control_rate_hz / 2.0:
+            raise SeaParameterError(
+                f'derivative_cutoff_hz = {self.derivative_cutoff_hz:g} Hz must be < '
+                f'control_rate_hz/2 = {self.control_rate_hz / 2.0:g} Hz (the Nyquist frequency)')
+
+    @property
+    def period(self) -> float:
+        """Tick period [s]."""
+        return 1.0 / self.control_rate_hz
+
+    @property
+    def feedforward(self) -> float:
+        """FF = 1/(N kt) of the nominal plant [A/(N*m)], Section II-B."""
+        return 1.0 / (self.nominal.N * self.nominal.kt)
+
+    def replace(self, **changes) -> 'ControllerConfig':
+        """Return a copy with some fields changed (validated as a whole)."""
+        return dataclasses.replace(self, **changes)
+
+
+def load_parameter_file(path: str | os.PathLike, node: str) -> dict[str, Any]:
+    """Read the ``ros__parameters`` of one node from a ROS 2 parameter file.
+
+    The file has the format ``ros2 run ... --ros-args --params-file`` reads: top-level keys are
+    node names (or ``/**`` for all nodes), each holding ``ros__parameters``. Nested maps become
+    dotted names (``nominal: {Jm: ...}`` -> ``nominal.Jm``), as rclpy does. Entries under ``/**``
+    apply first, the node's own entries override them.
+
+    Parameters
+    ----------
+    path : path-like
+        The YAML file.
+    node : str
+        Node name, with or without a leading ``/`` or namespace.
+
+    Returns
+    -------
+    dict
+        Flat mapping of parameter name to value.
+
+    Raises
+    ------
+    SeaParameterError
+        If the file is missing, is not valid YAML or has no parameters for the node.
+    """
+    path = os.fspath(path)
+    try:
+        with open(path, encoding='utf-8') as stream:
+            document = yaml.safe_load(stream)
+    except FileNotFoundError:
+        raise SeaParameterError(f'parameter file {path!r} does not exist') from None
+    except OSError as error:
+        raise SeaParameterError(f'parameter file {path!r} cannot be read: {error.strerror}') \
+            from None
+    except yaml.YAMLError as error:
+        first_line = str(error).splitlines()[0] if str(error) else 'invalid YAML'
+        raise SeaParameterError(f'parameter file {path!r} is not valid YAML: {first_line}') \
+            from None
+    if not isinstance(document, dict):
+        raise SeaParameterError(
+            f'parameter file {path!r} must map node names to "ros__parameters"')
+    wanted = {node, node.lstrip('/'), '/' + node.lstrip('/'), node.rsplit('/', 1)[-1]}
+    flat: dict[str, Any] = {}
+    found = False
+    for key in ['/**'] + [k for k in document if k in wanted]:
+        section = document.get(key)
+        if section is None:
+            continue
+        if not isinstance(section, dict) or 'ros__parameters' not in section:
+            raise SeaParameterError(
+                f'parameter file {path!r}: section {key!r} has no "ros__parameters" map')
+        found = True
+        flat.update(_flatten(section['ros__parameters'] or {}, ''))
+    if not found:
+        raise SeaParameterError(
+            f'parameter file {path!r} has no section for node {node!r} '
+            f'(sections: {", ".join(map(str, document))})')
+    return flat
+
+
+def _flatten(tree: Mapping[str, Any], prefix: str) -> dict[str, Any]:
+    flat: dict[str, Any] = {}
+    for key, value in tree.items():
+        name = f'{prefix}{key}'
+        if isinstance(value, dict):
+            flat.update(_flatten(value, name + '.'))
+        else:
+            flat[name] = value
+    return flat
+
+
+def _split_group(values: Mapping[str, Any], group: str) -> tuple[dict, dict]:
+    inside = {name[len(group) + 1:]: value for name, value in values.items()
+              if name.startswith(group + '.')}
+    outside = {name: value for name, value in values.items()
+               if not name.startswith(group + '.')}
+    return inside, outside
+
+
+def plant_from_mapping(values: Mapping[str, Any], group: str = 'plant') -> PlantParameters:
+    """Build :class:`PlantParameters` from flat ``<group>.<name>`` entries (others ignored).
+
+    Raises
+    ------
+    SeaParameterError
+        If a value is invalid or a name unknown; the message names ``<group>.<name>``.
+    """
+    inside, _ = _split_group(values, group)
+    return PlantParameters(**_validated(PLANT_TABLE, inside, group + '.'))
+
+
+def controller_from_mapping(values: Mapping[str, Any]) -> ControllerConfig:
+    """Build a :class:`ControllerConfig` from flat parameters (``nominal.*`` for the plant).
+
+    Raises
+    ------
+    SeaParameterError
+        If a value is invalid, a name unknown or a cross-parameter bound is violated.
+    """
+    inside, outside = _split_group(values, 'nominal')
+    nominal = PlantParameters(**_validated(PLANT_TABLE, inside, 'nominal.'))
+    return ControllerConfig(**_validated(CONTROLLER_TABLE, outside, ''), nominal=nominal)

@@ -1,0 +1,19 @@
+cmake_minimum_required(VERSION 3.10)
+project(sea_msgs)
+
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(std_msgs REQUIRED)
+
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/ControllerState.msg"
+  "msg/ImpedanceReference.msg"
+  "msg/MotorCurrentCommand.msg"
+  "msg/PlantGroundTruth.msg"
+  "msg/SpringTorque.msg"
+  DEPENDENCIES std_msgs
+)
+
+ament_export_dependencies(rosidl_default_runtime)
+
+ament_package()
