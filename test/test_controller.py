@@ -174,3 +174,36 @@ def test_prime_takes_over_without_kick():
     primed = primed_ctrl.step(0.0, 0.0, theta_ref=STEP)
     assert fresh.saturated and abs(fresh.current) == cfg.current_limit
     assert abs(primed.impedance_torque - cfg.Kpi * STEP) < 1e-9
+
+
+@pytest.mark.parametrize('change', [dict(Kpt=2.0, Kdt=0.02), dict(wq=300.0),
+                                    dict(derivative_cutoff_hz=400.0), dict(Kpi=150.0)],
+                         ids=lambda c: ','.join(c))
+def test_reconfigure_keeps_the_dob_estimate_continuous(change):
+    cfg = ControllerConfig()
+    ctrl = DobImpedanceController(cfg)
+    sea = __import__('sea_core.plant', fromlist=['SeaPlant']).SeaPlant(PLANT, cfg.period)
+    x = np.zeros(4)
+    estimates = []
+    for n in range(15000):
+        if n == 10000:
+            ctrl.reconfigure(cfg.replace(**change))
+        theta, tau = sea.measure(x)
+        out = ctrl.step(theta, tau, theta_ref=STEP * min(n / 2500, 1.0))
+        estimates.append(out.disturbance_estimate)
+        x = sea.step(x, out.current, motor_disturbance=-0.05)
+    estimates = np.array(estimates)
+    jump = abs(estimates[10000] - estimates[9999])
+    assert abs(estimates[9999]) > 0.3
+    assert jump < 0.01 * abs(estimates[9999])
+    # The estimate settles on the motor disturbance seen through the torque loop's DC gain:
+    # d = N tau_dm / (1 + N kt Kpt) [N*m].
+    kpt = change.get('Kpt', cfg.Kpt)
+    expected = -0.05 * PLANT.N / (1.0 + PLANT.N * PLANT.kt * kpt)
+    assert estimates[-1] == pytest.approx(expected, rel=1e-3)
+
+
+def test_reconfigure_refuses_a_new_rate():
+    ctrl = DobImpedanceController(ControllerConfig())
+    with pytest.raises(ValueError, match='control_rate_hz = 1000 Hz cannot change at runtime'):
+        ctrl.reconfigure(ControllerConfig(control_rate_hz=1000.0))

@@ -146,3 +146,33 @@ def test_jl_irrelevant_to_pn_inverse_and_fixed_output_limit():
     fixed = PLANT.N * PLANT.kt * PLANT.k / (PLANT.N ** 2 * PLANT.Jm * s ** 2
                                             + PLANT.N ** 2 * PLANT.bm * s + PLANT.k)
     assert np.allclose(w, fixed, rtol=1e-6)
+
+
+@pytest.mark.parametrize('dob', [False, True], ids=['no DOB', 'DOB'])
+def test_discrete_loop_is_the_controller_as_implemented(dob):
+    """discrete_loop() (python-control interconnect) and simulate() (controller + plant
+    stepping) share only the block definitions: their step responses agree to rounding."""
+    from sea_core.model import discrete_loop
+    from sea_core.simulate import simulate
+    cfg = ControllerConfig(dob_enabled=dob, current_limit=1e5)
+    run = simulate(PLANT, cfg, 0.5, theta_ref=STEP)
+    u = np.vstack([np.full_like(run.time, STEP), np.zeros_like(run.time)])
+    _, y = control.forced_response(discrete_loop(PLANT, cfg), run.time, u)
+    assert np.max(np.abs(y - run.theta_L)) < 1e-9 * STEP
+
+
+@pytest.mark.parametrize('change, continuous, discrete', [
+    (dict(), 'stable', 'stable'),
+    (dict(Kpt=1000.0), 'stable', 'unstable'),     # sampling alone destabilises it
+    (dict(wq=15000.0), 'stable', 'unstable'),
+    (dict(Kpi=20000.0), 'unstable', 'unstable'),
+    (dict(Kpi=0.0, Kdi=0.0), 'marginal', 'marginal'),
+])
+def test_discrete_stability_sees_what_sampling_does(change, continuous, discrete):
+    from sea_core.model import discrete_stability
+    cfg = ControllerConfig().replace(**change)
+    assert ClosedLoopModel(PLANT, cfg, derivative_filters=True).stability()[0] == continuous
+    verdict, pole = discrete_stability(PLANT, cfg)
+    assert verdict == discrete
+    if verdict == 'unstable':
+        assert abs(pole) > 1.0

@@ -25,7 +25,7 @@ import numpy as np
 
 from .filters import DiscreteFilter
 from .model import dob_filter, pn_inverse, filtered_derivative
-from .params import ControllerConfig
+from .params import ControllerConfig, SeaParameterError
 
 __all__ = ['ControllerOutput', 'DobImpedanceController']
 
@@ -114,7 +114,44 @@ class DobImpedanceController:
 
     def set_impedance_gains(self, Kpi: float, Kdi: float) -> None:
         """Change Kpi [N*m/rad] and Kdi [N*m*s/rad] from the next tick (validated)."""
-        self.config = self.config.replace(Kpi=Kpi, Kdi=Kdi)
+        self.reconfigure(self.config.replace(Kpi=Kpi, Kdi=Kdi))
+
+    def reconfigure(self, config: ControllerConfig) -> None:
+        """Use ``config`` from the next tick on, keeping the filters' signals continuous.
+
+        Filters whose coefficients change (new cutoff, torque gains or nominal plant) are
+        rebuilt and primed at steady state on their last input; the DOB's estimate is carried
+        over, so a change of Kpt, Kdt, wq or the nominal plant does not step it.
+
+        Raises
+        ------
+        SeaParameterError
+            If ``config`` changes ``control_rate_hz`` (read-only: the filters are built for it).
+        """
+        old = self.config
+        if config.control_rate_hz != old.control_rate_hz:
+            raise SeaParameterError(
+                f'control_rate_hz = {config.control_rate_hz:g} Hz cannot change at runtime '
+                f'(running at {old.control_rate_hz:g} Hz)')
+        rebuilt = DobImpedanceController(config)
+        if config.derivative_cutoff_hz != old.derivative_cutoff_hz:
+            for name in ('_d_error', '_d_torque'):
+                new, previous = getattr(rebuilt, name), getattr(self, name)
+                new.prime(previous.last_input)
+                setattr(self, name, new)
+        observer_changed = (config.Kpt, config.Kdt, config.wq, config.nominal) != \
+            (old.Kpt, old.Kdt, old.wq, old.nominal)
+        if observer_changed:
+            tau_k = self._pn_inv_q.last_input
+            estimate = self._last_estimate
+            self._pn_inv_q, self._q, self._fade = rebuilt._pn_inv_q, rebuilt._q, rebuilt._fade
+            # Same trick as at enable: both observer paths at steady state, offset so that
+            # d_hat = Pn^-1 Q tau_k - Q tau_d starts from the estimate it had.
+            self._pn_inv_q.prime(tau_k)
+            self._q.prime(tau_k - estimate)
+            if self._fading:
+                self._fade.prime(estimate)
+        self.config = config
 
     def prime(self, theta_L: float, tau_k: float, theta_ref: float = 0.0,
               tau_ff: float = 0.0) -> None:

@@ -54,7 +54,7 @@ class DiscreteFilter:
         Discrete coefficients; ``a[0]`` must be nonzero (it is normalized to 1).
     """
 
-    __slots__ = ('b', 'a', 'state', '_zi_unit')
+    __slots__ = ('b', 'a', 'state', 'last_input', '_zi_unit')
 
     def __init__(self, b: Sequence[float], a: Sequence[float]):
         b = np.asarray(b, dtype=float)
@@ -69,6 +69,7 @@ class DiscreteFilter:
         self._zi_unit = (tuple(float(x) for x in scipy.signal.lfilter_zi(b, a))
                          if size > 1 else ())
         self.state = [0.0] * (size - 1)
+        self.last_input = 0.0
 
     @classmethod
     def from_continuous(cls, num: Sequence[float], den: Sequence[float],
@@ -98,6 +99,7 @@ class DiscreteFilter:
     def advance(self, u: float) -> float:
         """Commit input ``u`` for this tick, update the state, return the output."""
         y = self.output(u)
+        self.last_input = u
         state = self.state
         order = len(state)
         b, a = self.b, self.a
@@ -110,7 +112,9 @@ class DiscreteFilter:
     def prime(self, u: float) -> None:
         """Set the state to the steady state for a constant input ``u`` (like ``lfilter_zi``)."""
         self.state = [z * u for z in self._zi_unit]
+        self.last_input = u
 
     def reset(self) -> None:
         """Zero state."""
         self.state = [0.0] * len(self.state)
+        self.last_input = 0.0

@@ -28,7 +28,7 @@ __all__ = [
     'filtered_derivative', 'pn_inverse', 'dob_filter', 'plant_transfer_functions',
     'ClosedLoopModel', 'StepMetrics', 'step_metrics', 'desired_reference_response',
     'desired_external_torque_response', 'frequency_response', 'torque_loop_damping',
-    'kdt_for_damping',
+    'kdt_for_damping', 'discrete_loop', 'discrete_stability',
 ]
 
 Poly = np.ndarray
@@ -337,3 +337,80 @@ def kdt_for_damping(nominal: PlantParameters, Kpt: float, zeta: float) -> float:
     a2 = p.N ** 2 * p.Jm
     a0 = p.k + nkk * Kpt
     return float((2.0 * zeta * math.sqrt(a2 * a0) - p.N ** 2 * p.bm) / nkk)
+
+
+def discrete_loop(plant: PlantParameters, config: ControllerConfig,
+                  dob: bool | None = None) -> control.StateSpace:
+    """The loop as the controller runs it: discrete time at ``config.control_rate_hz``.
+
+    The plant of eqs. (1)-(2) is sampled with a zero-order hold (the current is held over a
+    period), the controller's blocks are Tustin-discretized exactly as
+    :class:`sea_core.controller.DobImpedanceController` builds them, and the current limit is
+    left out. Its poles show what the continuous model (14)-(15) cannot: the effect of the
+    sampling rate on stability.
+
+    Returns
+    -------
+    control.StateSpace
+        Discrete system (``dt`` = period), inputs ``theta_ref`` [rad] and ``tau_ext`` [N*m],
+        output ``theta_L`` [rad].
+    """
+    from .filters import tustin
+    from .plant import state_space
+
+    dob = config.dob_enabled if dob is None else bool(dob)
+    dt = config.period
+    a, b, c = state_space(plant)
+    sea = control.c2d(control.ss(a, b[:, :2], c, 0), dt, 'zoh')
+    sea = control.ss(sea, inputs=['i', 'tau_ext'], outputs=['theta_L', 'tau_k'], name='sea')
+    wf = 2.0 * math.pi * config.derivative_cutoff_hz
+
+    def block(num, den, inputs, outputs, name):
+        if not np.any(num):     # e.g. Kpi = Kdi = 0: a zero gain, not a degenerate fraction
+            return control.ss([], [], [], [[0.0]], dt, inputs=inputs, outputs=outputs,
+                              name=name)
+        return control.ss(control.tf(*tustin(num, den, dt), dt), inputs=inputs,
+                          outputs=outputs, name=name)
+
+    n_d, d_d = filtered_derivative(wf)
+    parts = [
+        sea,
+        block(np.polyadd(config.Kpi * d_d, config.Kdi * n_d), d_d, 'e', 'tau_imp', 'I'),
+        block(np.polyadd(config.Kpt * d_d, config.Kdt * n_d), d_d, 'e_t', 'i_fb', 'T'),
+        control.ss([], [], [], [[config.feedforward]], dt, inputs='tau_d', outputs='i_ff',
+                   name='FF'),
+        control.summing_junction(['theta_ref', '-theta_L'], 'e', name='s_e', dt=dt),
+        control.summing_junction(['tau_d', '-tau_k'], 'e_t', name='s_t', dt=dt),
+        control.summing_junction(['i_fb', 'i_ff'], 'i', name='s_i', dt=dt),
+    ]
+    if dob:
+        n_p, d_p = pn_inverse(config.nominal, config.Kpt, config.Kdt)
+        n_q, d_q = dob_filter(config.wq)
+        b_q, a_q = tustin(n_q, d_q, dt)
+        parts += [
+            block(np.polymul(n_p, n_q), np.polymul(d_p, d_q), 'tau_k', 'pq', 'PQ'),
+            control.summing_junction(['tau_imp', '-pq'], 'u_d', name='s_u', dt=dt),
+            # tau_d = tau_imp - (Pn^-1 Q tau_k - Q tau_d) solved for tau_d, as the controller
+            # does each tick: tau_d = (tau_imp - Pn^-1 Q tau_k) / (1 - Q).
+            control.ss(control.tf(a_q, a_q - b_q, dt), inputs='u_d', outputs='tau_d',
+                       name='inv_alpha'),
+        ]
+    else:
+        parts.append(control.summing_junction(['tau_imp'], 'tau_d', name='s_d', dt=dt))
+    return control.interconnect(parts, inputs=['theta_ref', 'tau_ext'], outputs=['theta_L'])
+
+
+def discrete_stability(plant: PlantParameters, config: ControllerConfig,
+                       dob: bool | None = None,
+                       tolerance: float = 1e-9) -> tuple[str, complex | None]:
+    """Classify :func:`discrete_loop`: 'stable', 'marginal' (poles on z = 1 only: a free
+    load) or 'unstable', with the offending pole in z (None when stable)."""
+    poles = discrete_loop(plant, config, dob).poles()
+    magnitude = np.abs(poles)
+    at_one = np.abs(poles - 1.0) <= 1e-6
+    outside = (magnitude >= 1.0 - tolerance) & ~at_one
+    if np.any(outside):
+        return 'unstable', complex(poles[outside][np.argmax(magnitude[outside])])
+    if np.any(at_one):
+        return 'marginal', complex(poles[at_one][0])
+    return 'stable', None
