@@ -26,7 +26,7 @@ VENV := $(ROOT)/.venv
 VPY := $(VENV)/bin/python
 VENV_STAMP := $(VENV)/.sea-venv.stamp
 
-PYTHON_PACKAGES := sea_core sea_control_node sea_plant_sim_node
+PYTHON_PACKAGES := sea_core sea_ros_common sea_control_node sea_plant_sim_node
 PACKAGES := sea_msgs $(PYTHON_PACKAGES)
 # What colcon reads from the packages; a change in any of it rebuilds. Not the
 # modules inside <pkg>/<pkg>/: --symlink-install links that folder into the
@@ -78,7 +78,7 @@ $(BUILD_STAMP): $(VENV_STAMP) $(PKG_SOURCES) $(ROOT)/Makefile $(BUILD_FORCE)
 	touch '$@'
 
 test: $(BUILD_STAMP)
-	cd '$(ROOT)' && $(WS_ENV) && rc=0 && '$(VENV)/bin/pytest' test $(PYTEST_ARGS) || rc=$$?; \
+	cd '$(ROOT)' && $(WS_ENV) && rc=0 && '$(VENV)/bin/pytest' $(PYTEST_ARGS) || rc=$$?; \
 	if [ "$$rc" -eq 5 ]; then echo 'make test: error: pytest collected no tests' >&2; fi; \
 	exit "$$rc"
 

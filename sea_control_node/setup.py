@@ -17,6 +17,8 @@ setup(
     description='ROS 2 node of the SEA impedance + DOB controller.',
     license='Apache-2.0',
     entry_points={
-        'console_scripts': [],
+        'console_scripts': [
+            'sea_control_node = sea_control_node.node:main',
+        ],
     },
 )

@@ -17,6 +17,8 @@ setup(
     description='ROS 2 node simulating the SEA plant.',
     license='Apache-2.0',
     entry_points={
-        'console_scripts': [],
+        'console_scripts': [
+            'sea_plant_sim_node = sea_plant_sim_node.node:main',
+        ],
     },
 )

@@ -46,7 +46,7 @@ EXPECTED_FIELDS = {
     ],
 }
 
-PACKAGES = ['sea_msgs', 'sea_core', 'sea_control_node', 'sea_plant_sim_node']
+PACKAGES = ['sea_msgs', 'sea_core', 'sea_ros_common', 'sea_control_node', 'sea_plant_sim_node']
 
 
 def _message_class(name):

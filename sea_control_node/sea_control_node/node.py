@@ -1,0 +1,389 @@
+"""sea_control_node: the impedance controller cascaded with DOB torque control (Fig. 4).
+
+A thin adapter around :class:`sea_core.controller.DobImpedanceController`: it pairs the joint
+state and the spring torque of one sample by their stamp, runs one controller tick per pair,
+and publishes the motor current command (stamped with the sample's stamp, which is what lets
+the simulator's lockstep mode match command to step) and the per-tick controller state.
+
+Safety: a NaN or infinite measurement is never used (the tick holds the last valid value and
+counts it); no valid measurement for longer than ``sensor_timeout`` sends zero current and
+reports it, and control resumes on its own, primed without a kick, when valid samples return.
+The current command never exceeds ``current_limit``.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Header
+
+from sea_core.controller import DobImpedanceController
+from sea_core.model import ClosedLoopModel, discrete_stability
+from sea_core.params import (CONTROLLER_TABLE, PLANT_TABLE, ParameterSpec, SeaParameterError,
+                             controller_from_mapping)
+from sea_msgs.msg import ControllerState, ImpedanceReference, MotorCurrentCommand, SpringTorque
+from sea_ros_common import diagnostics, interfaces as io
+from sea_ros_common.parameters import ParameterBinding, TextSpec, table_specs
+from sea_ros_common.runner import run_node
+
+__all__ = ['SeaControlNode', 'NODE_TABLE', 'main']
+
+#: Parameters of the node's plumbing (the control law's are sea_core's CONTROLLER_TABLE).
+NODE_TABLE = (
+    TextSpec('joint_name', 'sea_joint', 'name of the output joint in joint_states'),
+    ParameterSpec('sensor_timeout', float, 0.1, 's', 1e-3, 10.0, False,
+                  'no valid measurement for this long sends zero current'),
+    ParameterSpec('pair_timeout', float, 0.02, 's', 1e-5, 1.0, False,
+                  'wait for the second message of a sample (joint state or spring torque) '
+                  'before ticking with the last valid value of the missing one; a newer '
+                  'sample arriving first ends the wait at once'),
+    ParameterSpec('diagnostics_period', float, 1.0, 's', 0.05, 60.0, True,
+                  'period of the /diagnostics status'),
+)
+
+
+def _stamp_key(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def _finite(*values: float) -> bool:
+    return all(math.isfinite(v) for v in values)
+
+
+def check_controller_values(values: dict) -> None:
+    """Refuse a parameter set that is invalid or makes the closed loop unstable.
+
+    Two checks, for the node's nominal plant and the DOB state of the set: the continuous
+    closed loop of eqs. (14)-(15) with the derivative filters, and the loop as it runs, in
+    discrete time at the control rate (sampling destabilises gains the continuous model
+    accepts). Marginal stability (a free load, e.g. Kpi = Kdi = 0 for transparency) is
+    accepted.
+
+    Raises
+    ------
+    SeaParameterError
+        With the gains and the offending pole in the message.
+    """
+    config = controller_from_mapping(
+        {k: v for k, v in values.items() if k in _CONTROLLER_NAMES})
+    gains = (f'Kpi = {config.Kpi:g}, Kdi = {config.Kdi:g}, Kpt = {config.Kpt:g}, '
+             f'Kdt = {config.Kdt:g}, wq = {config.wq:g} with dob_enabled = '
+             f'{str(config.dob_enabled).lower()}')
+    verdict, pole = ClosedLoopModel(config.nominal, config, derivative_filters=True).stability()
+    if verdict == 'unstable':
+        raise SeaParameterError(
+            f'{gains} make the closed loop of eqs. (14)-(15) unstable for the nominal plant: '
+            f'pole at s = {pole.real:.4g}{pole.imag:+.4g}j rad/s')
+    verdict, pole = discrete_stability(config.nominal, config)
+    if verdict == 'unstable':
+        raise SeaParameterError(
+            f'{gains} make the closed loop (14)-(15) unstable at {config.control_rate_hz:g} Hz '
+            f'for the nominal plant: discrete pole at z = {pole.real:.4g}{pole.imag:+.4g}j, '
+            f'|z| = {abs(pole):.4g} > 1')
+
+
+_CONTROLLER_NAMES = set(table_specs(CONTROLLER_TABLE)) | set(table_specs(PLANT_TABLE, 'nominal.'))
+
+
+class SeaControlNode(Node):
+    """The controller node; see the module docstring."""
+
+    def __init__(self, **kwargs):
+        super().__init__('sea_control_node', **kwargs)
+        specs = {**table_specs(CONTROLLER_TABLE), **table_specs(PLANT_TABLE, 'nominal.'),
+                 **table_specs(NODE_TABLE)}
+        # The nominal plant is a model the user may refine at runtime (system id).
+        dynamic_nominal = {f'nominal.{spec.name}': False for spec in PLANT_TABLE}
+        self._params = ParameterBinding(self, specs, check=check_controller_values,
+                                        apply=self._apply_parameters, read_only=dynamic_nominal)
+        values = self._params.values()
+        self._config = controller_from_mapping(
+            {k: v for k, v in values.items() if k in _CONTROLLER_NAMES})
+        self._joint_name = values['joint_name']
+        self._sensor_timeout = values['sensor_timeout']
+        self._pair_timeout = values['pair_timeout']
+        self._controller = DobImpedanceController(self._config)
+        self._needs_prime = True
+
+        # Last valid measurements, pairing and references.
+        self._joint = None          # (stamp key, stamp msg, position, velocity)
+        self._torque = None         # (stamp key, stamp msg, torque)
+        self._last_position = 0.0
+        self._last_velocity = 0.0
+        self._last_torque = 0.0
+        self._last_valid_rx = None  # steady time [s] of the last valid sample
+        self._last_tick_key = None
+        self._last_command = None
+        self._references: list[tuple[int, float, float, float]] = []   # sorted by stamp
+        self._reference = (0.0, 0.0, 0.0)
+        self._fault = 'waiting for measurements'
+
+        # Counters for /diagnostics.
+        self._ticks = 0
+        self._ticks_at_report = 0
+        self._report_time = time.monotonic()
+        self._pair_misses = 0
+        self._invalid_samples = 0
+        self._saturated_ticks = 0
+        self._timeouts = 0
+
+        self._command_pub = self.create_publisher(MotorCurrentCommand, io.MOTOR_CURRENT_COMMAND,
+                                                  io.LOOP_QOS)
+        self._state_pub = self.create_publisher(ControllerState, io.CONTROLLER_STATE,
+                                                io.LOOP_QOS)
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, io.DIAGNOSTICS, 10)
+        self._joint_sub = self.create_subscription(JointState, io.JOINT_STATES,
+                                                   self._on_joint_state, io.LOOP_QOS)
+        self._torque_sub = self.create_subscription(SpringTorque, io.SPRING_TORQUE,
+                                                    self._on_spring_torque, io.LOOP_QOS)
+        self._reference_sub = self.create_subscription(
+            ImpedanceReference, io.IMPEDANCE_REFERENCE, self._on_reference, io.REFERENCE_QOS)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        # Health timers run on the steady clock: they must fire when sim time stands still.
+        self._pair_timer = self.create_timer(self._pair_timeout, self._on_pair_timeout,
+                                             clock=steady, autostart=False)
+        self._stale_seen = False
+        self._watchdog = self.create_timer(self._sensor_timeout / 5.0, self._on_watchdog,
+                                           clock=steady)
+        self._diagnostics_timer = self.create_timer(values['diagnostics_period'],
+                                                    self._publish_diagnostics, clock=steady)
+        self._warned = set()
+        self.get_logger().info(
+            f'controlling joint {self._joint_name!r} at {self._config.control_rate_hz:g} Hz, '
+            f'Kpi = {self._config.Kpi:g} N*m/rad, Kdi = {self._config.Kdi:g} N*m*s/rad, '
+            f'DOB {"on" if self._config.dob_enabled else "off"}')
+
+    # -- parameters ---------------------------------------------------------------------------
+
+    def _apply_parameters(self, values: dict) -> None:
+        config = controller_from_mapping(
+            {k: v for k, v in values.items() if k in _CONTROLLER_NAMES})
+        if config != self._config:
+            # Between ticks (single-threaded executor): takes effect at the next tick.
+            self._controller.reconfigure(config)
+            self._controller.set_dob_enabled(config.dob_enabled)
+            self._config = config
+        if values['sensor_timeout'] != self._sensor_timeout:
+            self._sensor_timeout = values['sensor_timeout']
+            self._watchdog.timer_period_ns = int(self._sensor_timeout / 5.0 * 1e9)
+            self._watchdog.reset()
+        if values['pair_timeout'] != self._pair_timeout:
+            self._pair_timeout = values['pair_timeout']
+            self._pair_timer.timer_period_ns = int(self._pair_timeout * 1e9)
+
+    # -- measurements -------------------------------------------------------------------------
+
+    def _warn_once(self, key: str, text: str) -> None:
+        if key not in self._warned:
+            self._warned.add(key)
+            self.get_logger().warning(text + ' (reported once; counted in /diagnostics)')
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        try:
+            index = msg.name.index(self._joint_name) if msg.name else 0
+            position = msg.position[index]
+            velocity = msg.velocity[index] if len(msg.velocity) > index else 0.0
+        except (ValueError, IndexError):
+            self._invalid_samples += 1
+            self._warn_once('joint', f'joint_states without joint {self._joint_name!r} '
+                                     f'(names: {list(msg.name)})')
+            return
+        key = _stamp_key(msg.header.stamp)
+        if not _finite(position, velocity):
+            self._invalid_samples += 1
+            self._warn_once('nan_joint', f'non-finite joint state (position = {position}, '
+                                         f'velocity = {velocity}): holding the last valid one')
+            position, velocity = self._last_position, self._last_velocity
+            valid = False
+        else:
+            valid = True
+        if self._joint is not None:
+            self._flush_older()     # its spring torque never came
+        self._joint = (key, msg.header.stamp, position, velocity, valid)
+        self._try_tick()
+
+    def _on_spring_torque(self, msg: SpringTorque) -> None:
+        key = _stamp_key(msg.header.stamp)
+        torque = msg.torque
+        valid = _finite(torque)
+        if not valid:
+            self._invalid_samples += 1
+            self._warn_once('nan_torque', f'non-finite spring torque ({torque}): holding the '
+                                          'last valid one')
+            torque = self._last_torque
+        if self._torque is not None:
+            self._flush_older()     # its joint state never came
+        self._torque = (key, msg.header.stamp, torque, valid)
+        self._try_tick()
+
+    def _on_reference(self, msg: ImpedanceReference) -> None:
+        values = (msg.position, msg.velocity, msg.feedforward_torque)
+        if not _finite(*values):
+            self._warn_once('nan_reference', f'non-finite impedance reference {values} dropped')
+            return
+        # A reference applies from its stamp on (zero stamp: at once), so a run can be
+        # scripted ahead of sim time and still be repeatable.
+        bisect.insort(self._references, (_stamp_key(msg.header.stamp),) + values)
+
+    def _try_tick(self) -> None:
+        joint, torque = self._joint, self._torque
+        if joint is not None and torque is not None:
+            if joint[0] == torque[0]:
+                self._pair_timer.cancel()
+                self._tick(joint[0], joint[1], joint[2], joint[3], torque[2],
+                           joint[4] and torque[3])
+                return
+            # Two different samples: the older one's partner will not come.
+            self._flush_older()
+            return self._try_tick()
+        self._pair_timer.reset()
+
+    def _flush_older(self) -> None:
+        """Tick the older pending message with the last valid value of its missing partner
+        (a counted miss); a newer message stays pending."""
+        joint, torque = self._joint, self._torque
+        self._pair_misses += 1
+        if torque is None or (joint is not None and joint[0] < torque[0]):
+            self._tick(joint[0], joint[1], joint[2], joint[3], self._last_torque, joint[4])
+            self._torque = torque
+        else:
+            self._tick(torque[0], torque[1], self._last_position, self._last_velocity,
+                       torque[2], torque[3])
+            self._joint = joint
+
+    def _on_pair_timeout(self) -> None:
+        self._pair_timer.cancel()
+        if self._joint is not None or self._torque is not None:
+            self._flush_older()
+            if self._joint is not None or self._torque is not None:
+                self._pair_timer.reset()
+
+    # -- the tick -----------------------------------------------------------------------------
+
+    def _tick(self, key: int, stamp, position: float, velocity: float, torque: float,
+              valid: bool) -> None:
+        self._joint = self._torque = None
+        self._stale_seen = False
+        if key == self._last_tick_key:
+            # The same sample again: a simulator that did not get our answer re-sends it.
+            if self._last_command is not None:
+                self._publish_current(self._last_command, stamp)
+            return
+        self._last_tick_key = key
+        now = time.monotonic()
+        if valid:
+            self._last_valid_rx = now
+            self._last_position, self._last_velocity, self._last_torque = \
+                position, velocity, torque
+        elif self._last_valid_rx is None or now - self._last_valid_rx > self._sensor_timeout:
+            self._enter_fault('invalid measurements for longer than sensor_timeout')
+            self._publish_current(0.0, stamp)
+            self._last_command = 0.0
+            return
+        if self._fault:
+            self.get_logger().info(f'valid measurements again after: {self._fault}; '
+                                   'control resumes')
+            self._fault = ''
+            self._needs_prime = True
+        while self._references and self._references[0][0] <= key:
+            self._reference = self._references.pop(0)[1:]
+        theta_ref, omega_ref, tau_ff = self._reference
+        if self._needs_prime:
+            self._controller = DobImpedanceController(self._config)
+            self._controller.prime(position, torque, theta_ref, tau_ff)
+            self._needs_prime = False
+        out = self._controller.step(position, torque, theta_ref, omega_ref, tau_ff)
+        self._ticks += 1
+        self._saturated_ticks += out.saturated
+        self._publish_current(out.current, stamp)
+        self._last_command = out.current
+        cfg = self._config
+        self._state_pub.publish(ControllerState(
+            header=_header(stamp, self._joint_name), time_step=cfg.period,
+            reference_position=theta_ref, reference_velocity=omega_ref, position=position,
+            velocity=velocity, spring_torque=torque, position_error=out.position_error,
+            impedance_torque=out.impedance_torque,
+            disturbance_estimate=out.disturbance_estimate, torque_command=out.torque_command,
+            current_command=out.current, current_unlimited=out.current_unlimited,
+            saturated=out.saturated, dob_enabled=out.dob_enabled, kpi=cfg.Kpi, kdi=cfg.Kdi))
+
+    def _publish_current(self, current: float, stamp=None) -> None:
+        if stamp is None:
+            stamp = self.get_clock().now().to_msg()
+        self._command_pub.publish(MotorCurrentCommand(header=_header(stamp, self._joint_name),
+                                                      current=float(current)))
+
+    def _enter_fault(self, reason: str) -> None:
+        if not self._fault:
+            self._timeouts += 1
+            self.get_logger().error(f'{reason}: sending zero current')
+        self._fault = reason
+        self._needs_prime = True
+
+    def _on_watchdog(self) -> None:
+        if self._last_valid_rx is None:
+            return          # nothing heard yet: nothing commanded yet either
+        # Stale at two runs in a row, with the executor free to deliver samples in between:
+        # a long callback of this node (a parameter change) is not a dead sensor. Period
+        # timeout/5 and threshold 0.6 timeout keep the detection within the timeout.
+        stale = time.monotonic() - self._last_valid_rx > 0.6 * self._sensor_timeout
+        if stale and self._stale_seen:
+            self._enter_fault(f'no valid measurement for {self._sensor_timeout:g} s '
+                              '(sensor_timeout)')
+            self._publish_current(0.0)
+        self._stale_seen = stale
+
+    # -- diagnostics and stop -----------------------------------------------------------------
+
+    def _publish_diagnostics(self) -> None:
+        now = time.monotonic()
+        rate = (self._ticks - self._ticks_at_report) / max(now - self._report_time, 1e-9)
+        self._ticks_at_report, self._report_time = self._ticks, now
+        if self._fault:
+            level, message = diagnostics.ERROR, self._fault
+        elif self._pair_misses or self._invalid_samples:
+            level, message = diagnostics.WARN, 'running; late or invalid samples counted'
+        else:
+            level, message = diagnostics.OK, 'running'
+        values = {
+            'loop_rate_hz': f'{rate:.1f}', 'ticks': self._ticks,
+            'late_samples': self._pair_misses, 'invalid_samples': self._invalid_samples,
+            'saturated_ticks': self._saturated_ticks, 'sensor_timeouts': self._timeouts,
+            'watchdog': 'tripped' if self._fault else 'ok',
+            'dob_enabled': str(self._config.dob_enabled).lower(),
+            'Kpi': f'{self._config.Kpi:g}', 'Kdi': f'{self._config.Kdi:g}',
+        }
+        self._diagnostics_pub.publish(diagnostics.status_array(
+            self.get_clock().now().to_msg(), f'{self.get_fully_qualified_name()}: '
+            f'{self._joint_name}', self._joint_name, level, message, values))
+
+    def stop(self) -> None:
+        """Last words: zero current, and wait (briefly) until the subscribers have it."""
+        self._publish_current(0.0)
+        self._command_pub.wait_for_all_acked(Duration(seconds=0.5))
+
+    @property
+    def counters(self) -> dict:
+        """Tick, miss and fault counters (for tests and the benchmark)."""
+        return {'ticks': self._ticks, 'late_samples': self._pair_misses,
+                'invalid_samples': self._invalid_samples, 'sensor_timeouts': self._timeouts}
+
+
+def _header(stamp, frame_id: str) -> Header:
+    return Header(stamp=stamp, frame_id=frame_id)
+
+
+def main(args=None) -> int:
+    """Entry point of ``ros2 run sea_control_node sea_control_node``."""
+    return run_node(SeaControlNode, 'sea_control_node', args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

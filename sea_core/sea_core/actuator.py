@@ -1,0 +1,786 @@
+"""The simulated hardware of the paper's single-axis testbed (Fig. 2), sensors and all.
+
+:class:`SimulatedActuator` is what ``sea_plant_sim_node`` runs: the SEA of eqs. (1)-(2)
+integrated exactly (zero-order hold, :class:`~sea_core.plant.SeaPlant`) with the
+non-idealities the paper's model leaves out, and the environment its experiments put at the
+output. One :meth:`~SimulatedActuator.step` per control period holds the current command;
+:meth:`~SimulatedActuator.measurement` is what the encoder and the torque sensor report,
+:meth:`~SimulatedActuator.ground_truth` what really happened.
+
+Non-idealities (:data:`ACTUATOR_TABLE`, ``nonideal.<name>``; all off by default, so
+``NonIdealities()`` is the ideal profile):
+
+- motor-side friction on the motor shaft, before the gear [N*m at the motor]:
+  ``tau_fm = -(Fc + Fs exp(-(w/v_st)^2)) tanh(w/v_s) - Fv w``;
+- output-side friction at the output bearing: ``tau_fL = -Fc_L tanh(w_L/v_s) - Fv_L w_L``.
+  It acts on the load, outside the spring, so the spring-torque sensor does not see it directly
+  (Fig. 9's hysteresis is read by an external load cell);
+- spring-torque sensor: bias, Gaussian noise, quantization; encoder: quantization of theta_L,
+  velocity as the backward difference of the quantized angle;
+- amplifier: current limit and a first-order bandwidth;
+- a measurement delay of whole periods.
+
+Environment at the output (:data:`ENVIRONMENT_TABLE`, ``environment.<name>``; nothing by
+default): an external torque profile (step, ramp, sine, linear chirp, or Fig. 7's mass dropped
+on a lever), and Fig. 8/9's person as a spring-damper pulling the output along a sinusoid.
+Positive tau_ext acts along positive theta_L. The external torque reported (``tau_ext``) is
+the sum of the profile and the hand: what an external load cell would read.
+
+How the sub-steps are integrated: viscous terms are linear and go into the exact ZOH matrices
+(plant with ``bm + motor_viscous``, ``bL + output_viscous``, and ``JL + m L^2`` once a mass is
+dropped). Everything else (Coulomb/Stribeck friction, hand, gravity of the dropped mass, the
+torque profile) is evaluated at the start of each of the ``substeps`` sub-steps and held over
+it, the way ``SeaPlant.step``'s ``disturbance`` callback is.
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+from .params import (ParameterSpec, PlantParameters, SeaParameterError, _split_group,
+                     _validated)
+from .plant import SeaPlant
+
+__all__ = [
+    'ChoiceSpec',
+    'ACTUATOR_TABLE',
+    'ENVIRONMENT_TABLE',
+    'TORQUE_PROFILES',
+    'NonIdealities',
+    'EnvironmentConfig',
+    'nonidealities_from_mapping',
+    'environment_from_mapping',
+    'Measurement',
+    'GroundTruth',
+    'SimulatedActuator',
+]
+
+
+@dataclass(frozen=True)
+class ChoiceSpec(ParameterSpec):
+    """A string parameter with a fixed set of values (a row of the parameter table).
+
+    Same fields as :class:`~sea_core.params.ParameterSpec` (``type`` is ``str``, ``low`` and
+    ``high`` are unused) plus ``choices``, the allowed values.
+    """
+
+    choices: tuple[str, ...] = ()
+
+    def __post_init__(self):
+        if self.type is not str or self.default not in self.choices:
+            raise ValueError(f'ChoiceSpec {self.name}: default {self.default!r} must be a str '
+                             f'in {self.choices!r}')
+
+    def range_text(self) -> str:
+        """The allowed values, e.g. ``"one of 'none', 'step'"``."""
+        return 'one of ' + ', '.join(repr(choice) for choice in self.choices)
+
+    def validate(self, value: Any) -> str:
+        """Return ``value`` if it is one of the choices, else raise.
+
+        Raises
+        ------
+        SeaParameterError
+            If the value is not a str or not one of the choices; the message lists them.
+        """
+        if not isinstance(value, str) or value not in self.choices:
+            raise SeaParameterError(f'{self.name} = {value!r} must be {self.range_text()}')
+        return value
+
+
+def _spec(*args, **kwargs) -> ParameterSpec:
+    return ParameterSpec(*args, **kwargs)
+
+
+#: Smoothing velocity of the friction sign [rad/s]. Friction is explicit (evaluated at the
+#: start of a sub-step, held over it), so its slope at standstill, (Fc + Fs)/v_s, must not stop
+#: and reverse the shaft within one sub-step h: (Fc + Fs) h / (J v_s) <= 1, or it chatters.
+#: At the paper's 5 kHz with 10 sub-steps (h = 20 us) 0.02 rad/s allows Fc + Fs up to
+#: Jm v_s / h = 0.13 N*m on the motor (15.6 N*m at the output, more than the friction behind
+#: Figs. 6-7's steady-state errors) and 150 N*m at the output bearing, while creep below
+#: 0.02 rad/s at the motor (1.7e-4 rad/s at the output) stays invisible. SimulatedActuator
+#: checks the bound and names the smallest v_s that passes.
+DEFAULT_SMOOTHING_VELOCITY = 0.02
+
+#: Non-idealities of the simulated actuator, as ``nonideal.<name>``; every default is "off".
+ACTUATOR_TABLE: tuple[ParameterSpec, ...] = (
+    _spec('motor_coulomb', float, 0.0, 'N*m', 0.0, 100.0, True,
+          'Coulomb friction Fc on the motor shaft (motor side of the gear)'),
+    _spec('motor_stribeck', float, 0.0, 'N*m', 0.0, 100.0, True,
+          'Stribeck breakaway excess Fs on the motor shaft (breakaway = Fc + Fs)'),
+    _spec('motor_stribeck_velocity', float, 1.0, 'rad/s', 0.0, 1.0e4, True,
+          'Stribeck velocity v_st of the motor friction, motor side', low_open=True),
+    _spec('motor_viscous', float, 0.0, 'N*m*s/rad', 0.0, 100.0, True,
+          'viscous friction Fv on the motor shaft, on top of plant.bm'),
+    _spec('output_coulomb', float, 0.0, 'N*m', 0.0, 1.0e4, True,
+          'Coulomb friction at the output bearing (outside the spring torque sensor)'),
+    _spec('output_viscous', float, 0.0, 'N*m*s/rad', 0.0, 1.0e4, True,
+          'viscous friction at the output bearing, on top of plant.bL'),
+    _spec('friction_smoothing_velocity', float, DEFAULT_SMOOTHING_VELOCITY, 'rad/s', 0.0, 1.0e3,
+          True, 'v_s of the smooth friction sign tanh(w/v_s), at each shaft; '
+          '(Fc + Fs) h / (J v_s) must stay <= 1', low_open=True),
+    _spec('torque_noise_std', float, 0.0, 'N*m', 0.0, 1.0e3, True,
+          'standard deviation of the Gaussian noise on the spring torque sensor'),
+    _spec('torque_bias', float, 0.0, 'N*m', -1.0e3, 1.0e3, True,
+          'bias of the spring torque sensor'),
+    _spec('torque_quantization', float, 0.0, 'N*m', 0.0, 1.0e3, True,
+          'quantization step of the spring torque sensor (0: none)'),
+    _spec('encoder_resolution', float, 0.0, 'rad', 0.0, 1.0, True,
+          'quantization step of the output encoder (0: none)'),
+    _spec('amplifier_current_limit', float, 1.0e5, 'A', 0.0, 1.0e5, True,
+          'largest current magnitude the amplifier applies', low_open=True),
+    _spec('amplifier_bandwidth_hz', float, 0.0, 'Hz', 0.0, 1.0e6, True,
+          'first-order bandwidth of the current loop (0: applied current = command)'),
+    _spec('measurement_delay_steps', int, 0, '-', 0, 1000, True,
+          'sensors report the values of this many periods ago'),
+)
+
+#: Values of ``environment.torque_profile``.
+TORQUE_PROFILES = ('none', 'step', 'ramp', 'sine', 'chirp', 'mass_drop')
+
+#: Environment at the output, as ``environment.<name>``; by default nothing is applied.
+ENVIRONMENT_TABLE: tuple[ParameterSpec, ...] = (
+    ChoiceSpec('torque_profile', str, 'none', '-', read_only=True,
+               description='external torque profile at the output', choices=TORQUE_PROFILES),
+    _spec('torque_amplitude', float, 0.0, 'N*m', -1.0e4, 1.0e4, True,
+          'amplitude of the step, ramp, sine and chirp profiles (positive along theta_L)'),
+    _spec('torque_start', float, 0.0, 's', 0.0, 1.0e6, True,
+          'time the profile starts (the mass drops)'),
+    _spec('torque_ramp_time', float, 1.0, 's', 0.0, 1.0e6, True,
+          'ramp: time from 0 to the amplitude (0: a step)'),
+    _spec('torque_frequency_hz', float, 1.0, 'Hz', 0.0, 1.0e5, True,
+          'sine: frequency'),
+    _spec('chirp_start_hz', float, 0.1, 'Hz', 0.0, 1.0e5, True,
+          'chirp: frequency at torque_start (linear sweep)'),
+    _spec('chirp_end_hz', float, 10.0, 'Hz', 0.0, 1.0e5, True,
+          'chirp: frequency at torque_start + chirp_duration'),
+    _spec('chirp_duration', float, 10.0, 's', 0.0, 1.0e6, True,
+          'chirp: sweep length; the torque is 0 after it', low_open=True),
+    _spec('drop_mass', float, 1.8, 'kg', 0.0, 1000.0, True,
+          'mass_drop: mass dropped on the lever (Fig. 7: 1.8 kg)'),
+    _spec('drop_arm_length', float, 0.25, 'm', 0.0, 100.0, True,
+          'mass_drop: lever arm, horizontal at theta_L = 0 (Fig. 7: 0.25 m)'),
+    _spec('gravity', float, 9.81, 'm/s^2', 0.0, 100.0, True,
+          'mass_drop: gravitational acceleration'),
+    _spec('hand_enabled', bool, False, '-', read_only=True,
+          description='a hand (spring-damper) pulls the output along a sinusoid (Figs. 8-9)'),
+    _spec('hand_stiffness', float, 1000.0, 'N*m/rad', 0.0, 1.0e6, True,
+          'hand: stiffness K_h between the trajectory and the output'),
+    _spec('hand_damping', float, 10.0, 'N*m*s/rad', 0.0, 1.0e4, True,
+          'hand: damping B_h between the trajectory and the output'),
+    _spec('hand_amplitude', float, 0.3, 'rad', 0.0, 10.0, True,
+          'hand: amplitude of the trajectory theta_h (Fig. 9: +-30 N*m at Kpi = 100 N*m/rad)'),
+    _spec('hand_frequency_hz', float, 0.6, 'Hz', 0.0, 100.0, True,
+          'hand: frequency of the trajectory (Fig. 8: about 0.6 Hz)'),
+    _spec('hand_start', float, 0.0, 's', 0.0, 1.0e6, True,
+          'hand: time it grips the output and starts moving (no torque before)'),
+)
+
+
+def _frozen_validated(instance, table, prefix: str) -> None:
+    values = _validated(table, dataclasses.asdict(instance), prefix)
+    for name, value in values.items():
+        object.__setattr__(instance, name, value)
+
+
+@dataclass(frozen=True)
+class NonIdealities:
+    """Non-idealities of the simulated actuator (:data:`ACTUATOR_TABLE`); defaults are off.
+
+    Attributes
+    ----------
+    motor_coulomb : float >= 0
+        Coulomb friction Fc on the motor shaft [N*m].
+    motor_stribeck : float >= 0
+        Stribeck excess Fs on the motor shaft [N*m]; breakaway torque Fc + Fs.
+    motor_stribeck_velocity : float > 0
+        Stribeck velocity v_st, motor side [rad/s].
+    motor_viscous : float >= 0
+        Viscous friction on the motor shaft on top of b_m [N*m*s/rad].
+    output_coulomb : float >= 0
+        Coulomb friction at the output bearing [N*m].
+    output_viscous : float >= 0
+        Viscous friction at the output bearing on top of b_L [N*m*s/rad].
+    friction_smoothing_velocity : float > 0
+        v_s of the friction sign tanh(w/v_s) [rad/s].
+    torque_noise_std : float >= 0
+        Noise standard deviation of the spring torque sensor [N*m].
+    torque_bias : float
+        Bias of the spring torque sensor [N*m].
+    torque_quantization : float >= 0
+        Quantization step of the spring torque sensor [N*m], 0 for none.
+    encoder_resolution : float >= 0
+        Quantization step of the output encoder [rad], 0 for none.
+    amplifier_current_limit : float > 0
+        Largest applied current magnitude [A].
+    amplifier_bandwidth_hz : float >= 0
+        First-order current-loop bandwidth [Hz], 0 for an ideal amplifier.
+    measurement_delay_steps : int >= 0
+        Sensor delay [periods].
+    """
+
+    motor_coulomb: float = 0.0
+    motor_stribeck: float = 0.0
+    motor_stribeck_velocity: float = 1.0
+    motor_viscous: float = 0.0
+    output_coulomb: float = 0.0
+    output_viscous: float = 0.0
+    friction_smoothing_velocity: float = DEFAULT_SMOOTHING_VELOCITY
+    torque_noise_std: float = 0.0
+    torque_bias: float = 0.0
+    torque_quantization: float = 0.0
+    encoder_resolution: float = 0.0
+    amplifier_current_limit: float = 1.0e5
+    amplifier_bandwidth_hz: float = 0.0
+    measurement_delay_steps: int = 0
+
+    def __post_init__(self):
+        _frozen_validated(self, ACTUATOR_TABLE, 'nonideal.')
+
+    def replace(self, **changes) -> 'NonIdealities':
+        """Return a copy with some fields changed (validated)."""
+        return dataclasses.replace(self, **changes)
+
+
+@dataclass(frozen=True)
+class EnvironmentConfig:
+    """What the environment does at the output (:data:`ENVIRONMENT_TABLE`); default nothing.
+
+    Attributes
+    ----------
+    torque_profile : str
+        One of :data:`TORQUE_PROFILES`.
+    torque_amplitude : float
+        Step, ramp, sine and chirp amplitude [N*m].
+    torque_start : float >= 0
+        Start of the profile, time the mass drops [s].
+    torque_ramp_time : float >= 0
+        Ramp rise time [s].
+    torque_frequency_hz : float >= 0
+        Sine frequency [Hz].
+    chirp_start_hz, chirp_end_hz : float >= 0
+        Chirp frequencies at its start and end [Hz].
+    chirp_duration : float > 0
+        Chirp length [s].
+    drop_mass : float >= 0
+        Dropped mass [kg].
+    drop_arm_length : float >= 0
+        Lever arm of the dropped mass [m].
+    gravity : float >= 0
+        Gravitational acceleration [m/s^2].
+    hand_enabled : bool
+        The hand pulls the output.
+    hand_stiffness : float >= 0
+        Hand stiffness K_h [N*m/rad].
+    hand_damping : float >= 0
+        Hand damping B_h [N*m*s/rad].
+    hand_amplitude : float >= 0
+        Amplitude of the hand trajectory [rad].
+    hand_frequency_hz : float >= 0
+        Frequency of the hand trajectory [Hz].
+    hand_start : float >= 0
+        Time the hand grips and starts moving [s].
+    """
+
+    torque_profile: str = 'none'
+    torque_amplitude: float = 0.0
+    torque_start: float = 0.0
+    torque_ramp_time: float = 1.0
+    torque_frequency_hz: float = 1.0
+    chirp_start_hz: float = 0.1
+    chirp_end_hz: float = 10.0
+    chirp_duration: float = 10.0
+    drop_mass: float = 1.8
+    drop_arm_length: float = 0.25
+    gravity: float = 9.81
+    hand_enabled: bool = False
+    hand_stiffness: float = 1000.0
+    hand_damping: float = 10.0
+    hand_amplitude: float = 0.3
+    hand_frequency_hz: float = 0.6
+    hand_start: float = 0.0
+
+    def __post_init__(self):
+        _frozen_validated(self, ENVIRONMENT_TABLE, 'environment.')
+
+    def replace(self, **changes) -> 'EnvironmentConfig':
+        """Return a copy with some fields changed (validated)."""
+        return dataclasses.replace(self, **changes)
+
+
+def nonidealities_from_mapping(values: Mapping[str, Any],
+                               group: str = 'nonideal') -> NonIdealities:
+    """Build :class:`NonIdealities` from flat ``<group>.<name>`` entries (others ignored).
+
+    Raises
+    ------
+    SeaParameterError
+        If a value is invalid or a name unknown; the message names ``<group>.<name>``, the
+        value and the allowed range.
+    """
+    inside, _ = _split_group(values, group)
+    return NonIdealities(**_validated(ACTUATOR_TABLE, inside, group + '.'))
+
+
+def environment_from_mapping(values: Mapping[str, Any],
+                             group: str = 'environment') -> EnvironmentConfig:
+    """Build :class:`EnvironmentConfig` from flat ``<group>.<name>`` entries (others ignored).
+
+    Raises
+    ------
+    SeaParameterError
+        If a value is invalid or a name unknown; the message names ``<group>.<name>``, the
+        value and the allowed range (or values).
+    """
+    inside, _ = _split_group(values, group)
+    return EnvironmentConfig(**_validated(ENVIRONMENT_TABLE, inside, group + '.'))
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """What the sensors report at one step.
+
+    Attributes
+    ----------
+    time : float
+        Time of the step the sample is reported at [s] (with a delay, the values are older).
+    position : float
+        Output angle theta_L from the encoder [rad].
+    velocity : float
+        Output velocity [rad/s]: backward difference of the quantized angle over one period
+        when the encoder quantizes, else the true velocity.
+    spring_torque : float
+        Spring torque tau_k from the torque sensor [N*m].
+    """
+
+    time: float
+    position: float
+    velocity: float
+    spring_torque: float
+
+
+@dataclass(frozen=True)
+class GroundTruth:
+    """True values at one instant (the fields of the ``PlantGroundTruth`` message).
+
+    Attributes
+    ----------
+    time : float
+        [s].
+    motor_position, motor_velocity : float
+        theta_m [rad] and its rate [rad/s], motor side of the gear.
+    load_position, load_velocity : float
+        theta_L [rad] and its rate [rad/s].
+    spring_torque : float
+        True tau_k = k (theta_m/N - theta_L), eq. (3) [N*m].
+    external_torque : float
+        tau_ext on the load: profile plus hand [N*m].
+    motor_friction_torque : float
+        Friction on the motor shaft, motor side [N*m]: Coulomb, Stribeck and ``motor_viscous``
+        (not the plant's b_m, which is part of the model of eq. 1).
+    output_friction_torque : float
+        Friction at the output bearing [N*m]: Coulomb and ``output_viscous`` (not b_L).
+    applied_current : float
+        Current the amplifier applies [A].
+    """
+
+    time: float
+    motor_position: float
+    motor_velocity: float
+    load_position: float
+    load_velocity: float
+    spring_torque: float
+    external_torque: float
+    motor_friction_torque: float
+    output_friction_torque: float
+    applied_current: float
+
+
+def _quantized(value: float, step: float) -> float:
+    # Round half up rather than Python's round-half-even: a real ADC has no parity rule.
+    return math.floor(value / step + 0.5) * step if step > 0.0 else value
+
+
+def _matrix_rows(plant: SeaPlant) -> tuple:
+    # 4x4 Ad and the three Bd columns used (current, load torque, motor torque) as plain floats:
+    # a sub-step in Python floats is about 5x faster than Ad @ x + Bd @ u on 4-vectors.
+    ad = plant.Ad.tolist()
+    bd = plant.Bd.tolist()
+    return tuple(tuple(ad[row]) + (bd[row][0], bd[row][1], bd[row][2]) for row in range(4))
+
+
+class SimulatedActuator:
+    """The testbed SEA of Fig. 2: plant of eqs. (1)-(2), non-idealities, sensors, environment.
+
+    Parameters
+    ----------
+    plant : PlantParameters
+        Physical parameters of eqs. (1)-(2).
+    period : float > 0
+        Control period [s]; the current command is held over it.
+    substeps : int >= 1
+        Sub-steps per period; friction, hand and gravity are re-evaluated at each.
+    nonideal : NonIdealities
+        Friction, sensor, amplifier and delay non-idealities (default: none).
+    environment : EnvironmentConfig
+        External torque profile and hand (default: nothing at the output).
+    seed : int >= 0
+        Seed of ``numpy.random.default_rng`` for the sensor noise.
+
+    Raises
+    ------
+    SeaParameterError
+        If a configuration is of the wrong type, or a term held over a sub-step is too steep
+        for it (friction ``(Fc + Fs) h / (J v_s) > 1``, hand ``B_h h / J_L > 1``); the message
+        names the parameters and both numbers.
+    ValueError
+        If ``period``, ``substeps`` or ``seed`` is invalid.
+
+    Notes
+    -----
+    State ``[theta_m, omega_m, theta_L, omega_L]`` as in :mod:`sea_core.plant`, starting at
+    rest. A dropped mass lands without velocity of its own: theta_L is kept and omega_L scales
+    by J_L/(J_L + m L^2) (angular momentum of a plastic impact); from then on its gravity
+    torque m g L cos(theta_L) pulls the output (the lever is horizontal at theta_L = 0, and
+    positive theta_L points down). The hand exerts no torque before ``hand_start``.
+
+    With the ideal profile and no environment a step is ``SeaPlant.step`` term by term, in
+    Python floats: equal to rounding (about 1e-12 relative; numpy's matrix product sums in
+    another order), and about 5x faster.
+    """
+
+    def __init__(self, plant: PlantParameters, period: float, substeps: int = 10,
+                 nonideal: NonIdealities = NonIdealities(),
+                 environment: EnvironmentConfig = EnvironmentConfig(), seed: int = 0):
+        if not isinstance(plant, PlantParameters):
+            raise SeaParameterError(f'plant = {plant!r} must be PlantParameters')
+        if not isinstance(nonideal, NonIdealities):
+            raise SeaParameterError(f'nonideal = {nonideal!r} must be NonIdealities')
+        if not isinstance(environment, EnvironmentConfig):
+            raise SeaParameterError(f'environment = {environment!r} must be EnvironmentConfig')
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ValueError(f'seed = {seed!r} must be an integer >= 0')
+        self.plant = plant
+        self.nonideal = nonideal
+        self.environment = environment
+        self.seed = int(seed)
+        ni, env = nonideal, environment
+
+        # The viscous friction is linear: exact in the ZOH matrices, never a stability limit.
+        linear = self._linear_plant(plant, bm=plant.bm + ni.motor_viscous,
+                                    bL=plant.bL + ni.output_viscous)
+        self._sea = SeaPlant(linear, period, substeps)
+        self.period = self._sea.period
+        self.substeps = self._sea.substeps
+        self._h = self.period / self.substeps
+        self._rows = _matrix_rows(self._sea)
+        self._mass_drop = env.torque_profile == 'mass_drop'
+        if self._mass_drop:
+            lever_inertia = env.drop_mass * env.drop_arm_length ** 2
+            dropped = self._linear_plant(linear, JL=linear.JL + lever_inertia)
+            self._rows_dropped = _matrix_rows(SeaPlant(dropped, period, substeps))
+            self._drop_velocity_ratio = plant.JL / (plant.JL + lever_inertia)
+            self._drop_torque = env.drop_mass * env.gravity * env.drop_arm_length
+        self._check_explicit_terms()
+
+        # Friction at the start of a sub-step; viscous parts already in the matrices.
+        self._fc = ni.motor_coulomb
+        self._fs = ni.motor_stribeck
+        self._inv_vst = 1.0 / ni.motor_stribeck_velocity
+        self._inv_vs = 1.0 / ni.friction_smoothing_velocity
+        self._fc_out = ni.output_coulomb
+        self._motor_friction = ni.motor_coulomb > 0.0 or ni.motor_stribeck > 0.0
+        self._output_friction = ni.output_coulomb > 0.0
+
+        self._limit = ni.amplifier_current_limit
+        if ni.amplifier_bandwidth_hz > 0.0:
+            a_h = 2.0 * math.pi * ni.amplifier_bandwidth_hz * self._h
+            # Exact first-order response over a sub-step, and its mean over the sub-step,
+            # which is the current the (held-input) plant gets: the charge is exact.
+            self._amp_decay = math.exp(-a_h)
+            self._amp_mean = -math.expm1(-a_h) / a_h
+        else:
+            self._amp_decay = None
+            self._amp_mean = None
+
+        # Tolerance on time thresholds: k * period is not exactly the decimal start time.
+        self._eps = 1e-6 * self._h
+        self._profile = self._profile_function(env)
+        self._hand = env.hand_enabled
+        self._hand_from = env.hand_start - self._eps
+        self._hand_law = (env.hand_stiffness, env.hand_damping, env.hand_amplitude,
+                          2.0 * math.pi * env.hand_frequency_hz, env.hand_start)
+        self._environment_active = (self._profile is not None or self._mass_drop
+                                    or self._hand)
+        self.reset()
+
+    @staticmethod
+    def _linear_plant(plant: PlantParameters, **changes) -> PlantParameters:
+        try:
+            return plant.replace(**changes)
+        except SeaParameterError as error:
+            # e.g. plant.bm + nonideal.motor_viscous beyond plant.bm's range.
+            raise SeaParameterError(
+                f'plant with the non-ideal viscous friction or dropped mass added: {error}') \
+                from None
+
+    def _check_explicit_terms(self) -> None:
+        ni, h, vs = self.nonideal, self._h, self.nonideal.friction_smoothing_velocity
+        checks = (
+            ('nonideal.motor_coulomb + nonideal.motor_stribeck',
+             ni.motor_coulomb + ni.motor_stribeck, self.plant.Jm, 'Jm'),
+            ('nonideal.output_coulomb', ni.output_coulomb, self.plant.JL, 'JL'),
+        )
+        for names, force, inertia, inertia_name in checks:
+            ratio = force * h / (inertia * vs)
+            if ratio > 1.0:
+                raise SeaParameterError(
+                    f'nonideal.friction_smoothing_velocity = {vs:g} rad/s is too small for '
+                    f'{names} = {force:g} N*m at the sub-step h = {h:g} s: '
+                    f'F h / ({inertia_name} v_s) = {ratio:.3g} must be <= 1 (else the friction '
+                    f'reverses the shaft within a sub-step and chatters); use '
+                    f'friction_smoothing_velocity >= {force * h / inertia:.3g} rad/s or more '
+                    f'substeps')
+        env = self.environment
+        if env.hand_enabled:
+            # Same bound for the hand's damping, held over a sub-step like friction. Its
+            # stiffness, held too, adds a negative damping of only K_h h / 2 (0.01 N*m*s/rad
+            # at K_h = 1000 N*m/rad and h = 20 us).
+            ratio = env.hand_damping * h / self.plant.JL
+            if ratio > 1.0:
+                raise SeaParameterError(
+                    f'environment.hand_damping = {env.hand_damping:g} N*m*s/rad is too large '
+                    f'for the sub-step h = {h:g} s: B_h h / JL = {ratio:.3g} must be <= 1; use '
+                    f'hand_damping <= {self.plant.JL / h:g} N*m*s/rad or more substeps')
+
+    def _profile_function(self, env: EnvironmentConfig):
+        kind, amp, start, eps = env.torque_profile, env.torque_amplitude, env.torque_start, \
+            self._eps
+        if kind in ('none', 'mass_drop') or amp == 0.0:
+            return None
+        if kind == 'step':
+            return lambda t: amp if t >= start - eps else 0.0
+        if kind == 'ramp':
+            rise = env.torque_ramp_time
+            if rise == 0.0:
+                return lambda t: amp if t >= start - eps else 0.0
+            return lambda t: amp * min(1.0, (t - start) / rise) if t > start else 0.0
+        if kind == 'sine':
+            w = 2.0 * math.pi * env.torque_frequency_hz
+            return lambda t: amp * math.sin(w * (t - start)) if t > start else 0.0
+        # chirp: linear sweep, phase 2 pi (f0 tau + (f1 - f0) tau^2 / (2 D)), 0 outside it.
+        f0, duration = env.chirp_start_hz, env.chirp_duration
+        rate = (env.chirp_end_hz - f0) / duration
+
+        def chirp(t):
+            tau = t - start
+            if tau <= 0.0 or tau > duration + eps:
+                return 0.0
+            return amp * math.sin(2.0 * math.pi * (f0 * tau + 0.5 * rate * tau * tau))
+        return chirp
+
+    # -- state ---------------------------------------------------------------------------------
+
+    @property
+    def time(self) -> float:
+        """Present simulation time [s], ``step_index * period``."""
+        return self._time
+
+    @property
+    def step_index(self) -> int:
+        """Number of steps taken since the start (or the last reset)."""
+        return self._step_index
+
+    def reset(self) -> None:
+        """Back to t = 0 at rest, the sensor history at rest, the noise sequence restarted."""
+        self._step_index = 0
+        self._time = 0.0
+        self._x = (0.0, 0.0, 0.0, 0.0)
+        self._applied = 0.0
+        self._rng = np.random.default_rng(self.seed)
+        self._noise = None
+        self._noise_next = 0
+        self._dropped = False
+        self._active_rows = self._rows
+        self._maybe_drop(0.0)
+        ni = self.nonideal
+        # Before t = 0 the sensors read the rest state: the bias, quantized, and no noise.
+        rest = (0.0, 0.0, _quantized(ni.torque_bias, ni.torque_quantization))
+        self._history = collections.deque([rest] * ni.measurement_delay_steps,
+                                          maxlen=ni.measurement_delay_steps + 1)
+        self._last_angle = 0.0
+        self._sample()
+
+    def _maybe_drop(self, t: float) -> None:
+        if self._mass_drop and not self._dropped and t >= self.environment.torque_start - \
+                self._eps:
+            self._dropped = True
+            self._active_rows = self._rows_dropped
+            x0, x1, x2, x3 = self._x
+            self._x = (x0, x1, x2, x3 * self._drop_velocity_ratio)
+
+    def _gaussian(self) -> float:
+        # Blocks of draws: one rng call per 1024 steps instead of one per step.
+        if self._noise is None or self._noise_next == len(self._noise):
+            self._noise = self._rng.standard_normal(1024).tolist()
+            self._noise_next = 0
+        value = self._noise[self._noise_next]
+        self._noise_next += 1
+        return value
+
+    def _sample(self) -> None:
+        # Sensors at the present time: drawn once per step, so measurement() is repeatable.
+        ni, p = self.nonideal, self.plant
+        x0, _, x2, x3 = self._x
+        tau = p.k * (x0 / p.N - x2) + ni.torque_bias
+        if ni.torque_noise_std > 0.0:
+            tau += ni.torque_noise_std * self._gaussian()
+        tau = _quantized(tau, ni.torque_quantization)
+        if ni.encoder_resolution > 0.0:
+            angle = _quantized(x2, ni.encoder_resolution)
+            velocity = (angle - self._last_angle) / self.period
+            self._last_angle = angle
+        else:
+            angle, velocity = x2, x3
+        self._history.append((angle, velocity, tau))
+        self._measurement = None
+
+    # -- inputs and outputs -------------------------------------------------------------------
+
+    def _external(self, t: float, theta: float, omega: float) -> float:
+        tau = 0.0
+        if self._profile is not None:
+            tau = self._profile(t)
+        if self._dropped:
+            tau += self._drop_torque * math.cos(theta)
+        if self._hand and t >= self._hand_from:
+            stiffness, damping, amplitude, w, start = self._hand_law
+            phase = w * (t - start)
+            theta_h = amplitude * math.sin(phase)
+            omega_h = amplitude * w * math.cos(phase)
+            tau += stiffness * (theta_h - theta) + damping * (omega_h - omega)
+        return tau
+
+    def external_torque(self) -> float:
+        """tau_ext applied at the present time [N*m]: profile plus hand."""
+        if not self._environment_active:
+            return 0.0
+        return self._external(self._time, self._x[2], self._x[3])
+
+    def measurement(self) -> Measurement:
+        """Sensor readings at the present time (the values of ``measurement_delay_steps`` ago).
+
+        Returns
+        -------
+        Measurement
+            Stamped with the present time; the same object until the next :meth:`step`.
+        """
+        if self._measurement is None:
+            self._measurement = Measurement(self._time, *self._history[0])
+        return self._measurement
+
+    def ground_truth(self) -> GroundTruth:
+        """True state and torques at the present time."""
+        ni, p = self.nonideal, self.plant
+        x0, x1, x2, x3 = self._x
+        motor_friction = -ni.motor_viscous * x1
+        if self._motor_friction:
+            motor_friction += self._motor_coulomb_stribeck(x1)
+        output_friction = -ni.output_viscous * x3 - self._fc_out * math.tanh(x3 * self._inv_vs)
+        return GroundTruth(
+            time=self._time, motor_position=x0, motor_velocity=x1, load_position=x2,
+            load_velocity=x3, spring_torque=p.k * (x0 / p.N - x2),
+            external_torque=self.external_torque(), motor_friction_torque=motor_friction,
+            output_friction_torque=output_friction, applied_current=self._applied)
+
+    def _motor_coulomb_stribeck(self, w: float) -> float:
+        return -(self._fc + self._fs * math.exp(-(w * self._inv_vst) ** 2)) * \
+            math.tanh(w * self._inv_vs)
+
+    def step(self, current_command: float) -> None:
+        """Hold ``current_command`` over one period (zero-order hold) and advance.
+
+        Parameters
+        ----------
+        current_command : float
+            Motor current command [A]; the amplifier limits and filters it.
+
+        Raises
+        ------
+        ValueError
+            If the command is not finite (the node must hold a safe command instead).
+        """
+        command = float(current_command)
+        if not math.isfinite(command):
+            raise ValueError(f'current_command = {current_command!r} A must be finite')
+        limit = self._limit
+        command = limit if command > limit else -limit if command < -limit else command
+
+        x0, x1, x2, x3 = self._x
+        applied = self._applied
+        decay, mean = self._amp_decay, self._amp_mean
+        motor_friction, output_friction = self._motor_friction, self._output_friction
+        environment, mass_drop = self._environment_active, self._mass_drop
+        fc, fs, inv_vst, inv_vs, fc_out = (self._fc, self._fs, self._inv_vst, self._inv_vs,
+                                           self._fc_out)
+        h, t0 = self._h, self._time
+        tanh, exp = math.tanh, math.exp
+        ((a00, a01, a02, a03, b00, b01, b02), (a10, a11, a12, a13, b10, b11, b12),
+         (a20, a21, a22, a23, b20, b21, b22), (a30, a31, a32, a33, b30, b31, b32)) = \
+            self._active_rows
+        if not (motor_friction or output_friction or environment or decay is not None):
+            # Nothing varies within the period: Ad x + Bd[:, 0] i per sub-step, as SeaPlant.
+            for _ in range(self.substeps):
+                x0, x1, x2, x3 = (a00 * x0 + a01 * x1 + a02 * x2 + a03 * x3 + b00 * command,
+                                  a10 * x0 + a11 * x1 + a12 * x2 + a13 * x3 + b10 * command,
+                                  a20 * x0 + a21 * x1 + a22 * x2 + a23 * x3 + b20 * command,
+                                  a30 * x0 + a31 * x1 + a32 * x2 + a33 * x3 + b30 * command)
+            self._finish_step((x0, x1, x2, x3), command)
+            return
+        for j in range(self.substeps):
+            t = t0 + j * h
+            if mass_drop and not self._dropped:
+                self._x = (x0, x1, x2, x3)
+                self._maybe_drop(t)
+                if self._dropped:
+                    x0, x1, x2, x3 = self._x
+                    ((a00, a01, a02, a03, b00, b01, b02), (a10, a11, a12, a13, b10, b11, b12),
+                     (a20, a21, a22, a23, b20, b21, b22), (a30, a31, a32, a33, b30, b31, b32)) \
+                        = self._active_rows
+            if decay is None:
+                current = command
+            else:
+                current = command + (applied - command) * mean
+                applied = command + (applied - command) * decay
+            tau_m = 0.0
+            if motor_friction:
+                tau_m = -(fc + fs * exp(-(x1 * inv_vst) ** 2)) * tanh(x1 * inv_vs)
+            tau_l = 0.0
+            if output_friction:
+                tau_l = -fc_out * tanh(x3 * inv_vs)
+            if environment:
+                tau_l += self._external(t, x2, x3)
+            x0, x1, x2, x3 = (
+                a00 * x0 + a01 * x1 + a02 * x2 + a03 * x3 + b00 * current + b01 * tau_l
+                + b02 * tau_m,
+                a10 * x0 + a11 * x1 + a12 * x2 + a13 * x3 + b10 * current + b11 * tau_l
+                + b12 * tau_m,
+                a20 * x0 + a21 * x1 + a22 * x2 + a23 * x3 + b20 * current + b21 * tau_l
+                + b22 * tau_m,
+                a30 * x0 + a31 * x1 + a32 * x2 + a33 * x3 + b30 * current + b31 * tau_l
+                + b32 * tau_m)
+        self._finish_step((x0, x1, x2, x3), command if decay is None else applied)
+
+    def _finish_step(self, x: tuple, applied: float) -> None:
+        self._x = x
+        self._applied = applied
+        self._step_index += 1
+        self._time = self._step_index * self.period
+        self._maybe_drop(self._time)
+        self._sample()

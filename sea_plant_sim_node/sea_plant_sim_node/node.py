@@ -1,0 +1,247 @@
+"""sea_plant_sim_node: the simulated SEA hardware (the paper's single-axis testbed, Fig. 2).
+
+A thin adapter around :class:`sea_core.actuator.SimulatedActuator` (eqs. 1-2 with the
+non-idealities and the environment at the output). Each step it publishes the output joint
+as ``joint_states`` (position, velocity, and the spring torque as effort), the spring torque,
+the external torque and the private ground truth, all stamped with the step's time; then it
+holds the motor current command over the step (zero-order hold).
+
+Two time modes:
+
+- ``lockstep``: the simulator owns time. It publishes ``/clock``, and each step waits for the
+  command stamped with that step's time, so the same inputs and seed give the same run on a
+  busy machine as on an idle one. Until a first command comes it re-sends step 0 (waiting for
+  a controller); afterwards a command that does not come within ``command_timeout`` lets the
+  step proceed with the last command, counted, so a dead controller never hangs it.
+- ``realtime``: steps on the wall clock at ``rate_hz``; a command that has not answered the
+  previous step when the next one is due is counted late and the last one is kept.
+"""
+
+from __future__ import annotations
+
+import time
+
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Header
+
+from sea_core.actuator import (ACTUATOR_TABLE, ENVIRONMENT_TABLE, SimulatedActuator,
+                               environment_from_mapping, nonidealities_from_mapping)
+from sea_core.params import PLANT_TABLE, ParameterSpec, plant_from_mapping
+from sea_msgs.msg import MotorCurrentCommand, PlantGroundTruth, SpringTorque
+from sea_ros_common import diagnostics, interfaces as io
+from sea_ros_common.parameters import ParameterBinding, TextSpec, table_specs
+from sea_ros_common.runner import run_node
+
+__all__ = ['SeaPlantSimNode', 'NODE_TABLE', 'main']
+
+#: Parameters of the simulator's plumbing (the physics are sea_core's tables).
+NODE_TABLE = (
+    TextSpec('joint_name', 'sea_joint', 'name of the output joint in joint_states'),
+    TextSpec('time_mode', 'lockstep', 'lockstep: the simulator owns time and waits for each '
+             'command; realtime: steps on the wall clock', choices=('lockstep', 'realtime')),
+    ParameterSpec('rate_hz', float, 5000.0, 'Hz', 10.0, 100000.0, True,
+                  'step rate; the controller ticks once per step'),
+    ParameterSpec('substeps', int, 10, '-', 1, 1000, True,
+                  'integration sub-steps per step (friction and the hand are evaluated at each)'),
+    ParameterSpec('seed', int, 0, '-', 0, 2 ** 31 - 1, True, 'seed of the sensor noise'),
+    ParameterSpec('command_timeout', float, 0.5, 's', 1e-4, 60.0, False,
+                  'lockstep: wait this long for a step\'s command before going on with the last'),
+    ParameterSpec('start_retry', float, 0.1, 's', 1e-3, 10.0, True,
+                  'lockstep: re-send step 0 this often until a controller answers'),
+    ParameterSpec('wait_for_subscribers', int, 1, '-', 1, 1000, True,
+                  'lockstep: start once this many subscribers are matched on joint_states '
+                  '(the controller, plus a recorder or a test that must see step 0)'),
+    ParameterSpec('duration', float, 0.0, 's', 0.0, 1.0e6, True,
+                  'simulated time after which the node ends by itself; 0 runs until stopped'),
+    ParameterSpec('diagnostics_period', float, 1.0, 's', 0.05, 60.0, True,
+                  'period of the /diagnostics status'),
+)
+
+
+class SeaPlantSimNode(Node):
+    """The simulator node; see the module docstring."""
+
+    def __init__(self, **kwargs):
+        super().__init__('sea_plant_sim_node', **kwargs)
+        specs = {**table_specs(PLANT_TABLE, 'plant.'), **table_specs(ACTUATOR_TABLE, 'nonideal.'),
+                 **table_specs(ENVIRONMENT_TABLE, 'environment.'), **table_specs(NODE_TABLE)}
+        self._params = ParameterBinding(self, specs, apply=self._apply_parameters)
+        values = self._params.values()
+        self._joint_name = values['joint_name']
+        self._lockstep = values['time_mode'] == 'lockstep'
+        self._period = 1.0 / values['rate_hz']
+        self._steps_total = (round(values['duration'] / self._period)
+                             if values['duration'] > 0.0 else None)
+        self._command_timeout = values['command_timeout']
+        self._wait_for_subscribers = values['wait_for_subscribers']
+        self._actuator = SimulatedActuator(
+            plant_from_mapping(values), self._period, values['substeps'],
+            nonideal=nonidealities_from_mapping(values),
+            environment=environment_from_mapping(values), seed=values['seed'])
+        self.finished = False
+        self._current = 0.0
+        self._awaiting = None          # stamp key of the published step awaiting its command
+        self._answered = False         # lockstep: some command ever answered
+        self._started = False          # realtime: step 0 published
+        self._late = 0
+        self._steps = 0
+        self._steps_at_report = 0
+        self._report_time = time.monotonic()
+
+        self._joint_pub = self.create_publisher(JointState, io.JOINT_STATES, io.LOOP_QOS)
+        self._torque_pub = self.create_publisher(SpringTorque, io.SPRING_TORQUE, io.LOOP_QOS)
+        self._external_pub = self.create_publisher(WrenchStamped, io.EXTERNAL_TORQUE,
+                                                   io.LOOP_QOS)
+        self._truth_pub = self.create_publisher(PlantGroundTruth, io.GROUND_TRUTH, io.LOOP_QOS)
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, io.DIAGNOSTICS, 10)
+        self._command_sub = self.create_subscription(
+            MotorCurrentCommand, io.MOTOR_CURRENT_COMMAND, self._on_command, io.LOOP_QOS)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        if self._lockstep:
+            self._clock_pub = self.create_publisher(ClockMsg, io.CLOCK, io.CLOCK_QOS)
+            self._timeout_timer = self.create_timer(values['start_retry'], self._on_timeout,
+                                                    clock=steady)
+        else:
+            self._step_timer = self.create_timer(self._period, self._on_realtime_step,
+                                                 clock=steady)
+        self.create_timer(values['diagnostics_period'], self._publish_diagnostics, clock=steady)
+        self.get_logger().info(
+            f'simulating joint {self._joint_name!r} at {values["rate_hz"]:g} Hz, '
+            f'{values["time_mode"]}, {values["substeps"]} sub-steps, seed {values["seed"]}')
+
+    def _apply_parameters(self, values: dict) -> None:
+        self._command_timeout = values['command_timeout']
+
+    # -- publishing a step --------------------------------------------------------------------
+
+    def _stamp(self):
+        if self._lockstep:
+            nanoseconds = round(self._actuator.step_index * self._period * 1e9)
+        else:
+            nanoseconds = self.get_clock().now().nanoseconds
+        return nanoseconds
+
+    def _publish_step(self) -> None:
+        nanoseconds = self._stamp()
+        stamp = _time_msg(nanoseconds)
+        header = Header(stamp=stamp, frame_id=self._joint_name)
+        if self._lockstep:
+            self._clock_pub.publish(ClockMsg(clock=stamp))
+        sample = self._actuator.measurement()
+        self._joint_pub.publish(JointState(
+            header=header, name=[self._joint_name], position=[sample.position],
+            velocity=[sample.velocity], effort=[sample.spring_torque]))
+        self._torque_pub.publish(SpringTorque(header=header, torque=sample.spring_torque))
+        truth = self._actuator.ground_truth()
+        wrench = WrenchStamped(header=header)
+        wrench.wrench.torque.z = truth.external_torque
+        self._external_pub.publish(wrench)
+        self._truth_pub.publish(PlantGroundTruth(
+            header=header, motor_position=truth.motor_position,
+            motor_velocity=truth.motor_velocity, load_position=truth.load_position,
+            load_velocity=truth.load_velocity, spring_torque=truth.spring_torque,
+            external_torque=truth.external_torque,
+            motor_friction_torque=truth.motor_friction_torque,
+            output_friction_torque=truth.output_friction_torque,
+            applied_current=truth.applied_current))
+        self._awaiting = nanoseconds
+
+    def _advance(self) -> None:
+        self._actuator.step(self._current)
+        self._steps += 1
+        if self._steps_total is not None and self._actuator.step_index >= self._steps_total:
+            self.finished = True
+            self._awaiting = None
+            self.get_logger().info(f'{self._actuator.time:g} s simulated in {self._steps} '
+                                   f'steps, {self._late} late commands: done')
+            return
+        self._publish_step()
+
+    # -- lockstep -----------------------------------------------------------------------------
+
+    def _controller_present(self) -> bool:
+        return (self._command_sub.get_publisher_count() > 0
+                and self._joint_pub.get_subscription_count() >= self._wait_for_subscribers
+                and self._torque_pub.get_subscription_count() > 0)
+
+    def _on_command(self, msg: MotorCurrentCommand) -> None:
+        key = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if self._lockstep:
+            if self.finished or key != self._awaiting:
+                return      # an answer to a step already taken (after a timeout)
+            self._current = msg.current
+            if not self._answered:
+                self._answered = True
+                self._timeout_timer.timer_period_ns = int(self._command_timeout * 1e9)
+            self._timeout_timer.reset()
+            self._advance()
+        else:
+            self._current = msg.current
+            if key == self._awaiting:
+                self._awaiting = None      # answered in time
+
+    def _on_timeout(self) -> None:
+        if self.finished:
+            self._timeout_timer.cancel()
+            return
+        if not self._answered:
+            # Waiting for a controller: (re-)send step 0 once one is there.
+            if self._controller_present():
+                self._publish_step()
+            return
+        self._late += 1
+        self._advance()
+
+    # -- realtime -----------------------------------------------------------------------------
+
+    def _on_realtime_step(self) -> None:
+        if self.finished:
+            self._step_timer.cancel()
+            return
+        if not self._started:
+            self._started = True
+            self._publish_step()
+            return
+        if self._awaiting is not None:
+            self._late += 1                # the previous step was not answered in time
+        self._advance()
+
+    # -- diagnostics and stop -----------------------------------------------------------------
+
+    def _publish_diagnostics(self) -> None:
+        now = time.monotonic()
+        rate = (self._steps - self._steps_at_report) / max(now - self._report_time, 1e-9)
+        self._steps_at_report, self._report_time = self._steps, now
+        level = diagnostics.WARN if self._late else diagnostics.OK
+        self._diagnostics_pub.publish(diagnostics.status_array(
+            self.get_clock().now().to_msg(), f'{self.get_fully_qualified_name()}: '
+            f'{self._joint_name}', self._joint_name, level,
+            'waiting for a controller' if self._lockstep and not self._answered else 'running',
+            {'steps_per_second': f'{rate:.1f}', 'steps': self._steps,
+             'sim_time': f'{self._actuator.time:.4f}', 'late_commands': self._late,
+             'time_mode': 'lockstep' if self._lockstep else 'realtime'}))
+
+    @property
+    def counters(self) -> dict:
+        """Step and late-command counters (for tests and the benchmark)."""
+        return {'steps': self._steps, 'late_commands': self._late,
+                'sim_time': self._actuator.time}
+
+
+def _time_msg(nanoseconds: int) -> Time:
+    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
+
+
+def main(args=None) -> int:
+    """Entry point of ``ros2 run sea_plant_sim_node sea_plant_sim_node``."""
+    return run_node(SeaPlantSimNode, 'sea_plant_sim_node', args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,39 @@
+"""Topic names and QoS profiles of the SEA stack, in one place for both nodes.
+
+Names are relative (no leading ``/``), so ``-r __ns:=/left_hip`` moves all of them; only
+``/clock`` and ``/diagnostics`` are absolute, as ROS defines them.
+
+QoS: every topic of the control loop is reliable, keep-last. In lockstep a lost command or
+measurement would stall a step until the timeout. A reliable keep-last writer still drops
+what a slow reader has not acknowledged once its history is full, so the depth (100 samples,
+20 ms at 5 kHz) is what lets a recorder or a test on a busy 2-core machine keep every sample.
+"""
+
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+
+__all__ = ['JOINT_STATES', 'SPRING_TORQUE', 'MOTOR_CURRENT_COMMAND', 'CONTROLLER_STATE',
+           'IMPEDANCE_REFERENCE', 'EXTERNAL_TORQUE', 'GROUND_TRUTH', 'CLOCK', 'DIAGNOSTICS',
+           'LOOP_QOS', 'REFERENCE_QOS', 'CLOCK_QOS']
+
+JOINT_STATES = 'joint_states'                 # sensor_msgs/JointState
+SPRING_TORQUE = 'spring_torque'               # sea_msgs/SpringTorque
+MOTOR_CURRENT_COMMAND = 'motor_current_command'  # sea_msgs/MotorCurrentCommand
+CONTROLLER_STATE = 'controller_state'         # sea_msgs/ControllerState
+IMPEDANCE_REFERENCE = 'impedance_reference'   # sea_msgs/ImpedanceReference
+EXTERNAL_TORQUE = 'external_torque'           # geometry_msgs/WrenchStamped, torque.z
+GROUND_TRUTH = '~/ground_truth'               # sea_msgs/PlantGroundTruth (private)
+CLOCK = '/clock'                              # rosgraph_msgs/Clock
+DIAGNOSTICS = '/diagnostics'                  # diagnostic_msgs/DiagnosticArray
+
+#: Measurements, commands, per-tick state.
+LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+#: References are few and each matters: kept for late joiners.
+REFERENCE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                           reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: /clock: reliable so both rclpy's best-effort time source and a reliable recorder match.
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)

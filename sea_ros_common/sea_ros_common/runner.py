@@ -1,0 +1,73 @@
+"""``main()`` of a SEA node: init, spin, and a clean stop on Ctrl-C or SIGTERM.
+
+rclpy's own signal handler shuts the context down before ``finally`` runs, and a node can then
+no longer publish its last, safe command. So the nodes install their own SIGINT/SIGTERM
+handlers, which only ask the spin loop to end; the node's ``stop()`` then still publishes
+(zero current), and the process exits 0 without a traceback.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+from typing import Callable
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+from sea_core.params import SeaParameterError
+
+__all__ = ['run_node']
+
+
+def run_node(factory: Callable[[], Node], program: str, args=None) -> int:
+    """Build the node with ``factory`` and spin it until a signal or shutdown.
+
+    Parameters
+    ----------
+    factory : callable
+        Returns the node; may raise ``SeaParameterError`` for bad startup parameters.
+    program : str
+        Name used in the one-line error message.
+    args : list of str, optional
+        Command-line arguments (``--ros-args ...``); ``sys.argv`` when None.
+
+    Returns
+    -------
+    int
+        0 after a clean stop, 2 when the parameters were refused at startup.
+    """
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = {'requested': False}
+
+    def request_stop(signum, frame):   # noqa: ARG001 - signal handler signature
+        stop['requested'] = True
+
+    previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    node = None
+    try:
+        try:
+            node = factory()
+        except SeaParameterError as error:
+            print(f'{program}: error: {error}', file=sys.stderr)
+            return 2
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        # A node may end by itself (the simulator after its duration): ``node.finished``.
+        while not stop['requested'] and rclpy.ok() and not getattr(node, 'finished', False):
+            # Short timeout so a signal is seen promptly even when nothing arrives.
+            executor.spin_once(timeout_sec=0.05)
+        return 0
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return 0
+    finally:
+        if node is not None:
+            stop_node = getattr(node, 'stop', None)
+            if stop_node is not None and rclpy.ok():
+                stop_node()
+            node.destroy_node()
+        rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
