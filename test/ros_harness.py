@@ -95,7 +95,7 @@ class NodeProcess:
         self.stop()
 
 
-class TestNode:
+class ClientNode:
     """An rclpy node of the test process, spun in a background thread."""
 
     def __init__(self, name='sea_test_client'):
@@ -143,7 +143,7 @@ def wait_for(condition, timeout: float, what: str, period=0.01):
 class Parameters:
     """Blocking wrapper of rclpy's AsyncParameterClient (the services ros2 param calls)."""
 
-    def __init__(self, test_node: TestNode, remote: str):
+    def __init__(self, test_node: ClientNode, remote: str):
         self.client = AsyncParameterClient(test_node.node, remote)
         if not self.client.wait_for_services(timeout_sec=30.0):
             raise AssertionError(f'parameter services of {remote} did not appear')
@@ -178,8 +178,8 @@ class Parameters:
 
 
 @contextlib.contextmanager
-def test_node():
-    node = TestNode()
+def client_node():
+    node = ClientNode()
     try:
         yield node
     finally:

@@ -12,7 +12,7 @@ import pytest
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from ros_harness import CONFIG, NodeProcess, Parameters, test_node, wait_for
+from ros_harness import CONFIG, NodeProcess, Parameters, client_node, wait_for
 from sea_core.model import ClosedLoopModel
 from sea_core.params import ControllerConfig, PlantParameters
 from sea_msgs.msg import ImpedanceReference, MotorCurrentCommand
@@ -55,7 +55,7 @@ def lockstep_run(tmp_path, tag, duration, controller_args=(), sim_args=(), refer
                       ['--params-file', CONFIG, '-p', f'duration:={duration}',
                        '-p', 'wait_for_subscribers:=2', *sim_args],
                       tmp_path, tag=f'{tag}_sim')
-    with test_node() as tn, controller:
+    with client_node() as tn, controller:
         states = tn.collect(JointState, io.JOINT_STATES, KEEP_ALL)
         reference_pub = tn.node.create_publisher(ImpedanceReference, io.IMPEDANCE_REFERENCE,
                                                  io.REFERENCE_QOS)
@@ -229,7 +229,7 @@ def test_controller_refuses_bad_startup_parameters(tmp_path):
 
 def test_sigterm_ends_cleanly_with_zero_current(tmp_path):
     commands = []
-    with test_node() as tn:
+    with client_node() as tn:
         commands = tn.collect(MotorCurrentCommand, io.MOTOR_CURRENT_COMMAND, KEEP_ALL)
         with NodeProcess('sea_control_node', 'sea_control_node', ['--params-file', CONFIG],
                          tmp_path) as controller:

@@ -27,17 +27,18 @@ from std_msgs.msg import Header
 from sea_core.controller import DobImpedanceController
 from sea_core.model import ClosedLoopModel, discrete_stability
 from sea_core.params import (CONTROLLER_TABLE, PLANT_TABLE, ParameterSpec, SeaParameterError,
-                             controller_from_mapping)
+                             TextSpec, controller_from_mapping)
 from sea_msgs.msg import ControllerState, ImpedanceReference, MotorCurrentCommand, SpringTorque
 from sea_ros_common import diagnostics, interfaces as io
-from sea_ros_common.parameters import ParameterBinding, TextSpec, table_specs
-from sea_ros_common.runner import run_node
+from sea_ros_common.parameters import ParameterBinding, table_specs
+from sea_ros_common.runner import EXECUTOR_SPEC, run_node
 
 __all__ = ['SeaControlNode', 'NODE_TABLE', 'main']
 
 #: Parameters of the node's plumbing (the control law's are sea_core's CONTROLLER_TABLE).
 NODE_TABLE = (
-    TextSpec('joint_name', 'sea_joint', 'name of the output joint in joint_states'),
+    TextSpec('joint_name', str, 'sea_joint', '-', read_only=True,
+             description='name of the output joint in joint_states'),
     ParameterSpec('sensor_timeout', float, 0.1, 's', 1e-3, 10.0, False,
                   'no valid measurement for this long sends zero current'),
     ParameterSpec('pair_timeout', float, 0.02, 's', 1e-5, 1.0, False,
@@ -46,6 +47,7 @@ NODE_TABLE = (
                   'sample arriving first ends the wait at once'),
     ParameterSpec('diagnostics_period', float, 1.0, 's', 0.05, 60.0, True,
                   'period of the /diagnostics status'),
+    EXECUTOR_SPEC,
 )
 
 

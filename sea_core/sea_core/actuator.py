@@ -43,12 +43,11 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .params import (ParameterSpec, PlantParameters, SeaParameterError, _split_group,
-                     _validated)
+from .params import (ChoiceSpec, ParameterSpec, PlantParameters, SeaParameterError,
+                     _split_group, _validated)
 from .plant import SeaPlant
 
 __all__ = [
-    'ChoiceSpec',
     'ACTUATOR_TABLE',
     'ENVIRONMENT_TABLE',
     'TORQUE_PROFILES',
@@ -60,38 +59,6 @@ __all__ = [
     'GroundTruth',
     'SimulatedActuator',
 ]
-
-
-@dataclass(frozen=True)
-class ChoiceSpec(ParameterSpec):
-    """A string parameter with a fixed set of values (a row of the parameter table).
-
-    Same fields as :class:`~sea_core.params.ParameterSpec` (``type`` is ``str``, ``low`` and
-    ``high`` are unused) plus ``choices``, the allowed values.
-    """
-
-    choices: tuple[str, ...] = ()
-
-    def __post_init__(self):
-        if self.type is not str or self.default not in self.choices:
-            raise ValueError(f'ChoiceSpec {self.name}: default {self.default!r} must be a str '
-                             f'in {self.choices!r}')
-
-    def range_text(self) -> str:
-        """The allowed values, e.g. ``"one of 'none', 'step'"``."""
-        return 'one of ' + ', '.join(repr(choice) for choice in self.choices)
-
-    def validate(self, value: Any) -> str:
-        """Return ``value`` if it is one of the choices, else raise.
-
-        Raises
-        ------
-        SeaParameterError
-            If the value is not a str or not one of the choices; the message lists them.
-        """
-        if not isinstance(value, str) or value not in self.choices:
-            raise SeaParameterError(f'{self.name} = {value!r} must be {self.range_text()}')
-        return value
 
 
 def _spec(*args, **kwargs) -> ParameterSpec:

@@ -23,6 +23,8 @@ import yaml
 __all__ = [
     'SeaParameterError',
     'ParameterSpec',
+    'ChoiceSpec',
+    'TextSpec',
     'PLANT_TABLE',
     'CONTROLLER_TABLE',
     'PlantParameters',
@@ -105,6 +107,53 @@ class ParameterSpec:
             raise SeaParameterError(
                 f'{self.name} = {value!r} is out of range {self.range_text()}')
         return int(number) if self.type is int else number
+
+
+@dataclass(frozen=True)
+class ChoiceSpec(ParameterSpec):
+    """A string parameter with a fixed set of values (a row of the parameter table).
+
+    Same fields as :class:`~sea_core.params.ParameterSpec` (``type`` is ``str``, ``low`` and
+    ``high`` are unused) plus ``choices``, the allowed values.
+    """
+
+    choices: tuple[str, ...] = ()
+
+    def __post_init__(self):
+        if self.type is not str or self.default not in self.choices:
+            raise ValueError(f'ChoiceSpec {self.name}: default {self.default!r} must be a str '
+                             f'in {self.choices!r}')
+
+    def range_text(self) -> str:
+        """The allowed values, e.g. ``"one of 'none', 'step'"``."""
+        return 'one of ' + ', '.join(repr(choice) for choice in self.choices)
+
+    def validate(self, value: Any) -> str:
+        """Return ``value`` if it is one of the choices, else raise.
+
+        Raises
+        ------
+        SeaParameterError
+            If the value is not a str or not one of the choices; the message lists them.
+        """
+        if not isinstance(value, str) or value not in self.choices:
+            raise SeaParameterError(f'{self.name} = {value!r} must be {self.range_text()}')
+        return value
+
+
+@dataclass(frozen=True)
+class TextSpec(ParameterSpec):
+    """A free string parameter (a joint name): ``type`` is ``str``, any non-empty value."""
+
+    def range_text(self) -> str:
+        """What the value may be."""
+        return 'a non-empty string'
+
+    def validate(self, value: Any) -> str:
+        """Return ``value`` if it is a non-empty string, else raise SeaParameterError."""
+        if not isinstance(value, str) or not value.strip():
+            raise SeaParameterError(f'{self.name} = {value!r} must be {self.range_text()}')
+        return value
 
 
 def _spec(*args, **kwargs) -> ParameterSpec:

@@ -32,19 +32,22 @@ from std_msgs.msg import Header
 
 from sea_core.actuator import (ACTUATOR_TABLE, ENVIRONMENT_TABLE, SimulatedActuator,
                                environment_from_mapping, nonidealities_from_mapping)
-from sea_core.params import PLANT_TABLE, ParameterSpec, plant_from_mapping
+from sea_core.params import (PLANT_TABLE, ChoiceSpec, ParameterSpec, TextSpec,
+                             plant_from_mapping)
 from sea_msgs.msg import MotorCurrentCommand, PlantGroundTruth, SpringTorque
 from sea_ros_common import diagnostics, interfaces as io
-from sea_ros_common.parameters import ParameterBinding, TextSpec, table_specs
-from sea_ros_common.runner import run_node
+from sea_ros_common.parameters import ParameterBinding, table_specs
+from sea_ros_common.runner import EXECUTOR_SPEC, run_node
 
 __all__ = ['SeaPlantSimNode', 'NODE_TABLE', 'main']
 
 #: Parameters of the simulator's plumbing (the physics are sea_core's tables).
 NODE_TABLE = (
-    TextSpec('joint_name', 'sea_joint', 'name of the output joint in joint_states'),
-    TextSpec('time_mode', 'lockstep', 'lockstep: the simulator owns time and waits for each '
-             'command; realtime: steps on the wall clock', choices=('lockstep', 'realtime')),
+    TextSpec('joint_name', str, 'sea_joint', '-', read_only=True,
+             description='name of the output joint in joint_states'),
+    ChoiceSpec('time_mode', str, 'lockstep', '-', read_only=True,
+               description='lockstep: the simulator owns time and waits for each command; '
+               'realtime: steps on the wall clock', choices=('lockstep', 'realtime')),
     ParameterSpec('rate_hz', float, 5000.0, 'Hz', 10.0, 100000.0, True,
                   'step rate; the controller ticks once per step'),
     ParameterSpec('substeps', int, 10, '-', 1, 1000, True,
@@ -61,6 +64,7 @@ NODE_TABLE = (
                   'simulated time after which the node ends by itself; 0 runs until stopped'),
     ParameterSpec('diagnostics_period', float, 1.0, 's', 0.05, 60.0, True,
                   'period of the /diagnostics status'),
+    EXECUTOR_SPEC,
 )
 
 

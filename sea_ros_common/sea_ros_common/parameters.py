@@ -31,8 +31,7 @@ from rclpy.parameter import Parameter
 
 from sea_core.params import SeaParameterError
 
-__all__ = ['ParameterBinding', 'descriptor_for', 'StartupParameterError', 'table_specs',
-           'TextSpec']
+__all__ = ['ParameterBinding', 'descriptor_for', 'StartupParameterError', 'table_specs']
 
 _ROS_TYPES = {
     float: ParameterType.PARAMETER_DOUBLE,
@@ -198,37 +197,3 @@ class ParameterBinding:
 def table_specs(table: Iterable, prefix: str = '') -> dict[str, Any]:
     """``{prefix + row.name: row}`` for a table."""
     return {prefix + spec.name: spec for spec in table}
-
-
-class TextSpec:
-    """A string parameter row for node plumbing (a joint name, a mode).
-
-    Parameters
-    ----------
-    name, default, description : str
-    read_only : bool
-    choices : tuple of str, optional
-        The allowed values; any non-empty string when omitted.
-    """
-
-    type = str
-    unit = '-'
-
-    def __init__(self, name: str, default: str, description: str, read_only: bool = True,
-                 choices: tuple[str, ...] | None = None):
-        self.name, self.default, self.description = name, default, description
-        self.read_only = read_only
-        if choices is not None:
-            self.choices = tuple(choices)
-
-    def range_text(self) -> str:
-        """The allowed values, for messages and descriptors."""
-        choices = getattr(self, 'choices', None)
-        return 'one of ' + ', '.join(choices) if choices else 'a non-empty string'
-
-    def validate(self, value: Any) -> str:
-        """Return ``value`` if allowed, else raise SeaParameterError naming the choices."""
-        choices = getattr(self, 'choices', None)
-        if not isinstance(value, str) or not value.strip() or (choices and value not in choices):
-            raise SeaParameterError(f'{self.name} = {value!r} must be {self.range_text()}')
-        return value

@@ -17,9 +17,25 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from sea_core.params import SeaParameterError
+from sea_core.params import ChoiceSpec, SeaParameterError
 
-__all__ = ['run_node']
+__all__ = ['run_node', 'EXECUTOR_SPEC']
+
+#: Table row both nodes declare: which rclpy executor spins them.
+EXECUTOR_SPEC = ChoiceSpec(
+    'executor', str, 'events', '-', read_only=True,
+    description='rclpy executor: events (rclpy.experimental.EventsExecutor, about twice the '
+    'lockstep rate here) or single_threaded (rclpy\'s SingleThreadedExecutor)',
+    choices=('events', 'single_threaded'))
+
+
+def _executor(node: Node):
+    kind = (node.get_parameter(EXECUTOR_SPEC.name).value
+            if node.has_parameter(EXECUTOR_SPEC.name) else 'single_threaded')
+    if kind == 'events':
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor()
+    return SingleThreadedExecutor()
 
 
 def run_node(factory: Callable[[], Node], program: str, args=None) -> int:
@@ -53,7 +69,7 @@ def run_node(factory: Callable[[], Node], program: str, args=None) -> int:
         except SeaParameterError as error:
             print(f'{program}: error: {error}', file=sys.stderr)
             return 2
-        executor = SingleThreadedExecutor()
+        executor = _executor(node)
         executor.add_node(node)
         # A node may end by itself (the simulator after its duration): ``node.finished``.
         while not stop['requested'] and rclpy.ok() and not getattr(node, 'finished', False):
