@@ -12,7 +12,9 @@ import pytest
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from ros_harness import CONFIG, NodeProcess, Parameters, client_node, wait_for
+from ros_harness import CONFIG
+from sea_bringup.client import Parameters, client_node, wait_for
+from sea_bringup.processes import NodeProcess
 from sea_core.model import ClosedLoopModel
 from sea_core.params import ControllerConfig, PlantParameters
 from sea_msgs.msg import ImpedanceReference, MotorCurrentCommand

@@ -46,7 +46,8 @@ EXPECTED_FIELDS = {
     ],
 }
 
-PACKAGES = ['sea_msgs', 'sea_core', 'sea_ros_common', 'sea_control_node', 'sea_plant_sim_node']
+PACKAGES = ['sea_msgs', 'sea_core', 'sea_ros_common', 'sea_control_node', 'sea_plant_sim_node',
+            'sea_bringup']
 
 
 def _message_class(name):

@@ -1,0 +1,85 @@
+"""Node processes started the way ``ros2 run`` starts them, and ended by their id.
+
+Executables are found as ``ros2 run <package> <executable>`` finds them: the package's prefix
+from the ament index, then ``lib/<package>/<executable>``. A process is always ended by its
+own id (SIGINT, then SIGKILL if it hangs), also when the caller fails.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+
+from ament_index_python.packages import get_package_prefix
+
+__all__ = ['executable', 'NodeProcess']
+
+
+def executable(package: str, name: str) -> str:
+    """Path of ``name`` in ``package``, as ``ros2 run`` resolves it."""
+    path = os.path.join(get_package_prefix(package), 'lib', package, name)
+    if not os.access(path, os.X_OK):
+        raise FileNotFoundError(f'no executable {name!r} in package {package!r}: {path}')
+    return path
+
+
+class NodeProcess:
+    """A node started as its own process; use as a context manager.
+
+    Parameters
+    ----------
+    package, name : str
+        Package and executable.
+    ros_args : list of str
+        Arguments after ``--ros-args`` (``--params-file``, ``-p``, ``-r``).
+    log_dir : path-like
+        Folder for the process's stdout/stderr.
+    """
+
+    def __init__(self, package: str, name: str, ros_args=(), log_dir='.', tag=None):
+        self.command = [executable(package, name), '--ros-args', *ros_args]
+        tag = tag or name
+        self.stdout_path = os.path.join(log_dir, f'{tag}.stdout')
+        self.stderr_path = os.path.join(log_dir, f'{tag}.stderr')
+        self.process = None
+
+    def start(self) -> 'NodeProcess':
+        self._stdout = open(self.stdout_path, 'wb')
+        self._stderr = open(self.stderr_path, 'wb')
+        self.process = subprocess.Popen(self.command, stdout=self._stdout, stderr=self._stderr,
+                                        stdin=subprocess.DEVNULL, env=os.environ.copy())
+        return self
+
+    def stop(self, sig=signal.SIGINT, timeout=15.0) -> int:
+        """End the process (by its id) and return its exit code."""
+        if self.process is None:
+            return 0
+        if self.process.poll() is None:
+            self.process.send_signal(sig)
+            try:
+                self.process.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait()
+        self._stdout.close()
+        self._stderr.close()
+        return self.process.returncode
+
+    def kill(self) -> None:
+        """SIGKILL, as a crash would."""
+        self.process.kill()
+        self.process.wait()
+
+    def wait(self, timeout: float) -> int:
+        return self.process.wait(timeout)
+
+    def output(self) -> str:
+        with open(self.stdout_path, 'rb') as out, open(self.stderr_path, 'rb') as err:
+            return (out.read() + err.read()).decode(errors='replace')
+
+    def __enter__(self):
+        return self.start()
+
+    def __exit__(self, *exc):
+        self.stop()
