@@ -17,6 +17,9 @@ setup(
     description='Brings the SEA stack up without ros2 launch: node processes, a client node, the lockstep demo and the benchmark.',
     license='Apache-2.0',
     entry_points={
-        'console_scripts': [],
+        'console_scripts': [
+            'sea_demo = sea_bringup.demo:main',
+            'sea_bench = sea_bringup.bench:main',
+        ],
     },
 )

@@ -164,6 +164,7 @@ class SeaPlantSimNode(Node):
             self._awaiting = None
             self.get_logger().info(f'{self._actuator.time:g} s simulated in {self._steps} '
                                    f'steps, {self._late} late commands: done')
+            self._publish_diagnostics()     # the final counts, for whoever ran it
             return
         self._publish_step()
 

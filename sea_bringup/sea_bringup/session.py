@@ -1,0 +1,135 @@
+"""A lockstep run of the two nodes, driven as a user would drive it.
+
+:class:`LockstepSession` starts ``sea_control_node`` and a lockstep ``sea_plant_sim_node`` as
+separate processes with ``--params-file`` and ``-p`` arguments, subscribes to the joint state,
+publishes impedance references stamped with the sim time they apply from, and reaches the
+controller's parameter services, then waits for the simulator to end at its ``duration``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from sea_msgs.msg import ImpedanceReference
+from sea_ros_common import interfaces as io
+
+from .client import ClientNode, Parameters, wait_for
+from .processes import NodeProcess
+
+__all__ = ['LockstepSession', 'KEEP_ALL', 'stamp_seconds']
+
+#: What a recorder asks for: every sample, none dropped by the reader.
+KEEP_ALL = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def stamp_seconds(stamp) -> float:
+    """builtin_interfaces/Time as seconds."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+class LockstepSession:
+    """Controller + lockstep simulator + a client node; use as a context manager.
+
+    Parameters
+    ----------
+    params_file : str
+        ROS parameter file for both nodes.
+    duration : float > 0
+        Simulated time [s] after which the simulator ends by itself.
+    log_dir : str
+        Folder for the processes' output.
+    controller_args, sim_args : sequence of str
+        Extra ``--ros-args`` arguments (``-p name:=value``, ``-r ...``).
+    tag : str
+        Prefix of the log files.
+    """
+
+    def __init__(self, params_file: str, duration: float, log_dir: str, controller_args=(),
+                 sim_args=(), tag: str = 'run'):
+        self.duration = duration
+        self.controller = NodeProcess('sea_control_node', 'sea_control_node',
+                                      ['--params-file', params_file, *controller_args], log_dir,
+                                      tag=f'{tag}_controller')
+        # The client subscribes to joint_states too: the simulator waits for both readers so
+        # that step 0 is seen by everyone.
+        self.sim = NodeProcess('sea_plant_sim_node', 'sea_plant_sim_node',
+                               ['--params-file', params_file, '-p', f'duration:={duration}',
+                                '-p', 'wait_for_subscribers:=2', *sim_args], log_dir,
+                               tag=f'{tag}_sim')
+        self.client = None
+        self.states = []
+        self.codes = {}
+
+    def __enter__(self) -> 'LockstepSession':
+        try:
+            self.controller.start()
+            self.client = ClientNode()
+            self.states = self.client.collect(JointState, io.JOINT_STATES, KEEP_ALL)
+            self._reference_pub = self.client.node.create_publisher(
+                ImpedanceReference, io.IMPEDANCE_REFERENCE, io.REFERENCE_QOS)
+            wait_for(lambda: self._reference_pub.get_subscription_count() > 0, 60.0,
+                     'the controller to subscribe to impedance_reference')
+            self.parameters = Parameters(self.client, '/sea_control_node')
+        except BaseException:
+            self.__exit__(None, None, None)
+            raise
+        return self
+
+    def start_simulator(self) -> None:
+        """Start the simulator (after the references known in advance are published)."""
+        self.sim.start()
+
+    def publish_reference(self, at: float, position: float, velocity: float = 0.0,
+                          feedforward_torque: float = 0.0) -> None:
+        """A reference that applies from sim time ``at`` [s] on (0: at once)."""
+        msg = ImpedanceReference(position=float(position), velocity=float(velocity),
+                                 feedforward_torque=float(feedforward_torque))
+        msg.header.stamp.sec = int(at)
+        msg.header.stamp.nanosec = int(round((at - int(at)) * 1e9))
+        self._reference_pub.publish(msg)
+
+    def sim_time(self) -> float:
+        """Stamp of the newest joint state received [s] (0 before the first)."""
+        with self.client.lock:
+            return stamp_seconds(self.states[-1].header.stamp) if self.states else 0.0
+
+    def wait_until(self, sim_time: float, timeout: float = 600.0) -> None:
+        """Block until the simulation has passed ``sim_time`` [s]."""
+        wait_for(lambda: self.sim_time() >= sim_time, timeout, f'sim time {sim_time:g} s',
+                 period=0.002)
+
+    def wait_done(self, timeout: float = 600.0) -> dict:
+        """Wait for the simulator to end, then stop the controller; return the exit codes."""
+        self.codes['sim'] = self.sim.wait(timeout)
+        steps = int(round(self.duration * self._rate()))
+        wait_for(lambda: len(self.states) >= steps, 10.0, f'{steps} joint states')
+        self.codes['controller'] = self.controller.stop()
+        return self.codes
+
+    def _rate(self) -> float:
+        with self.client.lock:
+            if len(self.states) < 2:
+                return 5000.0
+            dt = stamp_seconds(self.states[1].header.stamp) - stamp_seconds(
+                self.states[0].header.stamp)
+        return 1.0 / dt
+
+    def samples(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(time [s], theta_L [rad], tau_k [N*m])`` of every joint state received."""
+        with self.client.lock:
+            states = list(self.states)
+        time = np.array([stamp_seconds(m.header.stamp) for m in states])
+        return (time, np.array([m.position[0] for m in states]),
+                np.array([m.effort[0] for m in states]))
+
+    def output(self) -> str:
+        """Both processes' output (for error messages)."""
+        return self.controller.output() + self.sim.output()
+
+    def __exit__(self, *exc) -> None:
+        self.sim.stop()
+        self.controller.stop()
+        if self.client is not None:
+            self.client.close()
