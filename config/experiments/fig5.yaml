@@ -1,0 +1,23 @@
+# The paper's Fig. 5 as a recorded run: a 0.05 rad reference step with Kpi = 100 N*m/rad,
+# Kdi = 7.36 N*m*s/rad on the ideal plant, three times in one lockstep run: without the DOB,
+# with it (switched on through the parameter service), and without it at Kpt = 5 A/(N*m)
+# (Kdt raised to 0.0355 A*s/(N*m) to keep the torque loop's damping ratio, 0.969).
+# The paper's simulation is linear, so the current limit is lifted (see the README).
+experiment:
+  name: fig5
+  title: "Fig. 5: 0.05 rad reference steps on the ideal plant"
+  params_file: ../valkyrie_hip.yaml   # relative to this file
+  duration: 4.5                       # [s] sim time
+  seed: 1
+  controller:                         # -p overrides at start
+    Kpi: 100.0
+    Kdi: 7.36
+    dob_enabled: false
+    current_limit: 100000.0
+  simulator: {}
+  events:                             # in sim time [s]
+    - {at: 0.1, reference: 0.05, label: "no DOB"}
+    - {at: 1.3, set: {dob_enabled: true}}
+    - {at: 1.6, reference: 0.0, label: "DOB"}
+    - {at: 2.8, set: {dob_enabled: false, Kpt: 5.0, Kdt: 0.0355}}
+    - {at: 3.1, reference: 0.05, label: "no DOB, Kpt = 5"}

@@ -1,0 +1,204 @@
+"""Experiments as declarative files (``config/experiments/*.yaml``): load and validate.
+
+An experiment file holds one map ``experiment:`` with
+
+- ``name`` (str), ``title`` (str), ``params_file`` (path, relative to the file: the base
+  parameters of both nodes), ``duration`` [s] of sim time, ``seed`` (int);
+- ``controller`` and ``simulator``: parameter overrides at start (``-p name:=value``);
+- ``events``: in sim time, each ``{at: t, reference: theta [rad]}`` (or a map with
+  ``position``, ``velocity``, ``feedforward_torque``), or ``{at: t, set: {name: value}}`` (a
+  parameter change through the controller's parameter service, as ``ros2 param set`` does),
+  with an optional ``label`` naming the segment that starts there.
+
+Nothing about an experiment is hard-coded in Python: the runner only plays the file.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from typing import Any
+
+import yaml
+
+from sea_core.params import SeaParameterError
+
+__all__ = ['ExperimentError', 'Event', 'Experiment', 'load_experiment', 'ros_arguments']
+
+
+class ExperimentError(SeaParameterError):
+    """An experiment file is missing, malformed or inconsistent (one line, names the key)."""
+
+
+@dataclass(frozen=True)
+class Event:
+    """One scheduled action.
+
+    Attributes
+    ----------
+    at : float >= 0
+        Sim time [s].
+    reference : tuple of float or None
+        ``(position [rad], velocity [rad/s], feedforward_torque [N*m])`` from ``at`` on.
+    parameters : dict or None
+        Controller parameters to set at ``at``.
+    label : str or None
+        Name of the segment that starts here.
+    """
+
+    at: float
+    reference: tuple[float, float, float] | None = None
+    parameters: dict[str, Any] | None = None
+    label: str | None = None
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """A validated experiment file (see the module docstring)."""
+
+    name: str
+    title: str
+    path: str
+    params_file: str
+    duration: float
+    seed: int
+    controller: dict[str, Any] = field(default_factory=dict)
+    simulator: dict[str, Any] = field(default_factory=dict)
+    events: tuple[Event, ...] = ()
+
+    @property
+    def references(self) -> list[Event]:
+        """Reference events, in time order."""
+        return [e for e in self.events if e.reference is not None]
+
+    @property
+    def parameter_changes(self) -> list[Event]:
+        """Parameter events, in time order."""
+        return [e for e in self.events if e.parameters is not None]
+
+
+_KEYS = {'name', 'title', 'params_file', 'duration', 'seed', 'controller', 'simulator',
+         'events'}
+_EVENT_KEYS = {'at', 'reference', 'set', 'label'}
+_REFERENCE_KEYS = ('position', 'velocity', 'feedforward_torque')
+
+
+def _number(where: str, value, low=-math.inf, high=math.inf) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+            or not low <= value <= high:
+        raise ExperimentError(f'{where} = {value!r} must be a finite number in [{low:g}, {high:g}]')
+    return float(value)
+
+
+def _overrides(where: str, value) -> dict[str, Any]:
+    if value is None:
+        return {}
+    if not isinstance(value, dict) or not all(isinstance(k, str) for k in value):
+        raise ExperimentError(f'{where} must map parameter names to values')
+    for name, item in value.items():
+        if isinstance(item, (dict, list)) or item is None:
+            raise ExperimentError(f'{where}.{name} = {item!r} must be a single value')
+    return dict(value)
+
+
+def _event(where: str, raw, duration: float) -> Event:
+    if not isinstance(raw, dict):
+        raise ExperimentError(f'{where} must be a map with "at" and "reference" or "set"')
+    unknown = sorted(set(raw) - _EVENT_KEYS)
+    if unknown:
+        raise ExperimentError(f'{where}: unknown key(s) {", ".join(unknown)}; '
+                              f'allowed: {", ".join(sorted(_EVENT_KEYS))}')
+    if 'at' not in raw:
+        raise ExperimentError(f'{where} has no "at" (sim time [s])')
+    at = _number(f'{where}.at', raw['at'], 0.0, duration)
+    if ('reference' in raw) == ('set' in raw):
+        raise ExperimentError(f'{where} must have exactly one of "reference" and "set"')
+    label = raw.get('label')
+    if label is not None and not isinstance(label, str):
+        raise ExperimentError(f'{where}.label = {label!r} must be a string')
+    if 'set' in raw:
+        parameters = _overrides(f'{where}.set', raw['set'])
+        if not parameters:
+            raise ExperimentError(f'{where}.set is empty')
+        return Event(at=at, parameters=parameters, label=label)
+    reference = raw['reference']
+    if isinstance(reference, dict):
+        unknown = sorted(set(reference) - set(_REFERENCE_KEYS))
+        if unknown:
+            raise ExperimentError(f'{where}.reference: unknown key(s) {", ".join(unknown)}; '
+                                  f'allowed: {", ".join(_REFERENCE_KEYS)}')
+        values = tuple(_number(f'{where}.reference.{key}', reference.get(key, 0.0))
+                       for key in _REFERENCE_KEYS)
+    else:
+        values = (_number(f'{where}.reference', reference), 0.0, 0.0)
+    return Event(at=at, reference=values, label=label)
+
+
+def load_experiment(path: str) -> Experiment:
+    """Read and validate an experiment file.
+
+    Raises
+    ------
+    ExperimentError
+        One line naming the file, the key and what is wrong.
+    """
+    try:
+        with open(path, encoding='utf-8') as stream:
+            document = yaml.safe_load(stream)
+    except FileNotFoundError:
+        raise ExperimentError(f'experiment file {path!r} does not exist') from None
+    except OSError as error:
+        raise ExperimentError(f'experiment file {path!r} cannot be read: {error.strerror}') \
+            from None
+    except yaml.YAMLError as error:
+        first = str(error).splitlines()[0] if str(error) else 'invalid YAML'
+        raise ExperimentError(f'experiment file {path!r} is not valid YAML: {first}') from None
+    if not isinstance(document, dict) or not isinstance(document.get('experiment'), dict):
+        raise ExperimentError(f'experiment file {path!r} must hold a map "experiment:"')
+    raw = document['experiment']
+    where = f'{os.path.basename(path)}: experiment'
+    unknown = sorted(set(raw) - _KEYS)
+    if unknown:
+        raise ExperimentError(f'{where}: unknown key(s) {", ".join(unknown)}; '
+                              f'allowed: {", ".join(sorted(_KEYS))}')
+    for key in ('name', 'params_file', 'duration', 'events'):
+        if key not in raw:
+            raise ExperimentError(f'{where} has no "{key}"')
+    name = raw['name']
+    if not isinstance(name, str) or not name.replace('_', '').isalnum():
+        raise ExperimentError(f'{where}.name = {name!r} must be letters, digits and _')
+    params_file = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(path)),
+                                                str(raw['params_file'])))
+    if not os.path.isfile(params_file):
+        raise ExperimentError(f'{where}.params_file: {params_file!r} does not exist')
+    duration = _number(f'{where}.duration', raw['duration'], 1e-3, 1e5)
+    seed = raw.get('seed', 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2 ** 31:
+        raise ExperimentError(f'{where}.seed = {seed!r} must be an integer in [0, 2^31)')
+    if not isinstance(raw['events'], list) or not raw['events']:
+        raise ExperimentError(f'{where}.events must be a non-empty list')
+    events = tuple(sorted((_event(f'{where}.events[{n}]', item, duration)
+                           for n, item in enumerate(raw['events'])), key=lambda e: e.at))
+    return Experiment(name=name, title=str(raw.get('title', name)), path=os.path.abspath(path),
+                      params_file=params_file, duration=duration, seed=seed,
+                      controller=_overrides(f'{where}.controller', raw.get('controller')),
+                      simulator=_overrides(f'{where}.simulator', raw.get('simulator')),
+                      events=events)
+
+
+def ros_arguments(overrides: dict[str, Any]) -> list[str]:
+    """``-p name:=value`` arguments for ``--ros-args`` (YAML-typed values, as rcl reads them)."""
+    args = []
+    for name, value in overrides.items():
+        if isinstance(value, bool):
+            text = str(value).lower()
+        elif isinstance(value, float):
+            text = repr(value)
+            mantissa = text.split('e')[0]
+            if 'e' in text and '.' not in mantissa:   # 1e-05 reads as a string in YAML 1.1
+                text = text.replace('e', '.0e', 1)
+        else:
+            text = str(value)
+        args += ['-p', f'{name}:={text}']
+    return args

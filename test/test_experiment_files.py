@@ -1,0 +1,68 @@
+"""Experiment files: every shipped one loads; malformed ones get one-line errors."""
+
+import glob
+import os
+
+import pytest
+
+from ros_harness import ROOT
+from sea_bringup.experiment import ExperimentError, load_experiment, ros_arguments
+
+SHIPPED = sorted(glob.glob(os.path.join(ROOT, 'config', 'experiments', '*.yaml')))
+
+
+@pytest.mark.parametrize('path', SHIPPED, ids=os.path.basename)
+def test_shipped_experiments_load(path):
+    experiment = load_experiment(path)
+    assert experiment.name == os.path.splitext(os.path.basename(path))[0]
+    assert os.path.isfile(experiment.params_file)
+    assert all(0.0 <= e.at <= experiment.duration for e in experiment.events)
+    assert experiment.references
+
+
+def test_fig5_file_is_the_papers_study():
+    experiment = load_experiment(os.path.join(ROOT, 'config', 'experiments', 'fig5.yaml'))
+    assert [e.label for e in experiment.references] == ['no DOB', 'DOB', 'no DOB, Kpt = 5']
+    assert [abs(e.reference[0]) for e in experiment.references] == [0.05, 0.0, 0.05]
+    assert experiment.parameter_changes[0].parameters == {'dob_enabled': True}
+
+
+GOOD = """experiment:
+  name: t
+  params_file: {params}
+  duration: 1.0
+  events:
+    - {{at: 0.1, reference: 0.05}}
+"""
+
+
+@pytest.mark.parametrize('edit, match', [
+    (lambda t: t.replace('name: t', 'name: "a b"'), r"experiment.name = 'a b' must be"),
+    (lambda t: t.replace('duration: 1.0', 'duration: -1'), r'experiment.duration = -1 must be'),
+    (lambda t: t.replace('duration: 1.0', 'duration: 1.0\n  colour: red'),
+     r'unknown key\(s\) colour'),
+    (lambda t: t.replace('at: 0.1', 'at: 2.0'), r'events\[0\].at = 2.0 must be'),
+    (lambda t: t.replace('reference: 0.05', 'reference: .nan'), r'events\[0\].reference = nan'),
+    (lambda t: t.replace('reference: 0.05', 'set: {}'), r'events\[0\].set is empty'),
+    (lambda t: t.replace('{at: 0.1, reference: 0.05}', '{at: 0.1}'), 'exactly one of'),
+    (lambda t: t.replace('reference: 0.05', 'reference: {pos: 1}'), r'unknown key\(s\) pos'),
+    (lambda t: t.replace('params_file: ', 'params_file: missing/'), 'does not exist'),
+    (lambda t: 'experiment: [1, 2]\n', 'must hold a map "experiment:"'),
+    (lambda t: 'experiment: {name: [\n', 'is not valid YAML'),
+])
+def test_bad_experiment_files(tmp_path, edit, match):
+    path = tmp_path / 't.yaml'
+    path.write_text(edit(GOOD.format(params=os.path.join(ROOT, 'config', 'valkyrie_hip.yaml'))))
+    with pytest.raises(ExperimentError, match=match) as info:
+        load_experiment(str(path))
+    assert '\n' not in str(info.value)
+
+
+def test_missing_experiment_file(tmp_path):
+    with pytest.raises(ExperimentError, match="experiment file '.*nope.yaml' does not exist"):
+        load_experiment(str(tmp_path / 'nope.yaml'))
+
+
+def test_ros_arguments_are_typed_as_rcl_reads_them():
+    assert ros_arguments({'Kpi': 100.0, 'dob_enabled': False, 'seed': 3, 'x': 1e-05}) == [
+        '-p', 'Kpi:=100.0', '-p', 'dob_enabled:=false', '-p', 'seed:=3', '-p', 'x:=1.0e-05']
