@@ -20,6 +20,7 @@ setup(
         'console_scripts': [
             'sea_demo = sea_bringup.demo:main',
             'sea_bench = sea_bringup.bench:main',
+            'sea_experiment = sea_bringup.experiment:main',
         ],
     },
 )

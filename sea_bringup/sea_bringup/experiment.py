@@ -24,7 +24,8 @@ import yaml
 
 from sea_core.params import SeaParameterError
 
-__all__ = ['ExperimentError', 'Event', 'Experiment', 'load_experiment', 'ros_arguments']
+__all__ = ['ExperimentError', 'Event', 'Experiment', 'load_experiment', 'ros_arguments',
+           'run_experiment', 'main']
 
 
 class ExperimentError(SeaParameterError):
@@ -202,3 +203,110 @@ def ros_arguments(overrides: dict[str, Any]) -> list[str]:
             text = str(value)
         args += ['-p', f'{name}:={text}']
     return args
+
+
+def run_experiment(experiment: Experiment, run_dir: str, record: bool = True,
+                   log=print) -> dict:
+    """Play an experiment in lockstep: both nodes, the recorder, the events; as a user would.
+
+    References are published ahead, stamped with the sim time they apply from; parameter
+    changes go through the controller's parameter service once the simulation has reached
+    their time (the tick they take effect at is in the bag's ``/parameter_events``).
+
+    Parameters
+    ----------
+    experiment : Experiment
+    run_dir : str
+        Existing folder; the bag goes to ``<run_dir>/bag`` and the node logs to ``<run_dir>``.
+    record : bool
+        Start ``sea_record`` beside the nodes.
+
+    Returns
+    -------
+    dict
+        ``bag`` (folder or None), ``applied`` (list of (planned, actual sim time [s], values)),
+        ``codes`` (exit codes of every process).
+    """
+    from .processes import NodeProcess
+    from .session import LockstepSession
+
+    sim_args = ros_arguments({'seed': experiment.seed, **experiment.simulator})
+    if record:
+        # The recorder is a third joint_states reader that must see step 0.
+        sim_args += ['-p', 'wait_for_subscribers:=3']
+    bag = os.path.join(run_dir, 'bag') if record else None
+    recorder = NodeProcess('sea_bag', 'sea_record',
+                           ['-p', f'output:={bag}', '-p', 'use_sim_time:=true'], run_dir,
+                           tag='recorder') if record else None
+    applied, codes = [], {}
+    with LockstepSession(experiment.params_file, experiment.duration, run_dir,
+                         controller_args=ros_arguments(experiment.controller),
+                         sim_args=sim_args, tag=experiment.name) as run:
+        try:
+            for event in experiment.references:
+                run.publish_reference(event.at, *event.reference)
+            if recorder is not None:
+                recorder.start()
+            run.start_simulator()
+            run.wait_until(0.0, timeout=120.0)
+            log(f'{experiment.name}: running {experiment.duration:g} s of sim time')
+            for event in experiment.events:
+                run.wait_until(event.at)
+                if event.parameters is not None:
+                    now = run.sim_time()
+                    results = run.parameters.set(**event.parameters)
+                    refused = [f'{name}: {r.reason}' for name, r in
+                               zip(event.parameters, results) if not r.successful]
+                    if refused:
+                        raise RuntimeError(f'parameter change at {event.at:g} s refused: '
+                                           + '; '.join(refused))
+                    applied.append((event.at, now, dict(event.parameters)))
+                    log(f'  t = {now:6.3f} s: set {event.parameters}')
+                else:
+                    log(f'  t = {event.at:6.3f} s: reference {event.reference[0]:g} rad'
+                        + (f'  ({event.label})' if event.label else ''))
+            codes.update(run.wait_done())
+        finally:
+            if recorder is not None:
+                codes['recorder'] = recorder.stop()
+    if any(codes.values()):
+        raise RuntimeError(f'exit codes {codes}; logs in {run_dir}')
+    return {'bag': bag, 'applied': applied, 'codes': codes}
+
+
+def main(argv=None) -> int:
+    """Command line of ``sea_experiment``."""
+    import argparse
+    import datetime
+    import sys
+
+    parser = argparse.ArgumentParser(
+        prog='sea_experiment',
+        description='Run an experiment file in lockstep and record it to a rosbag2 (MCAP) bag.')
+    parser.add_argument('experiment', help='experiment file, e.g. config/experiments/fig5.yaml')
+    parser.add_argument('--output-dir', default='bags',
+                        help='folder in which the run folder <name>_<time> is created '
+                             '(default: %(default)s)')
+    parser.add_argument('--no-record', action='store_true', help='run without the recorder')
+    args = parser.parse_args(argv)
+    try:
+        experiment = load_experiment(args.experiment)
+    except ExperimentError as error:
+        print(f'sea_experiment: error: {error}', file=sys.stderr)
+        return 2
+    stamp = datetime.datetime.now().strftime('%Y%m%d_%H%M%S')
+    run_dir = os.path.join(args.output_dir, f'{experiment.name}_{stamp}')
+    try:
+        os.makedirs(run_dir, exist_ok=False)
+    except OSError as error:
+        print(f'sea_experiment: error: cannot create {run_dir!r}: {error.strerror}',
+              file=sys.stderr)
+        return 2
+    try:
+        result = run_experiment(experiment, run_dir, record=not args.no_record)
+    except (RuntimeError, AssertionError, SeaParameterError) as error:
+        print(f'sea_experiment: error: {error}', file=sys.stderr)
+        return 1
+    print(f'{experiment.name}: done; ' + (f'bag in {result["bag"]}' if result['bag']
+                                          else f'logs in {run_dir}'))
+    return 0
