@@ -5,6 +5,8 @@ The processes are found as ``ros2 run`` finds them, configured with ``--params-f
 """
 
 import math
+import signal
+import time
 
 import control
 import numpy as np
@@ -17,7 +19,7 @@ from sea_bringup.client import Parameters, client_node, wait_for
 from sea_bringup.processes import NodeProcess
 from sea_core.model import ClosedLoopModel
 from sea_core.params import ControllerConfig, PlantParameters
-from sea_msgs.msg import ImpedanceReference, MotorCurrentCommand
+from sea_msgs.msg import ImpedanceReference, MotorCurrentCommand, SpringTorque
 from sea_ros_common import interfaces as io
 
 STEP = 0.05          # [rad]
@@ -229,19 +231,52 @@ def test_controller_refuses_bad_startup_parameters(tmp_path):
                      '= 15708 rad/s (the Nyquist frequency)']
 
 
+def answer_one_sample(tn, commands, position=0.01, torque=1.0, timeout=30.0):
+    """Act as the sensor until the controller answers: publish one joint state + spring torque
+    pair (stamp 1 s) again and again until a command stamped with it arrives, and return it.
+
+    An answer is the only proof that the controller's command writer has matched the test's
+    reader: the test seeing the controller's publisher (its own side of discovery) does not
+    mean the controller has seen the test's subscription yet, and a command published before
+    that reaches no one. Re-sending the same stamp is safe: the controller ticks a sample once
+    and answers a repeat with the same command.
+    """
+    joint_pub = tn.node.create_publisher(JointState, io.JOINT_STATES, io.LOOP_QOS)
+    torque_pub = tn.node.create_publisher(SpringTorque, io.SPRING_TORQUE, io.LOOP_QOS)
+    joint = JointState(name=['sea_joint'], position=[position], velocity=[0.0], effort=[torque])
+    joint.header.stamp.sec = 1
+    spring = SpringTorque(torque=torque)
+    spring.header.stamp.sec = 1
+
+    def answered():
+        with tn.lock:
+            return [c for c in commands if c.header.stamp.sec == 1 and c.header.stamp.nanosec == 0]
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        joint_pub.publish(joint)
+        torque_pub.publish(spring)
+        try:
+            wait_for(answered, 0.1, 'an answer')
+            return answered()[0]
+        except AssertionError:
+            continue
+    raise AssertionError(f'timed out after {timeout} s waiting for the controller to answer')
+
+
 def test_sigterm_ends_cleanly_with_zero_current(tmp_path):
-    commands = []
+    # sensor_timeout 10 s: the watchdog's zero current cannot come before the SIGTERM's.
     with client_node() as tn:
         commands = tn.collect(MotorCurrentCommand, io.MOTOR_CURRENT_COMMAND, KEEP_ALL)
-        with NodeProcess('sea_control_node', 'sea_control_node', ['--params-file', CONFIG],
+        with NodeProcess('sea_control_node', 'sea_control_node',
+                         ['--params-file', CONFIG, '-p', 'sensor_timeout:=10.0'],
                          tmp_path) as controller:
-            wait_for(lambda: tn.node.count_publishers(io.MOTOR_CURRENT_COMMAND) > 0, 30.0,
-                     'the controller')
-            wait_for(lambda: tn.node.get_publishers_info_by_topic(
-                '/' + io.MOTOR_CURRENT_COMMAND) != [], 5.0, 'discovery')
-            import signal
+            answer = answer_one_sample(tn, commands)
+            count = len(commands)
             code = controller.stop(signal.SIGTERM)
-        wait_for(lambda: len(commands) > 0, 5.0, 'the last command')
+        wait_for(lambda: len(commands) > count, 5.0, 'the last command')
     assert code == 0
     assert 'Traceback' not in controller.output()
-    assert commands[-1].current == 0.0
+    assert answer.current != 0.0          # so the zero below is stop()'s, not a tick's
+    last = commands[-1]
+    assert last.current == 0.0
+    assert (last.header.stamp.sec, last.header.stamp.nanosec) != (1, 0)

@@ -239,6 +239,7 @@ def run_experiment(experiment: Experiment, run_dir: str, record: bool = True,
                            ['-p', f'output:={bag}', '-p', 'use_sim_time:=true'], run_dir,
                            tag='recorder') if record else None
     applied, codes = [], {}
+    _write_run_info(experiment, run_dir)
     with LockstepSession(experiment.params_file, experiment.duration, run_dir,
                          controller_args=ros_arguments(experiment.controller),
                          sim_args=sim_args, tag=experiment.name) as run:
@@ -271,7 +272,43 @@ def run_experiment(experiment: Experiment, run_dir: str, record: bool = True,
                 codes['recorder'] = recorder.stop()
     if any(codes.values()):
         raise RuntimeError(f'exit codes {codes}; logs in {run_dir}')
+    _write_run_info(experiment, run_dir, applied)
     return {'bag': bag, 'applied': applied, 'codes': codes}
+
+
+def _event_map(event: Event) -> dict:
+    entry = {'at': event.at}
+    if event.reference is not None:
+        entry['reference'] = dict(zip(_REFERENCE_KEYS, event.reference))
+    else:
+        entry['set'] = dict(event.parameters)
+    if event.label is not None:
+        entry['label'] = event.label
+    return entry
+
+
+def _write_run_info(experiment: Experiment, run_dir: str, applied=None) -> None:
+    """``<run_dir>/experiment.yaml``: what the bag does not hold (labels, start parameters)."""
+    from sea_core.params import load_parameter_file
+    info = {
+        'experiment': {'name': experiment.name, 'title': experiment.title,
+                       'source': experiment.path, 'duration': experiment.duration,
+                       'seed': experiment.seed, 'controller': experiment.controller,
+                       'simulator': experiment.simulator,
+                       'events': [_event_map(e) for e in experiment.events]},
+        'resolved': {
+            'sea_control_node': {**load_parameter_file(experiment.params_file,
+                                                       'sea_control_node'),
+                                 **experiment.controller},
+            'sea_plant_sim_node': {**load_parameter_file(experiment.params_file,
+                                                         'sea_plant_sim_node'),
+                                   'seed': experiment.seed, **experiment.simulator}},
+    }
+    if applied is not None:
+        info['applied'] = [{'planned': planned, 'at': actual, 'set': values}
+                           for planned, actual, values in applied]
+    with open(os.path.join(run_dir, 'experiment.yaml'), 'w', encoding='utf-8') as stream:
+        yaml.safe_dump(info, stream, sort_keys=False)
 
 
 def main(argv=None) -> int:

@@ -104,17 +104,16 @@ class LockstepSession:
         """Wait for the simulator to end, then stop the controller; return the exit codes."""
         self.codes['sim'] = self.sim.wait(timeout)
         steps = int(round(self.duration * self._rate()))
-        wait_for(lambda: len(self.states) >= steps, 10.0, f'{steps} joint states')
+        wait_for(lambda: len(self.states) >= steps, 30.0, f'{steps} joint states')
         self.codes['controller'] = self.controller.stop()
         return self.codes
 
     def _rate(self) -> float:
         with self.client.lock:
-            if len(self.states) < 2:
-                return 5000.0
-            dt = stamp_seconds(self.states[1].header.stamp) - stamp_seconds(
-                self.states[0].header.stamp)
-        return 1.0 / dt
+            stamps = [stamp_seconds(m.header.stamp) for m in self.states[:20]]
+        # Step 0 may come more than once (re-sent until a controller answered).
+        steps = [b - a for a, b in zip(stamps, stamps[1:]) if b > a]
+        return 1.0 / min(steps) if steps else 5000.0
 
     def samples(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(time [s], theta_L [rad], tau_k [N*m])`` of every joint state received."""

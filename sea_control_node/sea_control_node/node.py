@@ -51,6 +51,12 @@ NODE_TABLE = (
 )
 
 
+def _pair_check_period(pair_timeout: float) -> float:
+    """Period [s] of the pair-timeout check: half the timeout, not below 1 ms (a Python
+    timer cannot do better, and a faster one would only burn CPU)."""
+    return max(pair_timeout / 2.0, 1e-3)
+
+
 def _stamp_key(stamp) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
@@ -149,8 +155,15 @@ class SeaControlNode(Node):
             ImpedanceReference, io.IMPEDANCE_REFERENCE, self._on_reference, io.REFERENCE_QOS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         # Health timers run on the steady clock: they must fire when sim time stands still.
-        self._pair_timer = self.create_timer(self._pair_timeout, self._on_pair_timeout,
-                                             clock=steady, autostart=False)
+        # The pair timeout is a periodic check of the pending half's age, never a one-shot
+        # timer reset per sample: rclpy's EventsExecutor (Jazzy) dispatches every timer that is
+        # due again each time any timer of the node is reset, so a reset per sample made the
+        # watchdog and diagnostics timers fire in bursts under load, which starved the
+        # subscriptions (in realtime mode at 1 kHz the controller stopped ticking). A half
+        # waits between pair_timeout and pair_timeout + the check period.
+        self._pending_since = None  # steady time [s] a half sample has waited since
+        self._pair_timer = self.create_timer(_pair_check_period(self._pair_timeout),
+                                             self._on_pair_timeout, clock=steady)
         self._stale_seen = False
         self._watchdog = self.create_timer(self._sensor_timeout / 5.0, self._on_watchdog,
                                            clock=steady)
@@ -178,7 +191,7 @@ class SeaControlNode(Node):
             self._watchdog.reset()
         if values['pair_timeout'] != self._pair_timeout:
             self._pair_timeout = values['pair_timeout']
-            self._pair_timer.timer_period_ns = int(self._pair_timeout * 1e9)
+            self._pair_timer.timer_period_ns = int(_pair_check_period(self._pair_timeout) * 1e9)
 
     # -- measurements -------------------------------------------------------------------------
 
@@ -238,14 +251,15 @@ class SeaControlNode(Node):
         joint, torque = self._joint, self._torque
         if joint is not None and torque is not None:
             if joint[0] == torque[0]:
-                self._pair_timer.cancel()
+                self._pending_since = None
                 self._tick(joint[0], joint[1], joint[2], joint[3], torque[2],
                            joint[4] and torque[3])
                 return
             # Two different samples: the older one's partner will not come.
             self._flush_older()
             return self._try_tick()
-        self._pair_timer.reset()
+        # One half pending (a new one: the previous half paired or was flushed first).
+        self._pending_since = time.monotonic()
 
     def _flush_older(self) -> None:
         """Tick the older pending message with the last valid value of its missing partner
@@ -261,11 +275,16 @@ class SeaControlNode(Node):
             self._joint = joint
 
     def _on_pair_timeout(self) -> None:
-        self._pair_timer.cancel()
-        if self._joint is not None or self._torque is not None:
-            self._flush_older()
-            if self._joint is not None or self._torque is not None:
-                self._pair_timer.reset()
+        if self._joint is None and self._torque is None:
+            self._pending_since = None
+            return
+        if (self._pending_since is not None
+                and time.monotonic() - self._pending_since < self._pair_timeout):
+            return
+        self._flush_older()
+        # A newer half left pending by the flush waits a full pair_timeout of its own.
+        self._pending_since = (time.monotonic() if self._joint is not None
+                               or self._torque is not None else None)
 
     # -- the tick -----------------------------------------------------------------------------
 
@@ -275,8 +294,22 @@ class SeaControlNode(Node):
         self._stale_seen = False
         if key == self._last_tick_key:
             # The same sample again: a simulator that did not get our answer re-sends it.
-            if self._last_command is not None:
+            # Once the watchdog has zeroed the output, a re-sent old sample never brings the
+            # old command back (it used to: a nonzero current while reporting the fault).
+            if self._fault:
+                self._publish_current(0.0, stamp)
+            elif self._last_command is not None:
                 self._publish_current(self._last_command, stamp)
+            return
+        if (not self._fault and self._last_tick_key is not None and key < self._last_tick_key
+                and self._last_tick_key - key < self._sensor_timeout * 1e9):
+            # Older than a sample already ticked: the late half of a pair whose newer sample
+            # came first (counted as a miss when it was flushed). Stepping the controller with
+            # it would run its filters backwards in time, so it is dropped. (Reordering across
+            # the two topics happens when the EventsExecutor catches up on a backlog: it takes
+            # several messages of one subscription in a row.) A jump back by more than
+            # sensor_timeout, or any sample after a fault, is a sensor clock that restarted (a
+            # new simulator run): new samples.
             return
         self._last_tick_key = key
         now = time.monotonic()
@@ -284,7 +317,10 @@ class SeaControlNode(Node):
             self._last_valid_rx = now
             self._last_position, self._last_velocity, self._last_torque = \
                 position, velocity, torque
-        elif self._last_valid_rx is None or now - self._last_valid_rx > self._sensor_timeout:
+        elif (self._fault or self._last_valid_rx is None
+              or now - self._last_valid_rx > self._sensor_timeout):
+            # Zero current, also when the watchdog has tripped already: only a valid sample
+            # resumes control (an invalid one used to clear the fault and re-prime).
             self._enter_fault('invalid measurements for longer than sensor_timeout')
             self._publish_current(0.0, stamp)
             self._last_command = 0.0

@@ -92,6 +92,7 @@ class SeaPlantSimNode(Node):
         self._current = 0.0
         self._awaiting = None          # stamp key of the published step awaiting its command
         self._answered = False         # lockstep: some command ever answered
+        self._deadline = None          # lockstep: steady time [s] the awaited step times out
         self._started = False          # realtime: step 0 published
         self._late = 0
         self._steps = 0
@@ -121,6 +122,9 @@ class SeaPlantSimNode(Node):
 
     def _apply_parameters(self, values: dict) -> None:
         self._command_timeout = values['command_timeout']
+        if self._lockstep and self._answered:
+            self._timeout_timer.timer_period_ns = int(
+                _timeout_check_period(self._command_timeout) * 1e9)
 
     # -- publishing a step --------------------------------------------------------------------
 
@@ -183,9 +187,11 @@ class SeaPlantSimNode(Node):
             self._current = msg.current
             if not self._answered:
                 self._answered = True
-                self._timeout_timer.timer_period_ns = int(self._command_timeout * 1e9)
-            self._timeout_timer.reset()
+                # From now on the timer checks the awaited step's deadline (_on_timeout).
+                self._timeout_timer.timer_period_ns = int(
+                    _timeout_check_period(self._command_timeout) * 1e9)
             self._advance()
+            self._deadline = time.monotonic() + self._command_timeout
         else:
             self._current = msg.current
             if key == self._awaiting:
@@ -200,6 +206,20 @@ class SeaPlantSimNode(Node):
             if self._controller_present():
                 self._publish_step()
             return
+        # A periodic check of the awaited step's deadline, not a one-shot timer reset per
+        # step: rclpy's EventsExecutor (Jazzy) dispatches every timer that is due again each
+        # time any timer of the node is reset, so a reset per step made the diagnostics timer
+        # fire twice in a row (the second report with a rate over ~1 ms: 0 steps/s), and a
+        # timeout due just as its command came would have taken a second step without
+        # waiting. A step goes on between command_timeout and command_timeout + the check
+        # period after it was published; the next deadline counts from this one (not from
+        # now, which is late by up to a check period), so with a dead controller the steps
+        # come at 1/command_timeout on average; after a stall at most twice as fast.
+        now = time.monotonic()
+        if now < self._deadline:
+            return
+        self._deadline = max(self._deadline + self._command_timeout,
+                             now + 0.5 * self._command_timeout)
         self._late += 1
         self._advance()
 
@@ -237,6 +257,12 @@ class SeaPlantSimNode(Node):
         """Step and late-command counters (for tests and the benchmark)."""
         return {'steps': self._steps, 'late_commands': self._late,
                 'sim_time': self._actuator.time}
+
+
+def _timeout_check_period(command_timeout: float) -> float:
+    """Period [s] of the lockstep command-timeout check: a quarter of the timeout, not below
+    1 ms (a Python timer cannot do better, and a faster one would only burn CPU)."""
+    return max(command_timeout / 4.0, 1e-3)
 
 
 def _time_msg(nanoseconds: int) -> Time:

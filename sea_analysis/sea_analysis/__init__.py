@@ -1,0 +1,15 @@
+"""sea_analysis: ``sea_analyze``, the offline analysis of a recorded SEA run.
+
+Reads a rosbag2 bag with MCAP storage without ROS (no rclpy, no ROS graph: ``mcap`` and
+``mcap_ros2`` only) and compares the recorded steps with the desired impedance and the
+closed-loop model of the paper.
+
+- :mod:`sea_analysis.bag`: open a bag folder or an .mcap file, decode the topics the
+  analysis needs into numpy arrays (also from a file a crash cut short);
+- :mod:`sea_analysis.segments`: the run's steps and segments, the controller parameters in
+  force, and the metrics of each segment (pure numpy and python-control);
+- :mod:`sea_analysis.report`: metrics.json, report.md with its table, and the plot;
+- :mod:`sea_analysis.analyze`: the command line ``sea_analyze``.
+"""
+
+__version__ = '0.1.0'

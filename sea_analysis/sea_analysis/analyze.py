@@ -1,0 +1,209 @@
+"""``sea_analyze <bag folder> [--output-dir DIR]``: the step metrics of a recorded run.
+
+Reads the bag without ROS (:mod:`sea_analysis.bag`), finds the segments and computes their
+metrics (:mod:`sea_analysis.segments`), and writes ``metrics.json``, ``report.md`` and
+``analysis.png`` (:mod:`sea_analysis.report`) into the output folder, by default the run folder
+that holds the bag folder. The comparison table is printed last.
+
+Exit codes: 0 done (also for a file cut short: analysed as far as it goes, with a warning);
+2 a user's mistake (no such folder, not a bag, not MCAP, missing topics, bad options), as one
+line on stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from typing import Any
+
+from .bag import BagError, locate_bag, read_run
+from .runinfo import load_run_info
+
+# python-control, scipy and matplotlib (sea_analysis.segments, .report) take seconds to import;
+# they are imported once the bag has been read, so that a mistake is reported at once.
+
+__all__ = ['analyse', 'write_outputs', 'main', 'PLOT_NAME', 'UNITS']
+
+PLOT_NAME = 'analysis.png'
+
+#: Units of the per-segment keys of metrics.json that do not end in their unit.
+UNITS = {
+    'samples': '-', 'saturated_ticks': '-', 'overshoot_percent': '%',
+    'model_overshoot_percent': '%', 'parameters': 'see parameter_units',
+    'controller_warnings': 'time_s [s], level (rcl_interfaces/Log: 30 WARN, 40 ERROR)',
+    'suffixes': '_s [s], _rad [rad], _N_m [N*m], _percent [%]',
+}
+
+
+def _default_output_dir(folder: str | None, mcap_path: str) -> str:
+    if folder is not None:
+        return os.path.dirname(folder) or '.'
+    return os.path.dirname(os.path.abspath(mcap_path))
+
+
+def _parameter_rule(segments: list, info) -> str:
+    defaulted = sorted({name for s in segments for name, source in s.sources.items()
+                        if source.startswith('default') and not name.startswith('nominal.')})
+    nominal = any(source.startswith('default') for s in segments
+                  for name, source in s.sources.items() if name.startswith('nominal.'))
+    if not segments:
+        return 'no segment.'
+    text = ('Kpi, Kdi and dob_enabled as the controller reported them in controller_state at '
+            'each step; the others from /parameter_events')
+    if info.controller:
+        text += ' over the start values of experiment.yaml'
+    if defaulted:
+        text += ('; never changed and not in the bag, so the defaults of sea_core.params: '
+                 + ', '.join(defaulted) + (' and nominal.*' if nominal else '') +
+                 '. current_limit does not enter the linear model; a run that overrode another '
+                 'of them at start (-p) is modelled with the wrong value (see '
+                 'parameter_sources in metrics.json)')
+    return text + '.'
+
+
+def analyse(path: str, namespace: str = '', joint: str | None = None) -> dict:
+    """Read a bag and compute every metric.
+
+    Parameters
+    ----------
+    path : str
+        Bag folder, its metadata.yaml, or an .mcap file.
+    namespace : str
+        Namespace of the actuator's topics; ``''`` for none.
+    joint : str, optional
+        Joint of ``joint_states`` (its first when omitted).
+
+    Returns
+    -------
+    dict
+        The summary that becomes metrics.json, with each segment's ``curves`` (ndarrays) for
+        the plot, and ``_rows`` (the table) and ``_output_dir`` (the default output folder).
+
+    Raises
+    ------
+    BagError
+        For a bag that cannot be analysed (see :func:`sea_analysis.bag.read_run`).
+    """
+    bag = locate_bag(path)
+    run = read_run(bag, namespace=namespace, joint=joint)
+    info = load_run_info(bag.folder, bag.files[0])
+    from sea_core.params import CONTROLLER_TABLE, SeaParameterError
+
+    from .report import table_rows
+    from .segments import find_segments, plant_for, segment_metrics
+    try:
+        plant, plant_source = plant_for(info.simulator, run)
+        segments = find_segments(run, resolved=info.controller, labels=info.labels)
+        results = [segment_metrics(run, segment, plant) for segment in segments]
+    except SeaParameterError as error:
+        raise BagError(f'parameters of the run are not valid: {error}') from None
+    warnings = run.warnings + info.warnings
+    during = [w for result in results for w in result['controller_warnings']]
+    if during:
+        texts = sorted({w['text'] for w in during})
+        warnings.append(f'the controller logged {len(during)} WARN/ERROR line(s) during the '
+                        f'segments (e.g. "{texts[0]}"): the measured response may be perturbed '
+                        'there (times in metrics.json, controller_warnings)')
+    if not segments:
+        warnings.append('no step of the reference or of the external torque in the bag: '
+                        'nothing to measure')
+    label_rule = ('Segment labels: the experiment file\'s (experiment.yaml).' if info.labels
+                  else 'Segment labels are derived from the parameters in force (DOB on or '
+                  'off, and Kpt when it is not the default), as the experiment file\'s labels '
+                  'are not in the bag; the paper\'s values (sea_core.fig5.PAPER_RISE_TIMES) '
+                  'are matched by these labels, for reference steps with Fig. 5\'s Kpi = 100 '
+                  'N*m/rad and Kdi = 7.36 N*m*s/rad.')
+    summary: dict[str, Any] = {
+        'experiment': info.name, 'experiment_source': info.source,
+        'bag': bag.folder or bag.files[0], 'files': [os.path.basename(f) for f in bag.files],
+        'cut_short': run.cut_short, 'warnings': warnings,
+        'end_time_s': run.end_time, 'joint': run.joint_name, 'topics': run.topics,
+        'reading': {'messages_in_bag': run.messages_read,
+                    'messages_decoded': run.messages_decoded, 'bytes': run.bytes_read,
+                    'seconds': run.seconds,
+                    'messages_per_second': run.messages_read / max(run.seconds, 1e-9),
+                    'decoded_per_second': run.messages_decoded / max(run.seconds, 1e-9)},
+        'plant': {name: getattr(plant, name) for name in plant.__dataclass_fields__},
+        'plant_source': plant_source,
+        'label_rule': label_rule,
+        'parameter_rule': _parameter_rule(segments, info),
+        'units': UNITS,
+        'parameter_units': {spec.name: spec.unit for spec in CONTROLLER_TABLE},
+        'segments': results,
+    }
+    summary['_rows'] = table_rows(info.name, results)
+    summary['_output_dir'] = _default_output_dir(bag.folder, bag.files[0])
+    return summary
+
+
+def write_outputs(summary: dict, output_dir: str) -> dict[str, str]:
+    """Write metrics.json, report.md and the plot into ``output_dir``; return their paths.
+
+    Raises
+    ------
+    OSError
+        If the folder cannot be created or a file not written.
+    """
+    from .report import HEADER, plot_segments, report_markdown, write_json
+    os.makedirs(output_dir, exist_ok=True)
+    paths = {name: os.path.join(output_dir, name)
+             for name in ('metrics.json', 'report.md', PLOT_NAME)}
+    rows = summary['_rows']
+    plot_segments(summary['segments'], paths[PLOT_NAME], summary['experiment'])
+    clean = {key: value for key, value in summary.items() if not key.startswith('_')}
+    clean['segments'] = [{k: v for k, v in s.items() if k != 'curves'}
+                         for s in summary['segments']]
+    clean['table'] = {'header': list(HEADER), 'rows': [list(row) for row in rows]}
+    write_json(paths['metrics.json'], clean)
+    with open(paths['report.md'], 'w', encoding='utf-8') as stream:
+        stream.write(report_markdown(clean, rows, PLOT_NAME))
+    return paths
+
+
+def main(argv=None) -> int:
+    """Command line of ``sea_analyze``."""
+    parser = argparse.ArgumentParser(
+        prog='sea_analyze',
+        description='Step metrics of a recorded SEA run (a rosbag2 MCAP bag, read without ROS) '
+                    'against the desired impedance (12)-(13) and the closed-loop model '
+                    '(14)-(15); writes metrics.json, report.md and analysis.png.')
+    parser.add_argument('bag', help='bag folder (metadata.yaml + .mcap), or an .mcap file')
+    parser.add_argument('--output-dir', default=None,
+                        help='folder for the outputs (default: the folder that holds the bag '
+                             'folder, i.e. the run folder)')
+    parser.add_argument('--namespace', default='',
+                        help='namespace of the actuator\'s topics, e.g. /left_hip '
+                             '(default: none)')
+    parser.add_argument('--joint', default=None,
+                        help='joint of joint_states to analyse (default: its first)')
+    args = parser.parse_args(argv)
+    try:
+        summary = analyse(args.bag, namespace=args.namespace, joint=args.joint)
+    except BagError as error:
+        print(f'sea_analyze: error: {error}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    for warning in summary['warnings']:
+        print(f'sea_analyze: warning: {warning}', file=sys.stderr)
+    output_dir = args.output_dir or summary['_output_dir']
+    try:
+        paths = write_outputs(summary, output_dir)
+    except OSError as error:
+        where = error.filename or output_dir
+        print(f'sea_analyze: error: cannot write into {where!r}: {error.strerror}',
+              file=sys.stderr)
+        return 2
+    reading = summary['reading']
+    print(f'Read {reading["messages_in_bag"]} messages ({reading["messages_decoded"]} decoded) '
+          f'in {reading["seconds"]:.2f} s: {reading["messages_per_second"]:.0f} messages/s')
+    print(f'Wrote {paths["metrics.json"]}, {paths["report.md"]} and {paths[PLOT_NAME]}')
+    print()
+    from .report import markdown_table
+    print(markdown_table(summary['_rows']))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

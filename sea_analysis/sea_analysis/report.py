@@ -1,0 +1,223 @@
+"""What ``sea_analyze`` writes: the comparison table, report.md, metrics.json and the plot.
+
+The table has one row per metric of each segment, and one row for the desired response (13)
+per impedance (Kpi, Kdi) of the reference steps::
+
+    | experiment | metric | paper | ours without DOB | ours with DOB | model prediction | ...
+
+"ours" goes in the column of the DOB state the segment ran with; "model prediction" is the
+closed-loop model (15)/(14) with the controller's derivative filters for the segment's
+parameters, and the last column the paper's filter-free model. The paper's value is given
+where the segment is one of Fig. 5's (see :func:`sea_analysis.segments.segment_metrics`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any, Sequence
+
+import numpy as np
+
+__all__ = ['HEADER', 'table_rows', 'markdown_table', 'report_markdown', 'json_ready',
+           'plot_segments']
+
+HEADER = ('experiment', 'metric', 'paper', 'ours without DOB', 'ours with DOB',
+          'model prediction', 'model, no filters (paper\'s eqs.)')
+
+# metric name, key in the segment metrics, key of the model's value, scale, format
+_METRICS = (
+    ('rise time 10-90 % [ms]', 'rise_time_s', 'model_rise_time_s', 1e3, '{:.1f}'),
+    ('overshoot [%]', 'overshoot_percent', 'model_overshoot_percent', 1.0, '{:.1f}'),
+    ('settling time 2 % [ms]', 'settling_time_s', 'model_settling_time_s', 1e3, '{:.1f}'),
+    ('steady-state error [mrad]', 'steady_state_error_rad', 'model_steady_state_error_rad',
+     1e3, '{:.4f}'),
+    ('RMS error to the desired impedance [mrad]', 'rms_error_vs_desired_rad',
+     'model_rms_error_vs_desired_rad', 1e3, '{:.4f}'),
+    ('RMS error to the model [mrad]', 'model_rms_error_rad', None, 1e3, '{:.4f}'),
+)
+
+
+def _cell(value, scale: float = 1.0, fmt: str = '{:.1f}') -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return '-'
+    text = fmt.format(value * scale)
+    return text[1:] if text.startswith('-') and not text.strip('-0.') else text   # no '-0.0'
+
+
+def _describe(name: str, result: dict) -> str:
+    if result['kind'] == 'reference':
+        step = f'{result["reference_step_rad"]:+g} rad reference'
+    else:
+        step = f'{result["torque_step_N_m"]:+g} N*m torque'
+    return f'{name}: {result["label"]} ({step} at {result["step_time_s"]:.3f} s)'
+
+
+def table_rows(name: str, results: Sequence[dict]) -> list[tuple[str, ...]]:
+    """Rows of the comparison table (strings, :data:`HEADER`'s columns)."""
+    rows = []
+    seen = set()
+    for result in results:
+        if result['kind'] != 'reference' or result.get('desired_rise_time_s') is None:
+            continue
+        key = (result['parameters']['Kpi'], result['parameters']['Kdi'])
+        if key in seen:
+            continue
+        seen.add(key)
+        rows.append((f'{name}: desired (13), Kpi = {key[0]:g}, Kdi = {key[1]:g}',
+                     'rise time 10-90 % [ms]',
+                     _cell(result.get('paper_desired_rise_time_s'), 1e3), '-', '-',
+                     _cell(result['desired_rise_time_s'], 1e3), '-'))
+    for result in results:
+        experiment = _describe(name, result)
+        dob = bool(result['parameters'].get('dob_enabled'))
+        for metric, key, model_key, scale, fmt in _METRICS:
+            if key not in result:
+                continue
+            ours = _cell(result.get(key), scale, fmt)
+            paper = _cell(result.get('paper_rise_time_s'), 1e3) if key == 'rise_time_s' \
+                else '-'
+            unfiltered = _cell(result.get('model_no_filters_rise_time_s'), 1e3) \
+                if key == 'rise_time_s' else '-'
+            model = _cell(result.get(model_key), scale, fmt) if model_key else '-'
+            rows.append((experiment, metric, paper, '-' if dob else ours, ours if dob else '-',
+                         model, unfiltered))
+    return rows
+
+
+def markdown_table(rows: Sequence[Sequence[str]]) -> str:
+    """A Markdown table with :data:`HEADER`, columns padded so that it reads as plain text."""
+    lines = [HEADER, *rows]
+    widths = [max(len(line[i]) for line in lines) for i in range(len(HEADER))]
+
+    def render(cells):
+        return '| ' + ' | '.join(cell.ljust(w) if i < 2 else cell.rjust(w)
+                                 for i, (cell, w) in enumerate(zip(cells, widths))) + ' |'
+
+    rule = '| ' + ' | '.join('-' * w if i < 2 else '-' * (w - 1) + ':'
+                             for i, w in enumerate(widths)) + ' |'
+    return '\n'.join([render(HEADER), rule, *[render(row) for row in rows]])
+
+
+def report_markdown(summary: dict, rows: Sequence[Sequence[str]], plot_name: str) -> str:
+    """report.md: what was read, how the segments were named, the table, warnings, the plot."""
+    reading = summary['reading']
+    lines = [
+        f'# Analysis of {summary["experiment"]}',
+        '',
+        f'Bag: `{summary["bag"]}` ({", ".join(summary["files"])}): '
+        f'{reading["messages_in_bag"]} messages, {reading["messages_decoded"]} decoded, '
+        f'{reading["seconds"]:.2f} s ({reading["messages_per_second"]:.0f} messages/s); '
+        f'recorded time {summary["end_time_s"]:.4f} s.',
+        '',
+        f'Segments: {len(summary["segments"])}; each starts at a step of the reference or of '
+        'the external torque and ends at the next step, the next parameter change or the end '
+        'of data. ' + summary['label_rule'],
+        '',
+        f'Plant of the model: {summary["plant_source"]}. Controller parameters: '
+        f'{summary["parameter_rule"]}',
+        '',
+        markdown_table(rows),
+        '',
+    ]
+    if summary['warnings']:
+        lines += ['## Warnings', ''] + [f'- {w}' for w in summary['warnings']] + ['']
+    notes = [(s['label'], s['step_time_s'], note) for s in summary['segments']
+             for note in s['notes']]
+    warned = [(s['label'], s['step_time_s'], len(s['controller_warnings']))
+              for s in summary['segments'] if s['controller_warnings']]
+    if notes or warned:
+        lines += ['## Notes per segment', '']
+        lines += [f'- {label} at {t:.3f} s: {note}' for label, t, note in notes]
+        lines += [f'- {label} at {t:.3f} s: {count} WARN/ERROR line(s) of the controller in '
+                  '/rosout during the segment (see metrics.json, controller_warnings)'
+                  for label, t, count in warned]
+        lines.append('')
+    lines += [f'![measured, model and desired output of each segment]({plot_name})', '']
+    return '\n'.join(lines)
+
+
+def json_ready(value: Any) -> Any:
+    """``value`` with numpy scalars as Python numbers and NaN/inf as None (strict JSON)."""
+    if isinstance(value, dict):
+        return {str(k): json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_ready(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return json_ready(value.tolist())
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    return value
+
+
+def write_json(path: str, summary: dict) -> None:
+    """metrics.json (strict JSON, two-space indent)."""
+    with open(path, 'w', encoding='utf-8') as stream:
+        json.dump(json_ready(summary), stream, indent=2, allow_nan=False)
+        stream.write('\n')
+
+
+def plot_segments(results: Sequence[dict], path: str, title: str) -> None:
+    """PNG laid out like the paper's Fig. 5: output against time from each step.
+
+    One panel per kind of step (reference, external torque); in each, one colour per segment:
+    measured (solid), model (15)/(14) with filters (dashed), desired (12)/(13) (dotted). The
+    output is drawn as its change from the equilibrium before the step, sign-flipped for a
+    downward step, so that every curve rises like Fig. 5's.
+    """
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    drawn = [r for r in results if r.get('curves') is not None]
+    kinds = [kind for kind in ('reference', 'external_torque')
+             if any(r['kind'] == kind for r in drawn)] or ['reference']
+    fig, axes = plt.subplots(len(kinds), 1, figsize=(7.0, 4.2 * len(kinds)), dpi=120,
+                             squeeze=False)
+    colors = plt.rcParams['axes.prop_cycle'].by_key()['color']
+    for ax, kind in zip(axes[:, 0], kinds):
+        mine = [r for r in drawn if r['kind'] == kind]
+        horizon = 0.0
+        desired_drawn = set()
+        for n, result in enumerate(mine):
+            curves, color = result['curves'], colors[n % len(colors)]
+            sign = 1.0 if result['target_rad'] >= result['base_rad'] else -1.0
+            t = curves['time']
+
+            def rel(y):
+                return sign * (y - result['base_rad'])
+
+            name = result['label']
+            # The model lies on the measurement: a wide pale line under a dashed one.
+            ax.plot(t, rel(curves['measured']), color=color, linewidth=3.0, alpha=0.45,
+                    label=f'{name}: measured')
+            if curves['model'] is not None:
+                ax.plot(t, rel(curves['model']), color=color, linestyle='--', linewidth=1.2,
+                        label=f'{name}: model (15)/(14), filters')
+            key = (result['parameters']['Kpi'], result['parameters']['Kdi'],
+                   round(abs(result['target_rad'] - result['base_rad']), 12))
+            if key not in desired_drawn:       # identical desired curves drawn once
+                desired_drawn.add(key)
+                eq = '(13)' if kind == 'reference' else '(12)'
+                ax.plot(t, rel(curves['desired']), color='k', linestyle=':', linewidth=1.2,
+                        label=f'desired {eq}, Kpi = {key[0]:g}, Kdi = {key[1]:g}')
+            settle = result.get('settling_time_s') or t[-1]
+            horizon = max(horizon, min(t[-1], 1.3 * settle))
+        if horizon > 0.0:
+            ax.set_xlim(0.0, horizon)
+        ax.set_xlabel('time from the step [s]')
+        what = 'reference' if kind == 'reference' else 'external torque'
+        ax.set_ylabel(r'output position change $\theta_L$ [rad]')
+        ax.set_title(f'{title}: {what} steps', fontsize=9)
+        ax.grid(True, alpha=0.3)
+        if mine:
+            ax.legend(fontsize=6, loc='lower right', ncol=1)
+        else:
+            ax.text(0.5, 0.5, 'no step found', ha='center', transform=ax.transAxes)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)

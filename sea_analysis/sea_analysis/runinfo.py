@@ -1,0 +1,129 @@
+"""What the bag does not hold about a run: its name, the segment labels, the start parameters.
+
+The bag has the topics, not the experiment file: the labels of its events and the parameters
+given at start (``-p current_limit:=100000.0``) never change, so no ``/parameter_events``
+message carries them. Two sources fill this in:
+
+1. ``experiment.yaml`` in the bag folder or in the run folder above it, when present. This is
+   the file asked of the experiment runner (``sea_bringup.experiment``; not written yet)::
+
+       experiment:                 # the experiment file's map as loaded: name, title,
+         name: fig5                # duration, seed, events (with their labels)
+         events:
+           - {at: 0.1, reference: 0.05, label: "no DOB"}
+           - {at: 1.3, set: {dob_enabled: true}}
+       resolved:                   # every parameter of each node at start: the params_file
+         sea_control_node: {Kpi: 100.0, ..., current_limit: 100000.0, nominal.Jm: 0.00013}
+         sea_plant_sim_node: {plant.Jm: 0.00013, ..., nonideal.motor_coulomb: 0.0}
+
+   Flat names (``nominal.Jm``) or nested maps (``nominal: {Jm: ...}``) are both read.
+2. Otherwise the run folder's name, ``<experiment>_<YYYYmmdd>_<HHMMSS>`` as ``sea_experiment``
+   names it, gives the experiment's name; labels are derived from the parameters in force
+   (:func:`sea_analysis.segments.label_for`), and parameters never changed take the
+   defaults of :mod:`sea_core.params`.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from dataclasses import dataclass, field
+from typing import Any
+
+import yaml
+
+__all__ = ['RunInfo', 'load_run_info']
+
+_RUN_FOLDER = re.compile(r'^(?P<name>.+)_\d{8}_\d{6}$')
+
+
+@dataclass
+class RunInfo:
+    """Name, labels and start parameters of a run, from ``experiment.yaml`` or the folder name.
+
+    Attributes
+    ----------
+    name : str
+        Experiment name (``fig5``).
+    source : str
+        ``'experiment.yaml'``, ``'run folder name'`` or ``'file name'`` (a bare .mcap).
+    labels : dict of float to str
+        Segment label by the time [s] of the reference event that starts it.
+    controller, simulator : dict
+        Flat parameters of each node at start (empty without experiment.yaml).
+    warnings : list of str
+    """
+
+    name: str
+    source: str
+    labels: dict[float, str] = field(default_factory=dict)
+    controller: dict[str, Any] = field(default_factory=dict)
+    simulator: dict[str, Any] = field(default_factory=dict)
+    path: str | None = None
+    warnings: list[str] = field(default_factory=list)
+
+
+def _flat(tree: Any, prefix: str = '') -> dict[str, Any]:
+    if not isinstance(tree, dict):
+        return {}
+    flat: dict[str, Any] = {}
+    for key, value in tree.items():
+        if isinstance(value, dict):
+            flat.update(_flat(value, f'{prefix}{key}.'))
+        else:
+            flat[f'{prefix}{key}'] = value
+    return flat
+
+
+def _from_file(path: str, info: RunInfo) -> None:
+    try:
+        with open(path, encoding='utf-8') as stream:
+            document = yaml.safe_load(stream)
+    except (OSError, yaml.YAMLError) as error:
+        info.warnings.append(f'{path!r} cannot be read ({type(error).__name__}); ignored')
+        return
+    experiment = document.get('experiment') if isinstance(document, dict) else None
+    if not isinstance(experiment, dict):
+        info.warnings.append(f'{path!r} has no map "experiment:"; ignored')
+        return
+    info.path, info.source = path, 'experiment.yaml'
+    if isinstance(experiment.get('name'), str):
+        info.name = experiment['name']
+    for event in experiment.get('events') or []:
+        if isinstance(event, dict) and isinstance(event.get('label'), str) \
+                and isinstance(event.get('at'), (int, float)) and 'reference' in event:
+            info.labels[float(event['at'])] = event['label']
+    resolved = document.get('resolved') or {}
+    if isinstance(resolved, dict):
+        info.controller = _flat(resolved.get('sea_control_node'))
+        info.simulator = _flat(resolved.get('sea_plant_sim_node'))
+
+
+def load_run_info(bag_folder: str | None, mcap_path: str) -> RunInfo:
+    """Look for ``experiment.yaml`` beside the bag, else name the run from its folders.
+
+    Parameters
+    ----------
+    bag_folder : str or None
+        The bag folder (None for a bare .mcap file).
+    mcap_path : str
+        The first .mcap file.
+    """
+    folder = bag_folder or os.path.dirname(os.path.abspath(mcap_path))
+    run_folder = os.path.dirname(folder)
+    match = _RUN_FOLDER.match(os.path.basename(run_folder)) or \
+        _RUN_FOLDER.match(os.path.basename(folder))
+    if match:
+        info = RunInfo(name=match.group('name'), source='run folder name')
+    elif bag_folder is not None:
+        info = RunInfo(name=os.path.basename(run_folder) or os.path.basename(folder),
+                       source='run folder name')
+    else:
+        info = RunInfo(name=os.path.splitext(os.path.basename(mcap_path))[0],
+                       source='file name')
+    for candidate in (os.path.join(folder, 'experiment.yaml'),
+                      os.path.join(run_folder, 'experiment.yaml')):
+        if os.path.isfile(candidate):
+            _from_file(candidate, info)
+            break
+    return info

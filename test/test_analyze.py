@@ -1,0 +1,492 @@
+"""sea_analyze (package sea_analysis): the analysis of a recorded run, read from the bag alone.
+
+Two kinds of bags:
+
+- one real run, recorded once per test session: ``sea_experiment`` plays
+  config/experiments/fig5.yaml in lockstep (both nodes and sea_record as processes, about a
+  minute), and ``sea_analyze`` runs on it as a user runs it, found where ``ros2 run`` looks
+  (``SEA_TEST_FIG5_RUN=<run folder>`` takes a copy of an earlier recording instead);
+- small synthetic bags written here (sea_bag's writer, messages serialized by rclpy) from the
+  discrete closed loop of sea_core.simulate: a reference step, an external-torque step and a
+  DOB switch in one run, and the malformed bags of the error cases.
+
+The Fig. 5 rise times are checked against the paper's values (sea_core.fig5.PAPER_RISE_TIMES):
+within 3 % except with the DOB. There the stack's 250 Hz derivative filters make the loop
+rise in 40.2 ms, 4.3 % below the paper's 42 ms; the model (15) with those filters predicts
+the same 40.2 ms, the paper's filter-free (15) 41.6 ms (the README's Fig. 5 table shows all
+three). So with the DOB the measured rise time is held to the filtered model within 3 % and
+to the paper within 5 %, and the paper's own model is held to the paper within 3 %.
+"""
+
+from __future__ import annotations
+
+import ast
+import glob
+import json
+import math
+import os
+import pathlib
+import shutil
+import subprocess
+import warnings
+
+import numpy as np
+import pytest
+import yaml
+
+from ros_harness import ROOT
+
+from sea_core.fig5 import PAPER_RISE_TIMES
+
+PERIOD = 2e-4                  # [s], 5 kHz
+PERIOD_NS = 200_000
+FIG5_LABELS = ['no DOB', 'DOB', 'no DOB, Kpt = 5']
+# Measured rise time against the paper's (see the module docstring for the DOB case).
+PAPER_TOLERANCE = {'no DOB': 0.03, 'DOB': 0.05, 'no DOB, Kpt = 5': 0.03}
+TABLE_HEADER = ('| experiment | metric | paper | ours without DOB | ours with DOB | '
+                'model prediction |')
+
+
+def _executable(package: str, name: str) -> str:
+    from ament_index_python.packages import get_package_prefix
+    path = os.path.join(get_package_prefix(package), 'lib', package, name)
+    assert os.access(path, os.X_OK), path
+    return path
+
+
+def _analyze(*args, timeout=300.0) -> subprocess.CompletedProcess:
+    return subprocess.run([_executable('sea_analysis', 'sea_analyze'), *map(str, args)],
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def _lines(text: str) -> list[str]:
+    return [line for line in text.splitlines() if line.strip()]
+
+
+def _squeezed(line: str) -> str:
+    return ' '.join(line.split())
+
+
+# -- the recorded Fig. 5 run -------------------------------------------------------------------
+
+@pytest.fixture(scope='session')
+def fig5_run(tmp_path_factory) -> pathlib.Path:
+    """Run folder of one recorded fig5.yaml run (the bag in ``<run>/bag``).
+
+    ``SEA_TEST_FIG5_RUN=<run folder>`` analyses a copy of an earlier recording instead (a
+    ``fig5_<time>`` folder of ``sea_experiment config/experiments/fig5.yaml``).
+    """
+    earlier = os.environ.get('SEA_TEST_FIG5_RUN')
+    if earlier:
+        out = tmp_path_factory.mktemp('fig5_recorded')
+        run = out / os.path.basename(os.path.normpath(earlier))
+        shutil.copytree(os.path.join(earlier, 'bag'), run / 'bag')
+        return run
+    # The recording is the fixture, not the subject: a run the runner itself fails (seen on a
+    # 2-core machine under a load of 8: a timeout waiting for the joint states, a division by
+    # a zero sample period in sea_bringup.session) is run once more, and said so.
+    for attempt in (1, 2):
+        out = tmp_path_factory.mktemp('fig5_recorded')
+        done = subprocess.run(
+            [_executable('sea_bringup', 'sea_experiment'),
+             os.path.join(ROOT, 'config', 'experiments', 'fig5.yaml'), '--output-dir',
+             str(out)], capture_output=True, text=True, timeout=600.0)
+        if done.returncode == 0 or attempt == 2:
+            break
+        last = (_lines(done.stderr) or ['no output'])[-1]
+        warnings.warn(f'sea_experiment failed (exit code {done.returncode}: {last}); '
+                      'recording once more')
+    assert done.returncode == 0, done.stdout + done.stderr
+    runs = glob.glob(str(out / 'fig5_*'))
+    assert len(runs) == 1, runs
+    run = pathlib.Path(runs[0])
+    assert (run / 'bag' / 'metadata.yaml').is_file()
+    return run
+
+
+@pytest.fixture(scope='session')
+def fig5_analysis(fig5_run):
+    """``sea_analyze <run>/bag`` with the default output folder: (process, metrics)."""
+    done = _analyze(fig5_run / 'bag')
+    assert done.returncode == 0, done.stdout + done.stderr
+    with open(fig5_run / 'metrics.json', encoding='utf-8') as stream:
+        metrics = json.load(stream)
+    return done, metrics
+
+
+def _segment(metrics, label):
+    found = [s for s in metrics['segments'] if s['label'] == label]
+    assert len(found) == 1, [s['label'] for s in metrics['segments']]
+    return found[0]
+
+
+def test_fig5_segments_are_found_with_their_parameters(fig5_analysis):
+    _, metrics = fig5_analysis
+    assert metrics['experiment'] == 'fig5'
+    assert [s['label'] for s in metrics['segments']] == FIG5_LABELS
+    assert [s['reference_step_rad'] for s in metrics['segments']] == \
+        pytest.approx([0.05, -0.05, 0.05])
+    assert [s['step_time_s'] for s in metrics['segments']] == pytest.approx([0.1, 1.6, 3.1])
+    # Each ends at the parameter change after it (the run's last at the end of the data).
+    assert [s['ended_by'] for s in metrics['segments']] == ['parameters', 'parameters',
+                                                            'end of data']
+    assert [s['parameters']['dob_enabled'] for s in metrics['segments']] == [False, True, False]
+    last = metrics['segments'][2]
+    assert last['parameters']['Kpt'] == 5.0 and last['parameters']['Kdt'] == 0.0355
+    assert last['parameter_sources']['Kpt'] == '/parameter_events'
+    assert last['parameter_sources']['dob_enabled'] == 'controller_state'
+    # The run lifts the current limit at start: not in the bag; the runner's experiment.yaml
+    # beside it says so.
+    assert last['parameter_sources']['current_limit'] == 'experiment.yaml'
+    assert last['parameters']['current_limit'] == 100000.0
+    assert all(s['saturated_ticks'] == 0 for s in metrics['segments'])
+
+
+@pytest.mark.parametrize('label', FIG5_LABELS)
+def test_fig5_measured_rise_time_matches_the_paper(fig5_analysis, label):
+    segment = _segment(fig5_analysis[1], label)
+    paper = PAPER_RISE_TIMES[label]
+    assert segment['paper_rise_time_s'] == paper
+    assert segment['rise_time_s'] == pytest.approx(paper, rel=PAPER_TOLERANCE[label])
+
+
+@pytest.mark.parametrize('label', FIG5_LABELS)
+def test_fig5_model_prediction_beside_the_measurement(fig5_analysis, label):
+    segment = _segment(fig5_analysis[1], label)
+    # The model with the controller's filters, for the segment's parameters: the measurement.
+    assert segment['model_rise_time_s'] == pytest.approx(segment['rise_time_s'], rel=0.03)
+    # The paper's filter-free model (15): the paper's number.
+    assert segment['model_no_filters_rise_time_s'] == \
+        pytest.approx(PAPER_RISE_TIMES[label], rel=0.03)
+    # The measured output follows the model closely: within 1 % of the step, RMS.
+    assert segment['model_rms_error_rad'] < 0.01 * abs(segment['reference_step_rad'])
+
+
+def test_fig5_desired_rise_time_comes_from_eq_13(fig5_analysis):
+    for segment in fig5_analysis[1]['segments']:
+        assert segment['desired_rise_time_s'] == pytest.approx(PAPER_RISE_TIMES['desired'],
+                                                               rel=0.03)
+        assert segment['paper_desired_rise_time_s'] == PAPER_RISE_TIMES['desired']
+
+
+def test_fig5_outputs_are_written_and_the_table_printed(fig5_run, fig5_analysis):
+    done, metrics = fig5_analysis
+    report = (fig5_run / 'report.md').read_text(encoding='utf-8')
+    assert any(_squeezed(line).startswith(TABLE_HEADER) for line in report.splitlines())
+    with open(fig5_run / 'analysis.png', 'rb') as stream:
+        assert stream.read(8) == b'\x89PNG\r\n\x1a\n'
+    assert metrics['table']['header'][:6] == ['experiment', 'metric', 'paper',
+                                              'ours without DOB', 'ours with DOB',
+                                              'model prediction']
+    # The table comes last on stdout: header, rule, and one row per metric.
+    out = _lines(done.stdout)
+    rows = len(metrics['table']['rows'])
+    assert _squeezed(out[-rows - 2]).startswith(TABLE_HEADER)
+    assert all(line.startswith('|') for line in out[-rows - 2:])
+    # Warnings (the controller's sensor timeouts of a loaded machine, say) are one line each.
+    assert all(line.startswith('sea_analyze: warning: ') for line in _lines(done.stderr))
+    with open(fig5_run / 'bag' / 'metadata.yaml', encoding='utf-8') as stream:
+        count = yaml.safe_load(stream)['rosbag2_bagfile_information']['message_count']
+    assert metrics['reading']['messages_in_bag'] == count
+    assert metrics['cut_short'] is False
+
+
+def test_fig5_a_file_cut_at_60_percent_gives_the_first_segments(fig5_run, fig5_analysis,
+                                                                tmp_path):
+    # What kill -9 of the recorder leaves: no metadata.yaml, the .mcap without its end.
+    source = fig5_run / 'bag' / 'bag_0.mcap'
+    data = source.read_bytes()
+    bag = tmp_path / 'fig5_20000101_000000' / 'bag'
+    bag.mkdir(parents=True)
+    (bag / 'bag_0.mcap').write_bytes(data[:int(0.6 * len(data))])
+    done = _analyze(bag, '--output-dir', tmp_path / 'out')
+    assert done.returncode == 0, done.stderr
+    warnings = _lines(done.stderr)
+    assert any('was cut short' in line for line in warnings), warnings
+    assert all(line.startswith('sea_analyze: warning: ') for line in warnings), warnings
+    with open(tmp_path / 'out' / 'metrics.json', encoding='utf-8') as stream:
+        cut = json.load(stream)
+    full = fig5_analysis[1]
+    assert cut['cut_short'] is True
+    assert 0.4 * full['end_time_s'] < cut['end_time_s'] < 0.8 * full['end_time_s']
+    assert [s['label'] for s in cut['segments']] == FIG5_LABELS[:len(cut['segments'])]
+    assert len(cut['segments']) >= 2
+    # The first segment lies whole in the readable part: the same numbers as the full bag's.
+    first, whole = cut['segments'][0], full['segments'][0]
+    for key in ('rise_time_s', 'overshoot_percent', 'settling_time_s',
+                'steady_state_error_rad', 'rms_error_vs_desired_rad', 'model_rise_time_s'):
+        assert first[key] == whole[key], key
+    # The last one ends with the data.
+    assert cut['segments'][-1]['ended_by'] == 'end of data'
+    assert (tmp_path / 'out' / 'report.md').is_file()
+
+
+def test_reading_speed_over_the_whole_bag(fig5_run, capsys):
+    """Messages per second over the recorded bag, printed (a speed is not asserted)."""
+    from sea_analysis.analyze import analyse
+    summary = analyse(str(fig5_run / 'bag'))
+    reading = summary['reading']
+    assert reading['messages_in_bag'] > reading['messages_decoded'] > 0
+    line = (f'sea_analyze read {reading["messages_in_bag"]} messages '
+            f'({reading["messages_decoded"]} decoded, {reading["bytes"] / 1e6:.1f} MB) in '
+            f'{reading["seconds"]:.2f} s: {reading["messages_per_second"]:.0f} messages/s, '
+            f'{reading["decoded_per_second"]:.0f} decoded/s')
+    with capsys.disabled():
+        print('\n' + line)
+
+
+# -- synthetic bags ----------------------------------------------------------------------------
+
+TOPICS = {'/joint_states': 'sensor_msgs/msg/JointState',
+          '/controller_state': 'sea_msgs/msg/ControllerState',
+          '/impedance_reference': 'sea_msgs/msg/ImpedanceReference',
+          '/external_torque': 'geometry_msgs/msg/WrenchStamped',
+          '/parameter_events': 'rcl_interfaces/msg/ParameterEvent'}
+
+
+def _writer(folder, topics):
+    from sea_bag.definitions import message_definition
+    from sea_bag.writer import BagWriter
+    writer = BagWriter(str(folder))
+    for topic in topics:
+        writer.add_topic(topic, message_definition(TOPICS[topic]), [], '')
+    return writer
+
+
+def _stamp(header, ns):
+    header.stamp.sec, header.stamp.nanosec = divmod(int(ns), 1_000_000_000)
+
+
+def _parameter_event(ns, values, declared=False):
+    from rcl_interfaces.msg import Parameter, ParameterEvent, ParameterValue
+    event = ParameterEvent(node='/sea_control_node')
+    params = []
+    for name, value in values.items():
+        if isinstance(value, bool):
+            params.append(Parameter(name=name, value=ParameterValue(type=1, bool_value=value)))
+        else:
+            params.append(Parameter(name=name,
+                                    value=ParameterValue(type=3, double_value=float(value))))
+    if declared:
+        event.new_parameters = params
+    else:
+        event.changed_parameters = params
+    _stamp(event, ns)
+    return event
+
+
+#: The synthetic run: DOB on; +0.05 rad at 0.05 s; +2 N*m at 0.6 s; DOB off at 1.0 s;
+#: back to 0 rad at 1.1 s; 1.5 s in all.
+SYNTHETIC = {'duration': 1.5, 'ref': [(0.05, 0.05), (1.1, 0.0)], 'torque': (0.6, 2.0),
+             'dob_off': 1.0}
+
+
+def _synthetic_bag(folder, topics=None, duration=None):
+    """Write a bag of the discrete closed loop (sea_core.simulate); return the folder."""
+    from geometry_msgs.msg import WrenchStamped
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+
+    from sea_core.params import ControllerConfig, PlantParameters
+    from sea_core.simulate import simulate
+    from sea_msgs.msg import ControllerState, ImpedanceReference
+    spec = SYNTHETIC
+    (t1, r1), (t2, r2) = spec['ref']
+
+    def reference(t):
+        return np.where(t >= t2 - 1e-9, r2, np.where(t >= t1 - 1e-9, r1, 0.0))
+
+    def torque(t):
+        return np.where(t >= spec['torque'][0] - 1e-9, spec['torque'][1], 0.0)
+
+    config = ControllerConfig(current_limit=1.0e5, dob_enabled=True)
+    run = simulate(PlantParameters(), config, duration or spec['duration'], theta_ref=reference,
+                   tau_ext=torque, dob_switches=[(spec['dob_off'], False)])
+    os.makedirs(os.path.dirname(folder), exist_ok=True)
+    wanted = topics or list(TOPICS)
+    writer = _writer(folder, wanted)
+
+    def write(topic, ns, msg):
+        if topic in wanted:
+            writer.write(topic, int(ns), int(ns), serialize_message(msg))
+
+    write('/parameter_events', 0, _parameter_event(0, {'current_limit': 1.0e5}, True))
+    for at, value in spec['ref']:
+        msg = ImpedanceReference(position=value)
+        _stamp(msg.header, round(at * 1e9))
+        write('/impedance_reference', 0, msg)
+    for k in range(run.time.size):
+        ns = k * PERIOD_NS
+        if abs(ns - spec['dob_off'] * 1e9) < PERIOD_NS / 2:
+            write('/parameter_events', ns, _parameter_event(ns, {'dob_enabled': False}))
+        joint = JointState(name=['sea_joint'], position=[float(run.theta_L[k])],
+                           velocity=[0.0], effort=[float(run.tau_k[k])])
+        _stamp(joint.header, ns)
+        write('/joint_states', ns, joint)
+        wrench = WrenchStamped()
+        wrench.wrench.torque.z = float(run.tau_ext[k])
+        _stamp(wrench.header, ns)
+        write('/external_torque', ns, wrench)
+        state = ControllerState(
+            time_step=PERIOD, reference_position=float(run.theta_ref[k]),
+            position=float(run.theta_L[k]), current_command=float(run.current[k]),
+            disturbance_estimate=float(run.disturbance_estimate[k]),
+            saturated=bool(run.saturated[k]), dob_enabled=bool(run.dob_enabled[k]),
+            kpi=config.Kpi, kdi=config.Kdi)
+        _stamp(state.header, ns)
+        write('/controller_state', ns, state)
+    writer.close()
+    return folder
+
+
+@pytest.fixture(scope='module')
+def synthetic(tmp_path_factory) -> pathlib.Path:
+    return _synthetic_bag(tmp_path_factory.mktemp('synthetic') / 'steps_20000101_000000'
+                          / 'bag')
+
+
+def test_synthetic_run_reference_and_torque_steps(synthetic):
+    from sea_analysis.analyze import analyse
+    summary = analyse(str(synthetic))
+    assert summary['experiment'] == 'steps'
+    segments = summary['segments']
+    assert [(s['kind'], s['label'], s['ended_by']) for s in segments] == [
+        ('reference', 'DOB', 'external_torque'),
+        ('external_torque', 'DOB', 'parameters'),
+        ('reference', 'no DOB', 'end of data')]
+    ref, push, back = segments
+    assert ref['reference_step_rad'] == pytest.approx(0.05)
+    assert push['torque_step_N_m'] == pytest.approx(2.0)
+    assert back['reference_step_rad'] == pytest.approx(-0.05)
+    # The torque step's target is the desired impedance's deflection tau / Kpi (eq. 12).
+    assert push['target_rad'] == pytest.approx(0.05 + 2.0 / 100.0)
+    assert push['end_s'] == pytest.approx(SYNTHETIC['dob_off'])
+    # The current limit declared at start came through /parameter_events.
+    assert ref['parameters']['current_limit'] == 1.0e5
+    assert ref['parameter_sources']['current_limit'] == '/parameter_events (declared)'
+    # The discrete loop follows the model with the controller's filters (README: 0.3 % of
+    # the step), so the rise times agree closely; with the DOB the 2 N*m push is rejected
+    # toward the desired compliance.
+    for segment in (ref, push):
+        assert segment['rise_time_s'] == pytest.approx(segment['model_rise_time_s'], rel=0.01)
+        assert segment['model_rms_error_rad'] < 0.005 * abs(segment['target_rad'] -
+                                                             segment['base_rad'])
+    assert ref['rise_time_s'] == pytest.approx(0.0402, rel=0.02)
+    assert back['rise_time_s'] is None      # the no-DOB step does not reach 90 % in 0.4 s
+    assert any('did not reach 90 %' in note for note in back['notes'])
+    assert back['model_rms_error_rad'] < 0.005 * 0.05
+
+
+def test_synthetic_run_labels_and_start_parameters_from_experiment_yaml(synthetic, tmp_path):
+    from sea_analysis.analyze import analyse
+    copy = tmp_path / 'run' / 'bag'
+    shutil.copytree(synthetic, copy)
+    (tmp_path / 'run' / 'experiment.yaml').write_text(yaml.safe_dump({
+        'experiment': {'name': 'pushes', 'events': [
+            {'at': 0.05, 'reference': 0.05, 'label': 'up'},
+            {'at': 1.1, 'reference': 0.0, 'label': 'down'}]},
+        'resolved': {'sea_control_node': {'Kpi': 100.0, 'wq': 188.5,
+                                          'nominal': {'JL': 0.15}},
+                     'sea_plant_sim_node': {'plant': {'JL': 0.15}}}}))
+    summary = analyse(str(copy))
+    assert summary['experiment'] == 'pushes'
+    assert [s['label'] for s in summary['segments']] == ['up', 'DOB', 'down']
+    first = summary['segments'][0]
+    assert first['parameter_sources']['wq'] == 'experiment.yaml'
+    assert first['parameter_sources']['nominal.JL'] == 'experiment.yaml'
+    assert summary['plant_source'] == 'experiment.yaml'
+
+
+def test_synthetic_bag_plot_and_report_for_any_bag(synthetic, tmp_path):
+    done = _analyze(synthetic, '--output-dir', tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert done.stderr == ''
+    report = (tmp_path / 'report.md').read_text(encoding='utf-8')
+    assert 'external torque' in report or '+2 N*m torque' in report
+    assert (tmp_path / 'analysis.png').stat().st_size > 10_000
+    with open(tmp_path / 'metrics.json', encoding='utf-8') as stream:
+        json.load(stream)      # strict JSON: no NaN
+
+
+def test_a_torque_that_changes_every_sample_is_no_step():
+    from sea_analysis.bag import RecordedRun
+    from sea_analysis.segments import find_steps
+    t = np.arange(5000) * PERIOD
+    empty = {'time': np.array([]), 'position': np.array([])}
+    run = RecordedRun(
+        joint_states={'time': t, 'position': np.zeros_like(t)},
+        controller_state={'time': t, 'reference_position': np.zeros_like(t),
+                          'kpi': np.full_like(t, 100.0), 'kdi': np.full_like(t, 7.36),
+                          'dob_enabled': np.ones_like(t, dtype=bool),
+                          'saturated': np.zeros_like(t, dtype=bool)},
+        impedance_reference=empty,
+        external_torque={'time': t, 'torque': np.sin(2 * math.pi * 3.0 * t)},
+        parameter_changes=[], log=[], topics={}, joint_name='j', cut_short=False, warnings=[],
+        messages_read=0, messages_decoded=0, bytes_read=0, seconds=1.0)
+    assert find_steps(run) == []
+    run.external_torque['torque'] = np.where(t >= 0.5, 1.5, 0.0)
+    steps = find_steps(run)
+    assert [(s.kind, s.time, s.size) for s in steps] == [('external_torque',
+                                                          pytest.approx(0.5), 1.5)]
+
+
+# -- a user's mistakes: one line, exit code 2 --------------------------------------------------
+
+def _only(tmp_path, topic):
+    return _synthetic_bag(tmp_path / 'only' / 'bag', topics=[topic], duration=0.1)
+
+
+@pytest.mark.parametrize('case', ['missing folder', 'folder without a bag', 'empty file',
+                                  'not MCAP', 'metadata lists a missing file',
+                                  'no controller_state', 'no joint_states'])
+def test_bad_bag_is_one_line_error_exit_2(tmp_path, case):
+    if case == 'missing folder':
+        path, expected = tmp_path / 'nope', 'does not exist'
+    elif case == 'folder without a bag':
+        path, expected = tmp_path / 'empty_folder', 'neither metadata.yaml nor an .mcap'
+        path.mkdir()
+    elif case == 'empty file':
+        path, expected = tmp_path / 'bag_0.mcap', 'is empty (0 bytes)'
+        path.write_bytes(b'')
+    elif case == 'not MCAP':
+        path, expected = tmp_path / 'bag_0.mcap', 'is not an MCAP file'
+        path.write_text('rosbag2_bagfile_information: {}\n' * 20)
+    elif case == 'metadata lists a missing file':
+        path = tmp_path / 'bag'
+        path.mkdir()
+        (path / 'metadata.yaml').write_text(yaml.safe_dump({'rosbag2_bagfile_information': {
+            'storage_identifier': 'mcap', 'relative_file_paths': ['bag_0.mcap']}}))
+        expected = "lists 'bag_0.mcap', which is not in"
+    elif case == 'no controller_state':
+        path, expected = _only(tmp_path, '/joint_states'), 'has no topic /controller_state'
+    else:
+        path, expected = _only(tmp_path, '/controller_state'), 'has no topic /joint_states'
+    done = _analyze(path)
+    lines = _lines(done.stderr)
+    assert done.returncode == 2, done.stdout + done.stderr
+    assert len(lines) == 1, lines
+    assert lines[0].startswith('sea_analyze: error: ') and expected in lines[0], lines
+    assert 'Traceback' not in done.stderr and done.stdout == ''
+
+
+def test_bad_output_dir_is_one_line_error_exit_2(synthetic, tmp_path):
+    blocker = tmp_path / 'file'
+    blocker.write_text('')
+    done = _analyze(synthetic, '--output-dir', blocker / 'out')
+    lines = _lines(done.stderr)
+    assert done.returncode == 2 and len(lines) == 1, done.stderr
+    assert lines[0].startswith('sea_analyze: error: cannot write into ')
+
+
+def test_sea_analysis_imports_no_rclpy():
+    sources = sorted((pathlib.Path(ROOT) / 'sea_analysis').rglob('*.py'))
+    assert sources
+    offending = []
+    for path in sources:
+        for node in ast.walk(ast.parse(path.read_text(encoding='utf-8'))):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
+                [node.module or ''] if isinstance(node, ast.ImportFrom) else []
+            offending += [f'{path.name}: {name}' for name in names
+                          if name.split('.')[0] == 'rclpy' or name.endswith('_msgs')
+                          or '_msgs.' in name]
+    assert not offending, offending
