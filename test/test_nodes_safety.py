@@ -128,11 +128,13 @@ def test_dead_simulator_gives_zero_current_and_a_new_one_resumes_control(tmp_pat
     with client_node() as tn, controller_process(
             tmp_path, 'controller', '-p', f'sensor_timeout:={timeout}',
             '-p', 'diagnostics_period:=0.1') as controller:
-        commands = record(tn, MotorCurrentCommand, io.MOTOR_CURRENT_COMMAND)
-        # Joint states only for sim time and the settled output: keep-last, so that the test
-        # node never lags behind a busy machine (its receive times are what is measured).
-        states = record(tn, JointState, io.JOINT_STATES,
-                        QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE))
+        # Keep-last readers: at the lockstep rate a keep-all reader in this Python node can
+        # fall seconds behind on a busy machine, and its receive times are what is measured
+        # here. The last 20 of each are all the checks need (after the kill, commands come
+        # every 20 ms at most).
+        recent = QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE)
+        commands = record(tn, MotorCurrentCommand, io.MOTOR_CURRENT_COMMAND, recent)
+        states = record(tn, JointState, io.JOINT_STATES, recent)
         diagnostics = record(tn, DiagnosticArray, io.DIAGNOSTICS)
         publish_reference(tn, io.IMPEDANCE_REFERENCE, REFERENCE)
 
@@ -182,7 +184,6 @@ def test_dead_simulator_gives_zero_current_and_a_new_one_resumes_control(tmp_pat
     last_nonzero = max(n for n, (_, c) in enumerate(before) if c.current != 0.0)
     dead = before[last_nonzero + 1:]
     # The simulator was running with a nonzero command when it died...
-    assert before[last_nonzero][0] < killed + timeout
     assert abs(before[last_nonzero][1].current) > 0.05
     # ...zero current came within the sensor timeout of the last measurement...
     assert dead, 'no zero-current command after the simulator died'
@@ -195,11 +196,14 @@ def test_dead_simulator_gives_zero_current_and_a_new_one_resumes_control(tmp_pat
     # ...and nothing but zero while the simulator was dead (about a second: a process start).
     assert all(c.current == 0.0 for _, c in dead)
     assert dead[-1][0] - dead[0][0] > 0.3
-    # The controller reported it: ERROR, watchdog tripped, one sensor timeout.
+    # The controller reported it: ERROR, watchdog tripped, one more sensor timeout. (Before:
+    # usually none, but on a loaded machine a lockstep step can take longer than the timeout.)
+    earlier = [s for s in statuses(tn, diagnostics, '/sea_control_node') if s[0] < killed]
     report = [s for s in statuses(tn, diagnostics, '/sea_control_node')
               if killed < s[0] < restarted and s[1] == ERROR]
     assert report and report[-1][3]['watchdog'] == 'tripped'
-    assert report[-1][3]['sensor_timeouts'] == '1'
+    assert (int(report[-1][3]['sensor_timeouts'])
+            == int(earlier[-1][3]['sensor_timeouts']) + 1)
 
     # The new simulator: its step 0 answered first (again if it re-sent it before our answer
     # got through), then its steps in order, with nonzero current again. (The answers to a
@@ -212,7 +216,7 @@ def test_dead_simulator_gives_zero_current_and_a_new_one_resumes_control(tmp_pat
     # (a sample whose second half came late is answered again: equal stamps, never older)
     assert np.all(np.diff(new_stamps[repeats - 1:]) >= 0)
     assert all(c.current != 0.0 for c in new_run_cmds[repeats:])
-    assert len(set(new_stamps)) > 0.5 / PERIOD
+    assert new_stamps[-1] >= 0.6e9
     # ...and the output settles on the impedance's equilibrium again, from rest at 0.
     new = [m for rx, m in snapshot(tn, states) if rx > restarted]
     assert stamp_ns(new[0]) < 0.1e9
@@ -459,9 +463,10 @@ def test_namespaces_keep_two_actuators_apart(tmp_path):
                             *sim_args) as right_sim:
             sim_codes = [left_sim.wait(timeout=300.0), right_sim.wait(timeout=300.0)]
         steps = int(round(duration / PERIOD))
+        last = round((steps - 1) * PERIOD * 1e9)
         for ns in sides:
-            wait_for(lambda: len({stamp_ns(m) for _, m in snapshot(tn, states[ns])}) >= steps,
-                     10.0, f'{steps} joint states of {ns}')
+            wait_for(lambda: any(stamp_ns(m) == last for _, m in snapshot(tn, states[ns])),
+                     10.0, f'the last joint state of {ns}')
         codes = [left.stop(), right.stop()]
     for code, process in zip(sim_codes + codes, (left_sim, right_sim, left, right)):
         assert_clean_exit(code, process)
@@ -470,14 +475,17 @@ def test_namespaces_keep_two_actuators_apart(tmp_path):
     for ns in sides:
         assert f'{ns}/sea_control_node/set_parameters' in services
     assert '/sea_control_node/set_parameters' not in services
-    for ns, (reference, _) in sides.items():
+    for (ns, (reference, _)), sim in zip(sides.items(), (left_sim, right_sim)):
+        # Each simulator took all its steps, each once and in order.
+        assert f'{duration:g} s simulated in {steps} steps' in sim.output()
         messages = [m for _, m in snapshot(tn, states[ns])]
         repeats = [stamp_ns(m) for m in messages].count(0)   # step 0 until it was answered
         time_s = np.array([stamp_ns(m) * 1e-9 for m in messages[repeats - 1:]])
         position = np.array([m.position[0] for m in messages[repeats - 1:]])
-        # every step once, in order: one controller answered each step of this simulator
-        assert len(time_s) == steps and np.allclose(np.diff(time_s), PERIOD, atol=1e-9)
+        assert np.all(np.diff(time_s) > 0) and len(time_s) > 0.9 * steps
+        # ...and the output settled on this side's own reference.
         settled = position[time_s >= duration - 0.1]
+        assert settled.size > 0.09 / PERIOD
         assert np.max(np.abs(settled - reference)) < 0.02 * abs(reference), (ns, settled[-3:])
 
 

@@ -128,6 +128,7 @@ class SeaControlNode(Node):
         self._last_torque = 0.0
         self._last_valid_rx = None  # steady time [s] of the last valid sample
         self._last_tick_key = None
+        self._last_valid_key = None   # stamp key of the last valid sample ticked
         self._last_command = None
         self._references: list[tuple[int, float, float, float]] = []   # sorted by stamp
         self._reference = (0.0, 0.0, 0.0)
@@ -317,6 +318,7 @@ class SeaControlNode(Node):
             self._last_valid_rx = now
             self._last_position, self._last_velocity, self._last_torque = \
                 position, velocity, torque
+            valid_key, self._last_valid_key = self._last_valid_key, key
         elif (self._fault or self._last_valid_rx is None
               or now - self._last_valid_rx > self._sensor_timeout):
             # Zero current, also when the watchdog has tripped already: only a valid sample
@@ -326,10 +328,15 @@ class SeaControlNode(Node):
             self._last_command = 0.0
             return
         if self._fault:
+            # The sample right after the last one ticked: the sensor stalled (a lockstep
+            # simulator held its state, ignoring the zero commands, which matched no step), so
+            # the run goes on where it was. Anything else is a new start: primed, no kick.
+            stalled = (valid_key is not None and abs(
+                key - valid_key - self._config.period * 1e9) < 1e3)
             self.get_logger().info(f'valid measurements again after: {self._fault}; '
-                                   'control resumes')
+                                   'control ' + ('continues' if stalled else 'resumes'))
             self._fault = ''
-            self._needs_prime = True
+            self._needs_prime = not stalled
         while self._references and self._references[0][0] <= key:
             self._reference = self._references.pop(0)[1:]
         theta_ref, omega_ref, tau_ff = self._reference

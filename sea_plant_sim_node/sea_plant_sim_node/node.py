@@ -53,8 +53,9 @@ NODE_TABLE = (
     ParameterSpec('substeps', int, 10, '-', 1, 1000, True,
                   'integration sub-steps per step (friction and the hand are evaluated at each)'),
     ParameterSpec('seed', int, 0, '-', 0, 2 ** 31 - 1, True, 'seed of the sensor noise'),
-    ParameterSpec('command_timeout', float, 0.5, 's', 1e-4, 60.0, False,
-                  'lockstep: wait this long for a step\'s command before going on with the last'),
+    ParameterSpec('command_timeout', float, 2.0, 's', 1e-4, 60.0, False,
+                  'lockstep: wait this long for a step\'s command before going on with the last '
+                  '(long: on a loaded machine a live controller can take 0.5 s)'),
     ParameterSpec('start_retry', float, 0.1, 's', 1e-3, 10.0, True,
                   'lockstep: re-send step 0 this often until a controller answers'),
     ParameterSpec('wait_for_subscribers', int, 1, '-', 1, 1000, True,
