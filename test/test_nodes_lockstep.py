@@ -38,10 +38,14 @@ def _publish_reference(node, publisher, position, at):
 
 
 def _samples(messages):
+    """Time, position, effort of each step once: step 0 comes again while the simulator waits
+    for a first answer (on a busy machine it may re-send it), identical each time."""
     time = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in messages])
+    keep = np.ones(len(time), dtype=bool)
+    keep[:-1] = time[1:] != time[:-1]
     position = np.array([m.position[0] for m in messages])
     effort = np.array([m.effort[0] for m in messages])
-    return time, position, effort
+    return time[keep], position[keep], effort[keep]
 
 
 def lockstep_run(tmp_path, tag, duration, controller_args=(), sim_args=(), references=(),
