@@ -521,7 +521,8 @@ def test_realtime_mode_tracks_and_ctrl_c_ends_with_zero_current(tmp_path):
             quiet = time.monotonic() + 0.3           # a report's window starts before it
             wait_for(lambda: len(sim_reports(quiet)) >= 4, 10.0, 'four reports of the simulator')
             reports = sim_reports(quiet)
-            controller_report = statuses(tn, diagnostics, '/sea_control_node')[-1]
+            controller_rates = [float(values['loop_rate_hz']) for rx, _, _, values in
+                                statuses(tn, diagnostics, '/sea_control_node') if rx > quiet]
             # The commands, from a subscription that has got some (so the controller has
             # matched it), then Ctrl-C in the terminal that runs both: SIGINT to each at once.
             commands = record(tn, MotorCurrentCommand, io.MOTOR_CURRENT_COMMAND)
@@ -549,7 +550,9 @@ def test_realtime_mode_tracks_and_ctrl_c_ends_with_zero_current(tmp_path):
     assert late == sorted(late)
     rates = [float(r['steps_per_second']) for r in reports]
     assert 0.6 * rate < float(np.median(rates)) < 1.05 * rate, rates
-    assert float(controller_report[3]['loop_rate_hz']) > 0.5 * rate
+    # The controller ticks once per step it gets: it kept up (the EventsExecutor once starved
+    # its subscriptions here until it stopped ticking altogether).
+    assert controller_rates and float(np.median(controller_rates)) > 0.5 * rate, controller_rates
 
 
 # -- 5. a dead controller in lockstep ------------------------------------------------------------

@@ -524,7 +524,7 @@ def test_sigint_mid_run_gives_a_complete_bag_of_the_chosen_topics(tmp_path):
     chosen = ['/clock', '/joint_states', '/motor_current_command']
     with LockstepSession(CONFIG, 60.0, str(tmp_path), tag='sigint',
                          sim_args=WAIT_FOR_THREE) as run, \
-            _recorder(tmp_path, folder, '-p', 'use_sim_time:=true',
+            _recorder(tmp_path, folder, '-p', 'use_sim_time:=true', '-p', 'drain_timeout:=0.5',
                       '-p', 'topics:=[/clock, joint_states, motor_current_command]') as recorder:
         _wait_subscribed(run.client.node, ['/motor_current_command'])
         run.start_simulator()

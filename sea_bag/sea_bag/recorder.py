@@ -117,9 +117,10 @@ NODE_TABLE = (
                   'a chunk that has held data this long is written out even if not full'),
     ParameterSpec('discovery_period', float, 0.05, 's', 0.005, 10.0, True,
                   'period of the look at the ROS graph for topics not recorded yet'),
-    ParameterSpec('drain_timeout', float, 1.0, 's', 0.0, 60.0, True,
+    ParameterSpec('drain_timeout', float, 3.0, 's', 0.0, 60.0, True,
                   'on SIGINT/SIGTERM keep taking the messages already delivered, until none '
-                  'came for 0.1 s, for at most this long; then close the bag'),
+                  'came for 0.1 s, for at most this long (the whole time if the stack still '
+                  'publishes); then close the bag'),
     EXECUTOR_SPEC,
 )
 
