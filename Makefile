@@ -1,7 +1,7 @@
 # SEA stack: self-setting-up build of a ROS 2 Jazzy workspace from PyPI wheels.
 #
 #   make venv       .venv with the pinned wheels (requirements.txt + constraints.txt)
-#   make build      colcon build of the four packages into install/
+#   make build      colcon build of the workspace's packages into install/
 #   make test       venv + build, then pytest over test/
 #   make demo       venv + build, then sea_fig5 and sea_demo on config/valkyrie_hip.yaml into bags/
 #   make bench      venv + build, then sea_bench (speed numbers; a benchmark, not a test)
