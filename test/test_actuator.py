@@ -461,6 +461,171 @@ def test_mass_drop_static_deflection_against_a_held_motor():
     assert spring_deflection == pytest.approx(MGL / PLANT.k, rel=1e-3)
 
 
+# -- windows: torque_duration and torque_period ------------------------------------------------
+
+
+def _in_windows(index, start, duration, period, count):
+    """Is sub-step ``index`` inside one of ``count`` windows? (all in sub-steps, integers)"""
+    return any(start + k * period <= index < start + k * period + duration
+               for k in range(count))
+
+
+def test_step_pulse_is_on_inside_its_window_only():
+    environment = EnvironmentConfig(torque_profile='step', torque_amplitude=2.0,
+                                    torque_start=0.01, torque_duration=0.02)
+    truths, _ = _run(_actuator(environment=environment), 300)  # 0.06 s
+    torque = _field(truths, 'external_torque')
+    inside = (np.arange(301) >= 50) & (np.arange(301) < 150)  # [0.01 s, 0.03 s)
+    assert np.array_equal(torque, np.where(inside, 2.0, 0.0))
+
+
+@pytest.mark.parametrize('duration_substeps', [500, 502], ids=['at a sample', 'mid-period'])
+def test_repeating_step_moves_the_output_as_three_pulses(duration_substeps):
+    """Windows [0.01, 0.01 + d) every 0.03 s; the free output is SeaPlant driven by the same
+    pulses, sub-step by sub-step (an edge between samples acts at its sub-step)."""
+    start, period = 500, 1500  # [sub-steps]: 0.01 s, 0.03 s
+    environment = EnvironmentConfig(torque_profile='step', torque_amplitude=2.0,
+                                    torque_start=start * H, torque_duration=duration_substeps * H,
+                                    torque_period=period * H)
+    steps = 475  # 0.095 s: three windows, the fourth starts at 0.1 s
+    truths, _ = _run(_actuator(environment=environment), steps)
+    on = [_in_windows(SUBSTEPS * n, start, duration_substeps, period, 4) for n in range(steps + 1)]
+    assert np.array_equal(_field(truths, 'external_torque'), np.where(on, 2.0, 0.0))
+    assert np.sum(np.diff(np.array(on, dtype=int)) == 1) == 3
+    plant, x, expected = SeaPlant(PLANT, H, 1), np.zeros(4), [np.zeros(4)]
+    for n in range(steps):
+        for j in range(SUBSTEPS):
+            pulse = _in_windows(SUBSTEPS * n + j, start, duration_substeps, period, 4)
+            x = plant.step(x, 0.0, 2.0 if pulse else 0.0)
+        expected.append(x)
+    expected = np.array(expected)
+    assert np.max(np.abs(_states(truths) - expected)) <= 1e-9 * np.max(np.abs(expected))
+
+
+MASS_PULSES = EnvironmentConfig(torque_profile='mass_drop', torque_start=0.01,
+                                torque_duration=0.02, torque_period=0.05)
+
+
+def _lever_current(n):
+    return 15.0 * math.sin(2.0 * math.pi * 10.0 * n * PERIOD)  # keeps the lever moving [A]
+
+
+def test_mass_is_dropped_lifted_and_dropped_again():
+    steps = 600  # 0.12 s: dropped over [0.01, 0.03) s and [0.06, 0.08) s, again from 0.11 s
+    truths, _ = _run(_actuator(environment=MASS_PULSES), steps, _lever_current)
+    dropped = [_in_windows(n, 50, 100, 250, 3) for n in range(steps + 1)]
+    for truth, on in zip(truths, dropped):
+        if on:
+            assert truth.external_torque == pytest.approx(
+                MGL * math.cos(truth.load_position), rel=1e-12)
+        else:
+            assert truth.external_torque == 0.0
+    assert sum(dropped) == 100 + 100 + 51
+
+
+def _substeps(plant_parameters, x, current, gravity):
+    """One period as the actuator integrates it: exact ZOH per sub-step, gravity held."""
+    plant = SeaPlant(plant_parameters, H, 1)
+    for _ in range(SUBSTEPS):
+        x = plant.step(x, current, MGL * math.cos(x[2]) if gravity else 0.0)
+    return x
+
+
+def test_lift_keeps_the_motion_and_restores_the_bare_lever():
+    """Lifted at 0.03 s (sample 150) the output keeps theta_L and omega_L; from then on the
+    actuator is a never-dropped one (SeaPlant of the bare plant), until the next drop at
+    0.06 s (sample 300) scales omega_L by J_L / (J_L + m L^2) again."""
+    truths, _ = _run(_actuator(environment=MASS_PULSES), 310, _lever_current)
+    states = _states(truths)
+    with_mass = PLANT.replace(JL=PLANT.JL + LEVER_INERTIA)
+    scale = np.max(np.abs(states), axis=0)
+    # The last dropped period, then the lift: nothing jumps.
+    lifted = _substeps(with_mass, states[149], _lever_current(149), gravity=True)
+    assert np.all(np.abs(states[150] - lifted) <= 1e-11 * scale)
+    assert abs(states[150, 3]) > 0.05 * scale[3]  # it was moving when lifted
+    # Lifted: the bare lever's dynamics, and not those with the mass.
+    bare = SeaPlant(PLANT, PERIOD, SUBSTEPS)
+    for n in range(150, 299):
+        assert np.all(np.abs(states[n + 1] - bare.step(states[n], _lever_current(n)))
+                      <= 1e-11 * scale), n
+    heavy = _substeps(with_mass, states[150], _lever_current(150), gravity=False)
+    assert abs(heavy[3] - states[151, 3]) > 1e-3 * scale[3]
+    # Dropped again: the plastic impact at sample 300.
+    before = bare.step(states[299], _lever_current(299))
+    assert np.all(np.abs(states[300, :3] - before[:3]) <= 1e-11 * scale[:3])
+    assert states[300, 3] == pytest.approx(before[3] * PLANT.JL / (PLANT.JL + LEVER_INERTIA),
+                                           rel=1e-9)
+    assert truths[300].external_torque == pytest.approx(MGL * math.cos(states[300, 2]),
+                                                        rel=1e-12)
+
+
+def test_reset_restarts_the_windows():
+    actuator = _actuator(FULL, MASS_PULSES, seed=4)
+    first = _run(actuator, 400, _lever_current)
+    actuator.reset()
+    assert actuator.external_torque() == 0.0
+    assert _run(actuator, 400, _lever_current) == first
+
+
+@pytest.mark.parametrize('environment, time, expected', [
+    # ramp 0 -> 3 N*m over 0.02 s, on for 0.03 s every 0.05 s from 0.01 s
+    *[(dict(torque_profile='ramp', torque_amplitude=3.0, torque_ramp_time=0.02,
+            torque_start=0.01, torque_duration=0.03, torque_period=0.05), time, expected)
+      for time, expected in ((0.02, 1.5), (0.035, 3.0), (0.045, 0.0), (0.06, 0.0),
+                             (0.07, 1.5), (0.09, 0.0), (0.12, 1.5))],
+    # sine at 5 Hz from 0.01 s, on for 0.08 s every 0.1 s: at 0.16 s it is a quarter period
+    # into its second window (+1.5), where the unwindowed sine is at -1.5 N*m
+    *[(dict(torque_profile='sine', torque_amplitude=1.5, torque_frequency_hz=5.0,
+            torque_start=0.01, torque_duration=0.08, torque_period=0.1), time, expected)
+      for time, expected in ((0.06, 1.5), (0.09, 0.0), (0.16, 1.5),
+                             (0.185, 1.5 * math.sin(0.75 * math.pi)), (0.2, 0.0))],
+    # chirp 1 -> 11 Hz over 1 s, on for 0.5 s every 2 s: the sweep restarts at 2 s
+    *[(dict(torque_profile='chirp', torque_amplitude=1.0, chirp_start_hz=1.0,
+            chirp_end_hz=11.0, chirp_duration=1.0, torque_duration=0.5, torque_period=2.0),
+       time, expected)
+      for time, expected in ((0.1, math.sin(2.0 * math.pi * 0.15)), (0.6, 0.0),
+                             (2.1, math.sin(2.0 * math.pi * 0.15)), (2.3, -1.0))],
+    # a single pulse: duration without period
+    (dict(torque_profile='step', torque_amplitude=2.0, torque_start=0.01,
+          torque_duration=0.02), 0.2, 0.0),
+])
+def test_repeated_profiles_restart_their_own_time(environment, time, expected):
+    actuator = _actuator(environment=EnvironmentConfig(**environment))
+    for _ in range(round(time / PERIOD)):
+        actuator.step(0.0)
+    assert actuator.time == pytest.approx(time)
+    assert actuator.external_torque() == pytest.approx(expected, abs=1e-9)
+
+
+@pytest.mark.parametrize('duration, period, match', [
+    (0.0, 0.5, r'environment\.torque_duration = 0 s must be > 0 and < '
+               r'environment\.torque_period = 0\.5 s'),
+    (0.5, 0.5, r'environment\.torque_duration = 0\.5 s must be > 0 and < '
+               r'environment\.torque_period = 0\.5 s'),
+    (2.0, 0.5, r'environment\.torque_duration = 2 s must be > 0 and < '
+               r'environment\.torque_period = 0\.5 s'),
+])
+def test_repeating_profile_must_end_before_it_restarts(duration, period, match):
+    with pytest.raises(SeaParameterError, match=match):
+        EnvironmentConfig(torque_profile='mass_drop', torque_duration=duration,
+                          torque_period=period)
+    with pytest.raises(SeaParameterError, match=match):
+        environment_from_mapping({'environment.torque_duration': duration,
+                                  'environment.torque_period': period})
+    with pytest.raises(SeaParameterError, match=match):
+        EnvironmentConfig().replace(torque_duration=duration, torque_period=period)
+
+
+def test_single_pulse_and_range_of_the_window_parameters():
+    assert EnvironmentConfig(torque_duration=0.3).torque_period == 0.0  # a pulse, no period
+    with pytest.raises(SeaParameterError, match=(
+            r'environment\.torque_period = -1\.0 is out of range \[0, 1e\+06\] s')):
+        EnvironmentConfig(torque_period=-1.0)
+    with pytest.raises(SeaParameterError,
+                       match=r'environment\.torque_duration = nan must be finite'):
+        environment_from_mapping({'environment.torque_duration': math.nan})
+
+
 HAND = EnvironmentConfig(hand_enabled=True, hand_stiffness=1000.0, hand_damping=200.0,
                          hand_amplitude=0.05, hand_frequency_hz=0.6, hand_start=0.01)
 

@@ -15,9 +15,13 @@ SHIPPED = sorted(glob.glob(os.path.join(ROOT, 'config', 'experiments', '*.yaml')
 def test_shipped_experiments_load(path):
     experiment = load_experiment(path)
     assert experiment.name == os.path.splitext(os.path.basename(path))[0]
-    assert os.path.isfile(experiment.params_file)
+    assert all(os.path.isfile(path) for path in experiment.params_files)
     assert all(0.0 <= e.at <= experiment.duration for e in experiment.events)
-    assert experiment.references
+    labels = {e.label for e in experiment.events if e.label}
+    # Every shipped experiment says what the study's table compares, by segment label.
+    assert experiment.report
+    assert all(row[side] in labels for row in experiment.report for side in ('without', 'with')
+               if row[side] is not None)
 
 
 def test_fig5_file_is_the_papers_study():
@@ -44,7 +48,16 @@ GOOD = """experiment:
     (lambda t: t.replace('at: 0.1', 'at: 2.0'), r'events\[0\].at = 2.0 must be'),
     (lambda t: t.replace('reference: 0.05', 'reference: .nan'), r'events\[0\].reference = nan'),
     (lambda t: t.replace('reference: 0.05', 'set: {}'), r'events\[0\].set is empty'),
-    (lambda t: t.replace('{at: 0.1, reference: 0.05}', '{at: 0.1}'), 'exactly one of'),
+    (lambda t: t.replace('{at: 0.1, reference: 0.05}', '{at: 0.1}'),
+     'must have "reference", "set" or "label"'),
+    (lambda t: t.replace('reference: 0.05', 'reference: 0.05, set: {Kpi: 1.0}'), 'not both'),
+    (lambda t: t.replace('params_file: ', 'params_file: []\n  title: '), 'non-empty list of paths'),
+    (lambda t: t + '  report:\n    - {metric: rise_time_s, without: nope}\n',
+     r"report\[0\].without = 'nope' is not the label of an event"),
+    (lambda t: t + '  report:\n    - {metric: rise_time_s}\n', 'needs "without" or "with"'),
+    (lambda t: t.replace('reference: 0.05}', 'reference: 0.05, label: a}') +
+     '  report:\n    - {metric: rise_time_s, without: a, paper: {without: [1]}}\n',
+     r'report\[0\].paper = .* must map'),
     (lambda t: t.replace('reference: 0.05', 'reference: {pos: 1}'), r'unknown key\(s\) pos'),
     (lambda t: t.replace('params_file: ', 'params_file: missing/'), 'does not exist'),
     (lambda t: 'experiment: [1, 2]\n', 'must hold a map "experiment:"'),
@@ -56,6 +69,22 @@ def test_bad_experiment_files(tmp_path, edit, match):
     with pytest.raises(ExperimentError, match=match) as info:
         load_experiment(str(path))
     assert '\n' not in str(info.value)
+
+
+def test_parameter_files_apply_in_order(tmp_path):
+    from sea_bringup.experiment import merged_parameters
+    extra = tmp_path / 'extra.yaml'
+    extra.write_text('sea_plant_sim_node:\n  ros__parameters:\n    nonideal:\n'
+                     '      motor_coulomb: 0.05\n')
+    base = os.path.join(ROOT, 'config', 'valkyrie_hip.yaml')
+    path = tmp_path / 't.yaml'
+    path.write_text(GOOD.format(params=f'[{base}, {extra}]'))
+    experiment = load_experiment(str(path))
+    assert experiment.params_files == (base, str(extra))
+    sim = merged_parameters(experiment.params_files, 'sea_plant_sim_node')
+    assert sim['nonideal.motor_coulomb'] == 0.05 and sim['plant.N'] == 120.0
+    # The extra file has no controller section: the base file's values stand.
+    assert merged_parameters(experiment.params_files, 'sea_control_node')['Kpi'] == 100.0
 
 
 def test_missing_experiment_file(tmp_path):

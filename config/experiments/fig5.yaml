@@ -21,3 +21,10 @@ experiment:
     - {at: 1.6, reference: 0.0, label: "DOB"}
     - {at: 2.8, set: {dob_enabled: false, Kpt: 5.0, Kdt: 0.0355}}
     - {at: 3.1, reference: 0.05, label: "no DOB, Kpt = 5"}
+  report:                             # the study's table: segments compared, by label
+    - {metric: desired_rise_time_s, name: "desired (13): rise time 10-90 %", without: "no DOB",
+       paper: {without: 0.029}}
+    - {metric: rise_time_s, name: "rise time 10-90 %", without: "no DOB", with: "DOB",
+       paper: {without: 0.420, with: 0.042}}
+    - {metric: rise_time_s, name: "rise time 10-90 %, Kpt = 5", without: "no DOB, Kpt = 5",
+       paper: {without: 0.080}}

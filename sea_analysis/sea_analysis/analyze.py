@@ -90,12 +90,17 @@ def analyse(path: str, namespace: str = '', joint: str | None = None) -> dict:
     info = load_run_info(bag.folder, bag.files[0])
     from sea_core.params import CONTROLLER_TABLE, SeaParameterError
 
-    from .report import table_rows
-    from .segments import find_segments, plant_for, segment_metrics
+    from .report import PAPER_HEADER, paper_rows, table_rows
+    from .segments import find_segments, find_steps, plant_for, segment_metrics
+    from .windows import find_windows, hand_for, window_metrics
     try:
         plant, plant_source = plant_for(info.simulator, run)
         segments = find_segments(run, resolved=info.controller, labels=info.labels)
         results = [segment_metrics(run, segment, plant) for segment in segments]
+        windows = find_windows(run, find_steps(run), resolved=info.controller,
+                               labels=info.labels)
+        hand, hand_source = hand_for(info.simulator, run) if windows else (None, 'not needed')
+        results += [window_metrics(run, window, plant, hand) for window in windows]
     except SeaParameterError as error:
         raise BagError(f'parameters of the run are not valid: {error}') from None
     warnings = run.warnings + info.warnings
@@ -105,9 +110,15 @@ def analyse(path: str, namespace: str = '', joint: str | None = None) -> dict:
         warnings.append(f'the controller logged {len(during)} WARN/ERROR line(s) during the '
                         f'segments (e.g. "{texts[0]}"): the measured response may be perturbed '
                         'there (times in metrics.json, controller_warnings)')
-    if not segments:
-        warnings.append('no step of the reference or of the external torque in the bag: '
-                        'nothing to measure')
+    if not segments and not windows:
+        warnings.append('no step of the reference or of the external torque, and no stretch '
+                        'with the output moved from outside, in the bag: nothing to measure')
+    found = {result['label'] for result in results}
+    for row in info.report:
+        for side in ('without', 'with'):
+            if row.get(side) and row[side] not in found:
+                warnings.append(f'report row {row.get("name", row["metric"])!r}: no segment '
+                                f'labelled {row[side]!r} in the bag')
     label_rule = ('Segment labels: the experiment file\'s (experiment.yaml).' if info.labels
                   else 'Segment labels are derived from the parameters in force (DOB on or '
                   'off, and Kpt when it is not the default), as the experiment file\'s labels '
@@ -126,6 +137,8 @@ def analyse(path: str, namespace: str = '', joint: str | None = None) -> dict:
                     'decoded_per_second': run.messages_decoded / max(run.seconds, 1e-9)},
         'plant': {name: getattr(plant, name) for name in plant.__dataclass_fields__},
         'plant_source': plant_source,
+        'hand_source': hand_source,
+        'title': info.title,
         'label_rule': label_rule,
         'parameter_rule': _parameter_rule(segments, info),
         'units': UNITS,
@@ -133,6 +146,10 @@ def analyse(path: str, namespace: str = '', joint: str | None = None) -> dict:
         'segments': results,
     }
     summary['_rows'] = table_rows(info.name, results)
+    if info.report:
+        summary['paper_table'] = {'header': list(PAPER_HEADER),
+                                  'rows': [list(r) for r in paper_rows(info.name, info.report,
+                                                                       results)]}
     summary['_output_dir'] = _default_output_dir(bag.folder, bag.files[0])
     return summary
 
@@ -145,12 +162,12 @@ def write_outputs(summary: dict, output_dir: str) -> dict[str, str]:
     OSError
         If the folder cannot be created or a file not written.
     """
-    from .report import HEADER, plot_segments, report_markdown, write_json
+    from .report import HEADER, plot_run, report_markdown, write_json
     os.makedirs(output_dir, exist_ok=True)
     paths = {name: os.path.join(output_dir, name)
              for name in ('metrics.json', 'report.md', PLOT_NAME)}
     rows = summary['_rows']
-    plot_segments(summary['segments'], paths[PLOT_NAME], summary['experiment'])
+    plot_run(summary['segments'], paths[PLOT_NAME], summary.get('title') or summary['experiment'])
     clean = {key: value for key, value in summary.items() if not key.startswith('_')}
     clean['segments'] = [{k: v for k, v in s.items() if k != 'curves'}
                          for s in summary['segments']]
@@ -200,7 +217,10 @@ def main(argv=None) -> int:
           f'in {reading["seconds"]:.2f} s: {reading["messages_per_second"]:.0f} messages/s')
     print(f'Wrote {paths["metrics.json"]}, {paths["report.md"]} and {paths[PLOT_NAME]}')
     print()
-    from .report import markdown_table
+    from .report import PAPER_HEADER, markdown_table
+    if summary.get('paper_table'):
+        print(markdown_table(summary['paper_table']['rows'], PAPER_HEADER))
+        print()
     print(markdown_table(summary['_rows']))
     return 0
 

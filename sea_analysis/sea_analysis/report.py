@@ -19,8 +19,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-__all__ = ['HEADER', 'table_rows', 'markdown_table', 'report_markdown', 'json_ready',
-           'plot_segments']
+__all__ = ['HEADER', 'PAPER_HEADER', 'table_rows', 'paper_rows', 'markdown_table',
+           'report_markdown', 'json_ready', 'plot_segments', 'plot_run']
 
 HEADER = ('experiment', 'metric', 'paper', 'ours without DOB', 'ours with DOB',
           'model prediction', 'model, no filters (paper\'s eqs.)')
@@ -36,6 +36,34 @@ _METRICS = (
      'model_rms_error_vs_desired_rad', 1e3, '{:.4f}'),
     ('RMS error to the model [mrad]', 'model_rms_error_rad', None, 1e3, '{:.4f}'),
 )
+
+
+#: Interaction windows (Figs. 8-9): metric name, key, scale, format; the model column holds
+#: ``model_<key>``, the last one ``desired_<key>`` (the desired impedance with the same hand).
+_WINDOW_METRICS = (
+    ('peak torque felt [N*m]', 'peak_felt_torque_N_m', 1.0, '{:.2f}'),
+    ('RMS torque felt [N*m]', 'rms_felt_torque_N_m', 1.0, '{:.2f}'),
+    ('loop width at zero position [N*m]', 'loop_width_at_zero_N_m', 1.0, '{:.2f}'),
+    ('fitted stiffness [N*m/rad]', 'stiffness_N_m_per_rad', 1.0, '{:.1f}'),
+    ('RMS felt torque error to the desired (12) [N*m]', 'rms_error_vs_desired_N_m', 1.0,
+     '{:.2f}'),
+)
+
+#: Columns of the paper comparison (:func:`paper_rows`).
+PAPER_HEADER = ('experiment', 'metric', 'paper: no DOB / DOB', 'ours without DOB',
+                'ours with DOB', 'model: no DOB / DOB')
+
+# Display unit, scale and format of a metric by the suffix of its key.
+_UNITS = (('_percent', '%', 1.0, '{:.1f}'), ('_N_m_per_rad', 'N*m/rad', 1.0, '{:.1f}'),
+          ('_N_m', 'N*m', 1.0, '{:.2f}'), ('_rad', 'mrad', 1e3, '{:.2f}'),
+          ('_s', 'ms', 1e3, '{:.1f}'))
+
+
+def _unit(key: str) -> tuple[str, float, str]:
+    for suffix, unit, scale, fmt in _UNITS:
+        if key.endswith(suffix):
+            return unit, scale, fmt
+    return '-', 1.0, '{:.3g}'
 
 
 def _cell(value, scale: float = 1.0, fmt: str = '{:.1f}') -> str:
@@ -54,8 +82,36 @@ def _describe(name: str, result: dict) -> str:
 
 
 def table_rows(name: str, results: Sequence[dict]) -> list[tuple[str, ...]]:
-    """Rows of the comparison table (strings, :data:`HEADER`'s columns)."""
+    """Rows of the per-segment table (strings, :data:`HEADER`'s columns).
+
+    Interaction windows get the desired impedance (12) moved by the same hand as rows of
+    their own, in the model column, like the desired (13) of the reference steps.
+    """
     rows = []
+    seen = set()
+    for result in results:
+        if result['kind'] != 'interaction':
+            continue
+        key = (result['parameters']['Kpi'], result['parameters']['Kdi'])
+        if key in seen or result.get('desired_peak_felt_torque_N_m') is None:
+            continue
+        seen.add(key)
+        for metric, metric_key, scale, fmt in _WINDOW_METRICS[:4]:
+            rows.append((f'{name}: desired (12) moved by the same hand, Kpi = {key[0]:g}, '
+                         f'Kdi = {key[1]:g}', metric, '-', '-', '-',
+                         _cell(result.get('desired_' + metric_key), scale, fmt), '-'))
+    for result in results:
+        if result['kind'] != 'interaction':
+            continue
+        dob = bool(result['parameters'].get('dob_enabled'))
+        experiment = (f'{name}: {result["label"]} (hand, {result["start_s"]:.3f}-'
+                      f'{result["end_s"]:.3f} s)')
+        for metric, key, scale, fmt in _WINDOW_METRICS:
+            if key not in result:
+                continue
+            ours = _cell(result.get(key), scale, fmt)
+            rows.append((experiment, metric, '-', '-' if dob else ours, ours if dob else '-',
+                         _cell(result.get('model_' + key), scale, fmt), '-'))
     seen = set()
     for result in results:
         if result['kind'] != 'reference' or result.get('desired_rise_time_s') is None:
@@ -69,6 +125,8 @@ def table_rows(name: str, results: Sequence[dict]) -> list[tuple[str, ...]]:
                      _cell(result.get('paper_desired_rise_time_s'), 1e3), '-', '-',
                      _cell(result['desired_rise_time_s'], 1e3), '-'))
     for result in results:
+        if result['kind'] == 'interaction':
+            continue
         experiment = _describe(name, result)
         dob = bool(result['parameters'].get('dob_enabled'))
         for metric, key, model_key, scale, fmt in _METRICS:
@@ -85,10 +143,54 @@ def table_rows(name: str, results: Sequence[dict]) -> list[tuple[str, ...]]:
     return rows
 
 
-def markdown_table(rows: Sequence[Sequence[str]]) -> str:
-    """A Markdown table with :data:`HEADER`, columns padded so that it reads as plain text."""
-    lines = [HEADER, *rows]
-    widths = [max(len(line[i]) for line in lines) for i in range(len(HEADER))]
+def _paper_value(value, scale: float, fmt: str) -> str:
+    if value is None:
+        return '-'
+    if isinstance(value, str):
+        return value
+    return _cell(float(value), scale, fmt)
+
+
+def paper_rows(title: str, spec: Sequence[dict], results: Sequence[dict]
+               ) -> list[tuple[str, ...]]:
+    """The paper comparison of one run (:data:`PAPER_HEADER`'s columns).
+
+    Parameters
+    ----------
+    title : str
+        The experiment's name in the first column.
+    spec : sequence of dict
+        The experiment file's ``report`` rows: ``metric`` (a key of the segment or window
+        metrics), ``name``, ``without`` and ``with`` (segment labels), ``paper`` (values in
+        the metric's SI unit, or text).
+    results : sequence of dict
+        The run's segment and window metrics.
+    """
+    by_label = {}
+    for result in results:
+        by_label.setdefault(result['label'], result)    # the first segment of a label
+    rows = []
+    for row in spec:
+        key = row['metric']
+        unit, scale, fmt = _unit(key)
+        sides = {side: by_label.get(row.get(side)) for side in ('without', 'with')}
+        ours = {side: (_cell(result.get(key), scale, fmt) if result is not None else
+                       ('not found' if row.get(side) else '-'))
+                for side, result in sides.items()}
+        model = ' / '.join(_cell(result.get('model_' + key), scale, fmt)
+                           if result is not None else '-' for result in sides.values())
+        paper = row.get('paper') or {}
+        paper_text = ' / '.join(_paper_value(paper.get(side), scale, fmt)
+                                for side in ('without', 'with'))
+        rows.append((title, f'{row.get("name", key)} [{unit}]', paper_text, ours['without'],
+                     ours['with'], model))
+    return rows
+
+
+def markdown_table(rows: Sequence[Sequence[str]], header: Sequence[str] = HEADER) -> str:
+    """A Markdown table, columns padded so that it reads as plain text."""
+    lines = [tuple(header), *rows]
+    widths = [max(len(line[i]) for line in lines) for i in range(len(header))]
 
     def render(cells):
         return '| ' + ' | '.join(cell.ljust(w) if i < 2 else cell.rjust(w)
@@ -96,7 +198,7 @@ def markdown_table(rows: Sequence[Sequence[str]]) -> str:
 
     rule = '| ' + ' | '.join('-' * w if i < 2 else '-' * (w - 1) + ':'
                              for i, w in enumerate(widths)) + ' |'
-    return '\n'.join([render(HEADER), rule, *[render(row) for row in rows]])
+    return '\n'.join([render(header), rule, *[render(row) for row in rows]])
 
 
 def report_markdown(summary: dict, rows: Sequence[Sequence[str]], plot_name: str) -> str:
@@ -117,14 +219,20 @@ def report_markdown(summary: dict, rows: Sequence[Sequence[str]], plot_name: str
         f'Plant of the model: {summary["plant_source"]}. Controller parameters: '
         f'{summary["parameter_rule"]}',
         '',
-        markdown_table(rows),
-        '',
     ]
+    if summary.get('paper_table'):
+        lines += ['## Against the paper', '',
+                  'Rows from the experiment file\'s `report`: the segments compared (DOB off, '
+                  'on) and the paper\'s values; "model" is the closed-loop model (15)/(14) '
+                  'with the derivative filters for the same segments.', '',
+                  markdown_table(summary['paper_table']['rows'], PAPER_HEADER), '']
+    lines += ['## Every segment', '', markdown_table(rows), '']
+    lines = [line for line in lines if line is not None]
     if summary['warnings']:
         lines += ['## Warnings', ''] + [f'- {w}' for w in summary['warnings']] + ['']
-    notes = [(s['label'], s['step_time_s'], note) for s in summary['segments']
-             for note in s['notes']]
-    warned = [(s['label'], s['step_time_s'], len(s['controller_warnings']))
+    notes = [(s['label'], s.get('step_time_s', s['start_s']), note)
+             for s in summary['segments'] for note in s['notes']]
+    warned = [(s['label'], s.get('step_time_s', s['start_s']), len(s['controller_warnings']))
               for s in summary['segments'] if s['controller_warnings']]
     if notes or warned:
         lines += ['## Notes per segment', '']
@@ -161,6 +269,115 @@ def write_json(path: str, summary: dict) -> None:
         stream.write('\n')
 
 
+def plot_run(results: Sequence[dict], path: str, title: str) -> None:
+    """The run's PNG: step responses (:func:`plot_segments`), interaction windows, or both."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    steps = [r for r in results if r['kind'] != 'interaction' and r.get('curves') is not None]
+    windows = [r for r in results if r['kind'] == 'interaction' and r.get('curves') is not None]
+    if not windows:
+        plot_segments(results, path, title)
+        return
+    kinds = [kind for kind in ('reference', 'external_torque')
+             if any(r['kind'] == kind for r in steps)]
+    fig, axes = plt.subplots(len(kinds) + 3, 1, figsize=(7.0, 3.2 * (len(kinds) + 3)), dpi=120,
+                             squeeze=False)
+    for ax, kind in zip(axes[:len(kinds), 0], kinds):
+        _plot_steps(ax, [r for r in steps if r['kind'] == kind], kind, title)
+    _plot_windows(axes[len(kinds):, 0], windows, title)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def _plot_windows(axes, windows: Sequence[dict], title: str) -> None:
+    """Fig. 8 (a) position and (b) felt torque against time, Fig. 9 torque against position."""
+    import matplotlib.pyplot as plt
+    colors = plt.rcParams['axes.prop_cycle'].by_key()['color']
+    ax_pos, ax_torque, ax_loop = axes
+    extent = 0.0
+    for n, result in enumerate(windows):
+        curves, color, name = result['curves'], colors[n % len(colors)], result['label']
+        t = curves['time']
+        ax_pos.plot(t, curves['position'], color=color, label=f'{name}: measured')
+        ax_torque.plot(t, curves['torque'], color=color, linewidth=2.5, alpha=0.5,
+                       label=f'{name}: measured')
+        ax_loop.plot(curves['position'], curves['torque'], color=color, linewidth=1.5,
+                     label=f'{name}: measured')
+        if curves['model_torque'] is not None:
+            ax_torque.plot(t, curves['model_torque'], color=color, linestyle='--',
+                           linewidth=1.0, label=f'{name}: model (14) with the hand')
+            ax_loop.plot(curves['model_position'], curves['model_torque'], color=color,
+                         linestyle='--', linewidth=1.0, label=f'{name}: model (14)')
+        extent = max(extent, float(np.max(np.abs(curves['position']))))
+    first = windows[0]
+    if first['curves']['desired_torque'] is not None:
+        ax_torque.plot(first['curves']['time'], first['curves']['desired_torque'], color='k',
+                       linestyle=':', linewidth=1.0, label=f'desired (12) with the hand '
+                       f'({first["label"]}\'s motion)')
+    kpi = float(first['parameters']['Kpi'])
+    line = np.array([-extent, extent])
+    ax_loop.plot(line, kpi * line, color='k', linestyle='--', linewidth=1.0,
+                 label=f'ideal: Kpi = {kpi:g} N*m/rad')
+    ax_pos.set_ylabel(r'output position $\theta_L$ [rad]')
+    ax_pos.set_title(f'{title}: (a) motion imposed by the hand', fontsize=9)
+    ax_torque.set_ylabel(r'torque felt (load cell) $\tau_{ext}$ [N*m]')
+    ax_torque.set_title('(b) torque felt at the output', fontsize=9)
+    for ax in (ax_pos, ax_torque):
+        ax.set_xlabel('time from the start of the window [s]')
+    ax_loop.set_xlabel(r'output position $\theta_L$ [rad]')
+    ax_loop.set_ylabel(r'load cell torque $\tau_{ext}$ [N*m]')
+    ax_loop.set_title('(c) torque against position (hysteresis)', fontsize=9)
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=6, loc='best')
+
+
+def _plot_steps(ax, mine: Sequence[dict], kind: str, title: str) -> None:
+    """One panel of :func:`plot_segments`: the segments of one kind of step."""
+    import matplotlib.pyplot as plt
+    colors = plt.rcParams['axes.prop_cycle'].by_key()['color']
+    horizon = 0.0
+    desired_drawn = set()
+    for n, result in enumerate(mine):
+        curves, color = result['curves'], colors[n % len(colors)]
+        sign = 1.0 if result['target_rad'] >= result['base_rad'] else -1.0
+        t = curves['time']
+
+        def rel(y):
+            return sign * (y - result['base_rad'])
+
+        name = result['label']
+        # The model lies on the measurement: a wide pale line under a dashed one.
+        ax.plot(t, rel(curves['measured']), color=color, linewidth=3.0, alpha=0.45,
+                label=f'{name}: measured')
+        if curves['model'] is not None:
+            ax.plot(t, rel(curves['model']), color=color, linestyle='--', linewidth=1.2,
+                    label=f'{name}: model (15)/(14), filters')
+        key = (result['parameters']['Kpi'], result['parameters']['Kdi'],
+               round(abs(result['target_rad'] - result['base_rad']), 12))
+        if key not in desired_drawn:       # identical desired curves drawn once
+            desired_drawn.add(key)
+            eq = '(13)' if kind == 'reference' else '(12)'
+            ax.plot(t, rel(curves['desired']), color='k', linestyle=':', linewidth=1.2,
+                    label=f'desired {eq}, Kpi = {key[0]:g}, Kdi = {key[1]:g}')
+        settle = result.get('settling_time_s') or t[-1]
+        horizon = max(horizon, min(t[-1], 1.3 * settle))
+    if horizon > 0.0:
+        ax.set_xlim(0.0, horizon)
+    ax.set_xlabel('time from the step [s]')
+    what = 'reference' if kind == 'reference' else 'external torque'
+    ax.set_ylabel(r'output position change $\theta_L$ [rad]')
+    ax.set_title(f'{title}: {what} steps', fontsize=9)
+    ax.grid(True, alpha=0.3)
+    if mine:
+        ax.legend(fontsize=6, loc='lower right', ncol=1)
+    else:
+        ax.text(0.5, 0.5, 'no step found', ha='center', transform=ax.transAxes)
+
+
 def plot_segments(results: Sequence[dict], path: str, title: str) -> None:
     """PNG laid out like the paper's Fig. 5: output against time from each step.
 
@@ -178,46 +395,8 @@ def plot_segments(results: Sequence[dict], path: str, title: str) -> None:
              if any(r['kind'] == kind for r in drawn)] or ['reference']
     fig, axes = plt.subplots(len(kinds), 1, figsize=(7.0, 4.2 * len(kinds)), dpi=120,
                              squeeze=False)
-    colors = plt.rcParams['axes.prop_cycle'].by_key()['color']
     for ax, kind in zip(axes[:, 0], kinds):
-        mine = [r for r in drawn if r['kind'] == kind]
-        horizon = 0.0
-        desired_drawn = set()
-        for n, result in enumerate(mine):
-            curves, color = result['curves'], colors[n % len(colors)]
-            sign = 1.0 if result['target_rad'] >= result['base_rad'] else -1.0
-            t = curves['time']
-
-            def rel(y):
-                return sign * (y - result['base_rad'])
-
-            name = result['label']
-            # The model lies on the measurement: a wide pale line under a dashed one.
-            ax.plot(t, rel(curves['measured']), color=color, linewidth=3.0, alpha=0.45,
-                    label=f'{name}: measured')
-            if curves['model'] is not None:
-                ax.plot(t, rel(curves['model']), color=color, linestyle='--', linewidth=1.2,
-                        label=f'{name}: model (15)/(14), filters')
-            key = (result['parameters']['Kpi'], result['parameters']['Kdi'],
-                   round(abs(result['target_rad'] - result['base_rad']), 12))
-            if key not in desired_drawn:       # identical desired curves drawn once
-                desired_drawn.add(key)
-                eq = '(13)' if kind == 'reference' else '(12)'
-                ax.plot(t, rel(curves['desired']), color='k', linestyle=':', linewidth=1.2,
-                        label=f'desired {eq}, Kpi = {key[0]:g}, Kdi = {key[1]:g}')
-            settle = result.get('settling_time_s') or t[-1]
-            horizon = max(horizon, min(t[-1], 1.3 * settle))
-        if horizon > 0.0:
-            ax.set_xlim(0.0, horizon)
-        ax.set_xlabel('time from the step [s]')
-        what = 'reference' if kind == 'reference' else 'external torque'
-        ax.set_ylabel(r'output position change $\theta_L$ [rad]')
-        ax.set_title(f'{title}: {what} steps', fontsize=9)
-        ax.grid(True, alpha=0.3)
-        if mine:
-            ax.legend(fontsize=6, loc='lower right', ncol=1)
-        else:
-            ax.text(0.5, 0.5, 'no step found', ha='center', transform=ax.transAxes)
+        _plot_steps(ax, [r for r in drawn if r['kind'] == kind], kind, title)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)

@@ -5,13 +5,15 @@ given at start (``-p current_limit:=100000.0``) never change, so no ``/parameter
 message carries them. Two sources fill this in:
 
 1. ``experiment.yaml`` in the bag folder or in the run folder above it, when present. This is
-   the file asked of the experiment runner (``sea_bringup.experiment``; not written yet)::
+   the file the experiment runner (``sea_bringup.experiment``) writes::
 
        experiment:                 # the experiment file's map as loaded: name, title,
          name: fig5                # duration, seed, events (with their labels)
          events:
            - {at: 0.1, reference: 0.05, label: "no DOB"}
            - {at: 1.3, set: {dob_enabled: true}}
+         report:                   # the rows of the paper comparison (see report.py)
+           - {metric: rise_time_s, without: "no DOB", with: "DOB", paper: {...}}
        resolved:                   # every parameter of each node at start: the params_file
          sea_control_node: {Kpi: 100.0, ..., current_limit: 100000.0, nominal.Jm: 0.00013}
          sea_plant_sim_node: {plant.Jm: 0.00013, ..., nonideal.motor_coulomb: 0.0}
@@ -48,7 +50,12 @@ class RunInfo:
     source : str
         ``'experiment.yaml'``, ``'run folder name'`` or ``'file name'`` (a bare .mcap).
     labels : dict of float to str
-        Segment label by the time [s] of the reference event that starts it.
+        Segment label by the time [s] of the event that starts it (a reference, a parameter
+        change, or a label alone for what the simulator starts, e.g. a mass drop).
+    report : list of dict
+        The experiment file's ``report`` rows (empty without experiment.yaml).
+    title : str
+        The experiment's title (its name without experiment.yaml).
     controller, simulator : dict
         Flat parameters of each node at start (empty without experiment.yaml).
     warnings : list of str
@@ -57,6 +64,8 @@ class RunInfo:
     name: str
     source: str
     labels: dict[float, str] = field(default_factory=dict)
+    report: list[dict] = field(default_factory=list)
+    title: str = ''
     controller: dict[str, Any] = field(default_factory=dict)
     simulator: dict[str, Any] = field(default_factory=dict)
     path: str | None = None
@@ -89,10 +98,14 @@ def _from_file(path: str, info: RunInfo) -> None:
     info.path, info.source = path, 'experiment.yaml'
     if isinstance(experiment.get('name'), str):
         info.name = experiment['name']
+    if isinstance(experiment.get('title'), str):
+        info.title = experiment['title']
     for event in experiment.get('events') or []:
         if isinstance(event, dict) and isinstance(event.get('label'), str) \
-                and isinstance(event.get('at'), (int, float)) and 'reference' in event:
+                and isinstance(event.get('at'), (int, float)):
             info.labels[float(event['at'])] = event['label']
+    info.report = [row for row in experiment.get('report') or []
+                   if isinstance(row, dict) and isinstance(row.get('metric'), str)]
     resolved = document.get('resolved') or {}
     if isinstance(resolved, dict):
         info.controller = _flat(resolved.get('sea_control_node'))
@@ -126,4 +139,5 @@ def load_run_info(bag_folder: str | None, mcap_path: str) -> RunInfo:
         if os.path.isfile(candidate):
             _from_file(candidate, info)
             break
+    info.title = info.title or info.name
     return info

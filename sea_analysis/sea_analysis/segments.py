@@ -153,7 +153,7 @@ def _initial_reference(run: RecordedRun) -> float:
 
 
 def find_steps(run: RecordedRun, min_hold: float = 0.02,
-               torque_tolerance: float = 1e-6) -> list[Step]:
+               torque_tolerance: float | None = None) -> list[Step]:
     """Reference and external-torque steps of a run, in time order.
 
     Parameters
@@ -161,8 +161,10 @@ def find_steps(run: RecordedRun, min_hold: float = 0.02,
     run : RecordedRun
     min_hold : float > 0
         A torque jump counts as a step when the torque holds [s] this long before and after.
-    torque_tolerance : float > 0
-        Smallest torque change that counts [N*m].
+    torque_tolerance : float > 0, optional
+        Smallest torque change that counts [N*m]; default 1e-3 of the torque's peak-to-peak
+        (at least 1e-6 N*m): a dropped mass's m g L cos(theta_L) drifts a little with the
+        position, a hand's torque changes a little at every sample, neither is a step.
 
     Returns
     -------
@@ -185,6 +187,8 @@ def find_steps(run: RecordedRun, min_hold: float = 0.02,
               for t, b, a in zip(times[moved], previous[moved], values[moved])]
     ext = run.external_torque
     if ext['time'].size > 1:
+        if torque_tolerance is None:
+            torque_tolerance = max(1e-6, 1e-3 * float(np.ptp(ext['torque'])))
         jumps = np.nonzero(np.abs(np.diff(ext['torque'])) > torque_tolerance)[0] + 1
         if jumps.size:
             at = ext['time'][jumps]
@@ -228,6 +232,37 @@ def label_for(parameters: Mapping[str, Any]) -> str:
     return label
 
 
+def _parameters_at(run: RecordedRun, at: float, start_values: Mapping[str, Any],
+                   start_sources: Mapping[str, str], changes, eps: float):
+    """Controller parameters in force at ``at`` [s] and where each came from."""
+    cs = run.controller_state
+    values, sources = dict(start_values), dict(start_sources)
+    for change in changes:
+        if change.time > at + eps:
+            break
+        for name, value in change.values.items():
+            if name in _MODEL_PARAMETERS:
+                values[name] = value
+                sources[name] = '/parameter_events' + (' (declared)' if change.declared
+                                                       else '')
+    tick = min(int(np.searchsorted(cs['time'], at - eps)), cs['time'].size - 1)
+    for name, state_name in (('Kpi', 'kpi'), ('Kdi', 'kdi'), ('dob_enabled', 'dob_enabled')):
+        value = cs[state_name][tick]
+        values[name] = bool(value) if name == 'dob_enabled' else float(value)
+        sources[name] = 'controller_state'
+    return values, sources
+
+
+def _start_parameters(resolved: Mapping[str, Any] | None) -> tuple[dict, dict]:
+    values = controller_defaults()
+    sources = {name: 'default (sea_core.params)' for name in values}
+    for name, value in (resolved or {}).items():
+        if name in _MODEL_PARAMETERS:
+            values[name] = value
+            sources[name] = 'experiment.yaml'
+    return values, sources
+
+
 def find_segments(run: RecordedRun, resolved: Mapping[str, Any] | None = None,
                   labels: Mapping[float, str] | None = None, **step_options) -> list[Segment]:
     """The segments of a run with the controller parameters in force at each step.
@@ -252,12 +287,7 @@ def find_segments(run: RecordedRun, resolved: Mapping[str, Any] | None = None,
     eps = 0.5 * period
     end_of_data = run.end_time
     steps = [step for step in find_steps(run, **step_options) if step.time < end_of_data - eps]
-    start_values = controller_defaults()
-    start_sources = {name: 'default (sea_core.params)' for name in start_values}
-    for name, value in (resolved or {}).items():
-        if name in _MODEL_PARAMETERS:
-            start_values[name] = value
-            start_sources[name] = 'experiment.yaml'
+    start_values, start_sources = _start_parameters(resolved)
     changes = _controller_changes(run)
     first_tick = float(cs['time'][0])
     change_times = _parameter_change_times(run, first_tick)
@@ -272,20 +302,8 @@ def find_segments(run: RecordedRun, resolved: Mapping[str, Any] | None = None,
             ended_by = steps[int(np.searchsorted(step_times, end - eps))].kind
         if later_changes.size and later_changes[0] < end:
             end, ended_by = float(later_changes[0]), 'parameters'
-        values, sources = dict(start_values), dict(start_sources)
-        for change in changes:
-            if change.time > step.time + eps:
-                break
-            for name, value in change.values.items():
-                if name in _MODEL_PARAMETERS:
-                    values[name] = value
-                    sources[name] = '/parameter_events' + (' (declared)' if change.declared
-                                                           else '')
-        tick = min(int(np.searchsorted(cs['time'], step.time - eps)), cs['time'].size - 1)
-        for name, state_name in (('Kpi', 'kpi'), ('Kdi', 'kdi'), ('dob_enabled', 'dob_enabled')):
-            value = cs[state_name][tick]
-            values[name] = bool(value) if name == 'dob_enabled' else float(value)
-            sources[name] = 'controller_state'
+        values, sources = _parameters_at(run, step.time, start_values, start_sources, changes,
+                                         eps)
         segment = Segment(index, step, step.time, end, ended_by, values, sources)
         label = None
         if labels:

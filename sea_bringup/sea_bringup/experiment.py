@@ -2,13 +2,19 @@
 
 An experiment file holds one map ``experiment:`` with
 
-- ``name`` (str), ``title`` (str), ``params_file`` (path, relative to the file: the base
-  parameters of both nodes), ``duration`` [s] of sim time, ``seed`` (int);
+- ``name`` (str), ``title`` (str), ``params_file`` (a path, or a list of paths applied in
+  order, later ones overriding, relative to the file: the base parameters of both nodes),
+  ``duration`` [s] of sim time, ``seed`` (int);
 - ``controller`` and ``simulator``: parameter overrides at start (``-p name:=value``);
 - ``events``: in sim time, each ``{at: t, reference: theta [rad]}`` (or a map with
   ``position``, ``velocity``, ``feedforward_torque``), or ``{at: t, set: {name: value}}`` (a
   parameter change through the controller's parameter service, as ``ros2 param set`` does),
-  with an optional ``label`` naming the segment that starts there.
+  with an optional ``label`` naming the segment that starts there; ``{at: t, label: ...}``
+  alone names a segment the simulator starts (e.g. Fig. 7's mass drop);
+- ``report`` (optional): the rows of the study's table, each ``{metric: <key of the
+  analysis>, without: <label>, with: <label>, paper: {without: v, with: v}, name: <text>}``:
+  the segments compared (by label, DOB off and on) and the paper's values in the metric's
+  SI unit (or a short text where the paper gives none).
 
 Nothing about an experiment is hard-coded in Python: the runner only plays the file.
 """
@@ -17,6 +23,7 @@ from __future__ import annotations
 
 import math
 import os
+import time
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -25,7 +32,7 @@ import yaml
 from sea_core.params import SeaParameterError
 
 __all__ = ['ExperimentError', 'Event', 'Experiment', 'load_experiment', 'ros_arguments',
-           'run_experiment', 'main']
+           'merged_parameters', 'run_experiment', 'main']
 
 
 class ExperimentError(SeaParameterError):
@@ -61,12 +68,13 @@ class Experiment:
     name: str
     title: str
     path: str
-    params_file: str
+    params_files: tuple[str, ...]
     duration: float
     seed: int
     controller: dict[str, Any] = field(default_factory=dict)
     simulator: dict[str, Any] = field(default_factory=dict)
     events: tuple[Event, ...] = ()
+    report: tuple[dict, ...] = ()
 
     @property
     def references(self) -> list[Event]:
@@ -80,7 +88,8 @@ class Experiment:
 
 
 _KEYS = {'name', 'title', 'params_file', 'duration', 'seed', 'controller', 'simulator',
-         'events'}
+         'events', 'report'}
+_REPORT_KEYS = {'metric', 'without', 'with', 'paper', 'name'}
 _EVENT_KEYS = {'at', 'reference', 'set', 'label'}
 _REFERENCE_KEYS = ('position', 'velocity', 'feedforward_torque')
 
@@ -113,11 +122,15 @@ def _event(where: str, raw, duration: float) -> Event:
     if 'at' not in raw:
         raise ExperimentError(f'{where} has no "at" (sim time [s])')
     at = _number(f'{where}.at', raw['at'], 0.0, duration)
-    if ('reference' in raw) == ('set' in raw):
-        raise ExperimentError(f'{where} must have exactly one of "reference" and "set"')
     label = raw.get('label')
     if label is not None and not isinstance(label, str):
         raise ExperimentError(f'{where}.label = {label!r} must be a string')
+    if 'reference' in raw and 'set' in raw:
+        raise ExperimentError(f'{where} must have one of "reference" and "set", not both')
+    if 'reference' not in raw and 'set' not in raw:
+        if label is None:
+            raise ExperimentError(f'{where} must have "reference", "set" or "label"')
+        return Event(at=at, label=label)
     if 'set' in raw:
         parameters = _overrides(f'{where}.set', raw['set'])
         if not parameters:
@@ -169,10 +182,16 @@ def load_experiment(path: str) -> Experiment:
     name = raw['name']
     if not isinstance(name, str) or not name.replace('_', '').isalnum():
         raise ExperimentError(f'{where}.name = {name!r} must be letters, digits and _')
-    params_file = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(path)),
-                                                str(raw['params_file'])))
-    if not os.path.isfile(params_file):
-        raise ExperimentError(f'{where}.params_file: {params_file!r} does not exist')
+    listed = raw['params_file'] if isinstance(raw['params_file'], list) \
+        else [raw['params_file']]
+    if not listed or not all(isinstance(item, str) for item in listed):
+        raise ExperimentError(f'{where}.params_file = {raw["params_file"]!r} must be a path '
+                              'or a non-empty list of paths')
+    params_files = tuple(os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(path)),
+                                                       item)) for item in listed)
+    for params_file in params_files:
+        if not os.path.isfile(params_file):
+            raise ExperimentError(f'{where}.params_file: {params_file!r} does not exist')
     duration = _number(f'{where}.duration', raw['duration'], 1e-3, 1e5)
     seed = raw.get('seed', 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2 ** 31:
@@ -182,10 +201,45 @@ def load_experiment(path: str) -> Experiment:
     events = tuple(sorted((_event(f'{where}.events[{n}]', item, duration)
                            for n, item in enumerate(raw['events'])), key=lambda e: e.at))
     return Experiment(name=name, title=str(raw.get('title', name)), path=os.path.abspath(path),
-                      params_file=params_file, duration=duration, seed=seed,
+                      params_files=params_files, duration=duration, seed=seed,
                       controller=_overrides(f'{where}.controller', raw.get('controller')),
                       simulator=_overrides(f'{where}.simulator', raw.get('simulator')),
-                      events=events)
+                      events=events, report=_report(f'{where}.report', raw.get('report'),
+                                                    events))
+
+
+def _report(where: str, raw, events: tuple[Event, ...]) -> tuple[dict, ...]:
+    if raw is None:
+        return ()
+    if not isinstance(raw, list):
+        raise ExperimentError(f'{where} must be a list of rows')
+    labels = {event.label for event in events if event.label}
+    rows = []
+    for n, row in enumerate(raw):
+        here = f'{where}[{n}]'
+        if not isinstance(row, dict) or 'metric' not in row:
+            raise ExperimentError(f'{here} must be a map with "metric"')
+        unknown = sorted(set(row) - _REPORT_KEYS)
+        if unknown:
+            raise ExperimentError(f'{here}: unknown key(s) {", ".join(unknown)}; '
+                                  f'allowed: {", ".join(sorted(_REPORT_KEYS))}')
+        for side in ('without', 'with'):
+            label = row.get(side)
+            if label is not None and label not in labels:
+                raise ExperimentError(f'{here}.{side} = {label!r} is not the label of an event '
+                                      f'(labels: {", ".join(sorted(labels)) or "none"})')
+        if row.get('without') is None and row.get('with') is None:
+            raise ExperimentError(f'{here} needs "without" or "with" (a segment label)')
+        paper = row.get('paper', {})
+        if not isinstance(paper, dict) or set(paper) - {'without', 'with'} or not all(
+                isinstance(v, (int, float, str)) and not isinstance(v, bool)
+                for v in paper.values()):
+            raise ExperimentError(f'{here}.paper = {paper!r} must map "without"/"with" to a '
+                                  'number or a short text')
+        rows.append({'metric': str(row['metric']), 'name': str(row.get('name', row['metric'])),
+                     'without': row.get('without'), 'with': row.get('with'),
+                     'paper': dict(paper)})
+    return tuple(rows)
 
 
 def ros_arguments(overrides: dict[str, Any]) -> list[str]:
@@ -240,7 +294,7 @@ def run_experiment(experiment: Experiment, run_dir: str, record: bool = True,
                            tag='recorder') if record else None
     applied, codes = [], {}
     _write_run_info(experiment, run_dir)
-    with LockstepSession(experiment.params_file, experiment.duration, run_dir,
+    with LockstepSession(experiment.params_files, experiment.duration, run_dir,
                          controller_args=ros_arguments(experiment.controller),
                          sim_args=sim_args, tag=experiment.name) as run:
         try:
@@ -251,9 +305,19 @@ def run_experiment(experiment: Experiment, run_dir: str, record: bool = True,
             run.start_simulator()
             run.wait_until(0.0, timeout=120.0)
             log(f'{experiment.name}: running {experiment.duration:g} s of sim time')
-            for event in experiment.events:
+            started = time.monotonic()
+            # Progress lines at every tenth of the run, between the events.
+            marks = [Event(at=experiment.duration * n / 10.0) for n in range(1, 10)]
+            for event in sorted([*experiment.events, *marks], key=lambda e: e.at):
                 run.wait_until(event.at)
-                if event.parameters is not None:
+                if event.reference is None and event.parameters is None and \
+                        event.label is None:
+                    elapsed = time.monotonic() - started
+                    steps = run.sim_time() * run.rate()
+                    log(f'  {experiment.name}: {100.0 * event.at / experiment.duration:3.0f} % '
+                        f'({run.sim_time():.2f} of {experiment.duration:g} s sim time, '
+                        f'{steps / max(elapsed, 1e-9):.0f} steps/s)')
+                elif event.parameters is not None:
                     now = run.sim_time()
                     results = run.parameters.set(**event.parameters)
                     refused = [f'{name}: {r.reason}' for name, r in
@@ -263,9 +327,11 @@ def run_experiment(experiment: Experiment, run_dir: str, record: bool = True,
                                            + '; '.join(refused))
                     applied.append((event.at, now, dict(event.parameters)))
                     log(f'  t = {now:6.3f} s: set {event.parameters}')
-                else:
+                elif event.reference is not None:
                     log(f'  t = {event.at:6.3f} s: reference {event.reference[0]:g} rad'
                         + (f'  ({event.label})' if event.label else ''))
+                else:
+                    log(f'  t = {event.at:6.3f} s: {event.label}')
             codes.update(run.wait_done())
         finally:
             if recorder is not None:
@@ -280,28 +346,55 @@ def _event_map(event: Event) -> dict:
     entry = {'at': event.at}
     if event.reference is not None:
         entry['reference'] = dict(zip(_REFERENCE_KEYS, event.reference))
-    else:
+    elif event.parameters is not None:
         entry['set'] = dict(event.parameters)
     if event.label is not None:
         entry['label'] = event.label
     return entry
 
 
+def merged_parameters(params_files, node: str) -> dict[str, Any]:
+    """The flat parameters of ``node`` from several parameter files, later ones overriding.
+
+    A file without a section for the node adds nothing; at least one must have one.
+
+    Raises
+    ------
+    SeaParameterError
+        If a file cannot be read, or none has a section for the node.
+    """
+    from sea_core.params import load_parameter_file
+    values: dict[str, Any] = {}
+    found = []
+    for path in params_files:
+        try:
+            values.update(load_parameter_file(path, node))
+            found.append(path)
+        except SeaParameterError as error:
+            if 'has no section for node' not in str(error):
+                raise
+    if not found:
+        raise SeaParameterError(f'no parameter file of {", ".join(params_files)} has a section '
+                                f'for node {node!r}')
+    return values
+
+
 def _write_run_info(experiment: Experiment, run_dir: str, applied=None) -> None:
     """``<run_dir>/experiment.yaml``: what the bag does not hold (labels, start parameters)."""
-    from sea_core.params import load_parameter_file
     info = {
         'experiment': {'name': experiment.name, 'title': experiment.title,
-                       'source': experiment.path, 'duration': experiment.duration,
+                       'source': experiment.path, 'params_files': list(experiment.params_files),
+                       'duration': experiment.duration,
                        'seed': experiment.seed, 'controller': experiment.controller,
                        'simulator': experiment.simulator,
-                       'events': [_event_map(e) for e in experiment.events]},
+                       'events': [_event_map(e) for e in experiment.events],
+                       'report': [dict(row) for row in experiment.report]},
         'resolved': {
-            'sea_control_node': {**load_parameter_file(experiment.params_file,
-                                                       'sea_control_node'),
+            'sea_control_node': {**merged_parameters(experiment.params_files,
+                                                     'sea_control_node'),
                                  **experiment.controller},
-            'sea_plant_sim_node': {**load_parameter_file(experiment.params_file,
-                                                         'sea_plant_sim_node'),
+            'sea_plant_sim_node': {**merged_parameters(experiment.params_files,
+                                                       'sea_plant_sim_node'),
                                    'seed': experiment.seed, **experiment.simulator}},
     }
     if applied is not None:

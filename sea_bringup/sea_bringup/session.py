@@ -8,6 +8,8 @@ controller's parameter services, then waits for the simulator to end at its ``du
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -34,8 +36,9 @@ class LockstepSession:
 
     Parameters
     ----------
-    params_file : str
-        ROS parameter file for both nodes.
+    params_file : str or sequence of str
+        ROS parameter file(s) for both nodes; later files override earlier ones, as repeated
+        ``--params-file`` arguments do.
     duration : float > 0
         Simulated time [s] after which the simulator ends by itself.
     log_dir : str
@@ -49,13 +52,15 @@ class LockstepSession:
     def __init__(self, params_file: str, duration: float, log_dir: str, controller_args=(),
                  sim_args=(), tag: str = 'run'):
         self.duration = duration
+        files = [params_file] if isinstance(params_file, (str, os.PathLike)) else params_file
+        file_args = [arg for path in files for arg in ('--params-file', os.fspath(path))]
         self.controller = NodeProcess('sea_control_node', 'sea_control_node',
-                                      ['--params-file', params_file, *controller_args], log_dir,
+                                      [*file_args, *controller_args], log_dir,
                                       tag=f'{tag}_controller')
         # The client subscribes to joint_states too: the simulator waits for both readers so
         # that step 0 is seen by everyone.
         self.sim = NodeProcess('sea_plant_sim_node', 'sea_plant_sim_node',
-                               ['--params-file', params_file, '-p', f'duration:={duration}',
+                               [*file_args, '-p', f'duration:={duration}',
                                 '-p', 'wait_for_subscribers:=2', *sim_args], log_dir,
                                tag=f'{tag}_sim')
         self.client = None
@@ -103,12 +108,14 @@ class LockstepSession:
     def wait_done(self, timeout: float = 600.0) -> dict:
         """Wait for the simulator to end, then stop the controller; return the exit codes."""
         self.codes['sim'] = self.sim.wait(timeout)
-        steps = int(round(self.duration * self._rate()))
+        # The simulator's own rule (sea_plant_sim_node: round(duration / period)).
+        steps = int(round(self.duration / (1.0 / self.rate())))
         wait_for(lambda: len(self.states) >= steps, 30.0, f'{steps} joint states')
         self.codes['controller'] = self.controller.stop()
         return self.codes
 
-    def _rate(self) -> float:
+    def rate(self) -> float:
+        """Step rate of the simulation [Hz], from the first joint states' stamps."""
         with self.client.lock:
             stamps = [stamp_seconds(m.header.stamp) for m in self.states[:20]]
         # Step 0 may come more than once (re-sent until a controller answered).

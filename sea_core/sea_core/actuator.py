@@ -26,9 +26,18 @@ on a lever), and Fig. 8/9's person as a spring-damper pulling the output along a
 Positive tau_ext acts along positive theta_L. The external torque reported (``tau_ext``) is
 the sum of the profile and the hand: what an external load cell would read.
 
+The profile starts at ``torque_start`` [s]. With ``torque_duration`` > 0 [s] it is removed
+that long after the start (the mass is lifted off the lever: theta_L and omega_L kept, the
+plant back to the bare lever, no gravity torque); with ``torque_period`` > 0 [s] it starts
+again every ``torque_period``, its own time restarted (the ramp rises again, sine and chirp
+restart at phase 0, the mass drops again). Fig. 7 in one run: drop, lift, switch the DOB on,
+drop again. Both 0 (the default): on from the start to the end of the run. Each edge of a
+window, like every time threshold here, is taken at the first sub-step whose time is at or
+past it (less a tolerance of 1e-6 sub-steps).
+
 How the sub-steps are integrated: viscous terms are linear and go into the exact ZOH matrices
-(plant with ``bm + motor_viscous``, ``bL + output_viscous``, and ``JL + m L^2`` once a mass is
-dropped). Everything else (Coulomb/Stribeck friction, hand, gravity of the dropped mass, the
+(plant with ``bm + motor_viscous``, ``bL + output_viscous``, and ``JL + m L^2`` while a mass is
+on the lever). Everything else (Coulomb/Stribeck friction, hand, gravity of the dropped mass, the
 torque profile) is evaluated at the start of each of the ``substeps`` sub-steps and held over
 it, the way ``SeaPlant.step``'s ``disturbance`` callback is.
 """
@@ -118,7 +127,13 @@ ENVIRONMENT_TABLE: tuple[ParameterSpec, ...] = (
     _spec('torque_amplitude', float, 0.0, 'N*m', -1.0e4, 1.0e4, True,
           'amplitude of the step, ramp, sine and chirp profiles (positive along theta_L)'),
     _spec('torque_start', float, 0.0, 's', 0.0, 1.0e6, True,
-          'time the profile starts (the mass drops)'),
+          'time the profile starts (the mass drops); the first start if torque_period > 0'),
+    _spec('torque_duration', float, 0.0, 's', 0.0, 1.0e6, True,
+          'the profile is removed (the mass lifted) this long after each start '
+          '(0: never)'),
+    _spec('torque_period', float, 0.0, 's', 0.0, 1.0e6, True,
+          'the profile starts again (the mass drops again) every torque_period from '
+          'torque_start (0: once); needs 0 < torque_duration < torque_period'),
     _spec('torque_ramp_time', float, 1.0, 's', 0.0, 1.0e6, True,
           'ramp: time from 0 to the amplitude (0: a step)'),
     _spec('torque_frequency_hz', float, 1.0, 'Hz', 0.0, 1.0e5, True,
@@ -226,7 +241,15 @@ class EnvironmentConfig:
     torque_amplitude : float
         Step, ramp, sine and chirp amplitude [N*m].
     torque_start : float >= 0
-        Start of the profile, time the mass drops [s].
+        Start of the profile, time the mass drops [s]; the first start if ``torque_period``
+        is set.
+    torque_duration : float >= 0
+        Time the profile stays on after each start [s]; then it is removed (the mass is
+        lifted off the lever). 0: on until the end of the run.
+    torque_period : float >= 0
+        The profile starts again every ``torque_period`` from ``torque_start`` [s], its own
+        time restarted (the ramp rises again, sine and chirp from phase 0, the mass drops
+        again). 0: a single start. If > 0, ``0 < torque_duration < torque_period``.
     torque_ramp_time : float >= 0
         Ramp rise time [s].
     torque_frequency_hz : float >= 0
@@ -253,11 +276,25 @@ class EnvironmentConfig:
         Frequency of the hand trajectory [Hz].
     hand_start : float >= 0
         Time the hand grips and starts moving [s].
+
+    Raises
+    ------
+    SeaParameterError
+        If a value is of the wrong type or out of its range, or ``torque_period > 0`` without
+        ``0 < torque_duration < torque_period``; the message names the parameters and values.
+
+    Notes
+    -----
+    With ``torque_duration = d`` and ``torque_period = T``, the k-th window (k = 0, 1, ...;
+    only k = 0 if T = 0) is ``[torque_start + k T, torque_start + k T + d)``, or open-ended if
+    d = 0. The hand is not windowed: it follows ``hand_start`` alone.
     """
 
     torque_profile: str = 'none'
     torque_amplitude: float = 0.0
     torque_start: float = 0.0
+    torque_duration: float = 0.0
+    torque_period: float = 0.0
     torque_ramp_time: float = 1.0
     torque_frequency_hz: float = 1.0
     chirp_start_hz: float = 0.1
@@ -275,6 +312,13 @@ class EnvironmentConfig:
 
     def __post_init__(self):
         _frozen_validated(self, ENVIRONMENT_TABLE, 'environment.')
+        duration, period = self.torque_duration, self.torque_period
+        if period > 0.0 and not 0.0 < duration < period:
+            # Else the profile would never be removed before it starts again.
+            raise SeaParameterError(
+                f'environment.torque_duration = {duration:g} s must be > 0 and < '
+                f'environment.torque_period = {period:g} s (a repeating profile must end '
+                f'before it starts again; torque_period = 0 starts it once)')
 
     def replace(self, **changes) -> 'EnvironmentConfig':
         """Return a copy with some fields changed (validated)."""
@@ -415,7 +459,9 @@ class SimulatedActuator:
     rest. A dropped mass lands without velocity of its own: theta_L is kept and omega_L scales
     by J_L/(J_L + m L^2) (angular momentum of a plastic impact); from then on its gravity
     torque m g L cos(theta_L) pulls the output (the lever is horizontal at theta_L = 0, and
-    positive theta_L points down). The hand exerts no torque before ``hand_start``.
+    positive theta_L points down). Lifted off at the end of a ``torque_duration`` window, it
+    leaves with the lever's velocity: theta_L and omega_L are kept, the plant is the bare
+    lever's again. The hand exerts no torque before ``hand_start``.
 
     With the ideal profile and no environment a step is ``SeaPlant.step`` term by term, in
     Python floats: equal to rounding (about 1e-12 relative; numpy's matrix product sums in
@@ -478,13 +524,16 @@ class SimulatedActuator:
 
         # Tolerance on time thresholds: k * period is not exactly the decimal start time.
         self._eps = 1e-6 * self._h
-        self._profile = self._profile_function(env)
+        # The profile (or the dropped mass) switches on and off at its windows' edges; between
+        # them self._profile is None (see _update_window).
+        self._has_profile = (env.torque_profile not in ('none', 'mass_drop')
+                             and env.torque_amplitude != 0.0)
+        self._windowed = self._has_profile or self._mass_drop
         self._hand = env.hand_enabled
         self._hand_from = env.hand_start - self._eps
         self._hand_law = (env.hand_stiffness, env.hand_damping, env.hand_amplitude,
                           2.0 * math.pi * env.hand_frequency_hz, env.hand_start)
-        self._environment_active = (self._profile is not None or self._mass_drop
-                                    or self._hand)
+        self._environment_active = self._windowed or self._hand
         self.reset()
 
     @staticmethod
@@ -526,11 +575,10 @@ class SimulatedActuator:
                     f'for the sub-step h = {h:g} s: B_h h / JL = {ratio:.3g} must be <= 1; use '
                     f'hand_damping <= {self.plant.JL / h:g} N*m*s/rad or more substeps')
 
-    def _profile_function(self, env: EnvironmentConfig):
-        kind, amp, start, eps = env.torque_profile, env.torque_amplitude, env.torque_start, \
-            self._eps
-        if kind in ('none', 'mass_drop') or amp == 0.0:
-            return None
+    def _profile_function(self, env: EnvironmentConfig, start: float):
+        # The profile of one window, as a function of the absolute time t [s]; its own time
+        # is t - start [s], so every repetition restarts it.
+        kind, amp, eps = env.torque_profile, env.torque_amplitude, self._eps
         if kind == 'step':
             return lambda t: amp if t >= start - eps else 0.0
         if kind == 'ramp':
@@ -575,7 +623,14 @@ class SimulatedActuator:
         self._noise_next = 0
         self._dropped = False
         self._active_rows = self._rows
-        self._maybe_drop(0.0)
+        self._profile = None
+        self._window = -1          # index k of the last window entered (-1: none yet)
+        self._window_on = False
+        # Time of the next window edge, less the tolerance; inf: nothing more to switch.
+        self._next_switch = (self.environment.torque_start - self._eps if self._windowed
+                             else math.inf)
+        if 0.0 >= self._next_switch:
+            self._update_window(0.0)
         ni = self.nonideal
         # Before t = 0 the sensors read the rest state: the bias, quantized, and no noise.
         rest = (0.0, 0.0, _quantized(ni.torque_bias, ni.torque_quantization))
@@ -584,13 +639,61 @@ class SimulatedActuator:
         self._last_angle = 0.0
         self._sample()
 
-    def _maybe_drop(self, t: float) -> None:
-        if self._mass_drop and not self._dropped and t >= self.environment.torque_start - \
-                self._eps:
+    def _update_window(self, t: float) -> None:
+        """Switch the profile (or the dropped mass) on or off for the time ``t`` [s].
+
+        Called only once ``t >= self._next_switch``, so a profile without windows costs nothing
+        per sub-step. Like every time threshold here, an edge at time s is taken at the first
+        sub-step with ``t >= s - eps``.
+        """
+        env, eps = self.environment, self._eps
+        start, duration, period = env.torque_start, env.torque_duration, env.torque_period
+        # k: the last window started by t (start + k period - eps <= t), -1 if none yet.
+        if t < start - eps:
+            k = -1
+        elif period > 0.0:
+            # floor() of a rounded quotient can miss an edge by one: settle it with the same
+            # comparison as the thresholds.
+            k = max(0, math.floor((t - start) / period))
+            while t >= start + (k + 1) * period - eps:
+                k += 1
+            while k > 0 and t < start + k * period - eps:
+                k -= 1
+        else:
+            k = 0
+        window_start = start + k * period
+        on = k >= 0 and (duration == 0.0 or t < window_start + duration - eps)
+        restart = on and k != self._window
+        if self._window_on and (not on or restart):
+            self._end_window()
+        if restart:
+            self._begin_window(window_start)
+        self._window, self._window_on = k, on
+        if k < 0:
+            self._next_switch = start - eps
+        elif on and duration > 0.0:
+            self._next_switch = window_start + duration - eps
+        elif period > 0.0:
+            self._next_switch = start + (k + 1) * period - eps
+        else:
+            self._next_switch = math.inf
+
+    def _begin_window(self, window_start: float) -> None:
+        if self._has_profile:
+            self._profile = self._profile_function(self.environment, window_start)
+        if self._mass_drop:
+            # Plastic impact: the mass lands without velocity of its own, angular momentum kept.
             self._dropped = True
             self._active_rows = self._rows_dropped
             x0, x1, x2, x3 = self._x
             self._x = (x0, x1, x2, x3 * self._drop_velocity_ratio)
+
+    def _end_window(self) -> None:
+        self._profile = None
+        if self._mass_drop:
+            # Lifted off with the lever's velocity: the state is kept, only JL changes back.
+            self._dropped = False
+            self._active_rows = self._rows
 
     def _gaussian(self) -> float:
         # Blocks of draws: one rng call per 1024 steps instead of one per step.
@@ -693,7 +796,7 @@ class SimulatedActuator:
         applied = self._applied
         decay, mean = self._amp_decay, self._amp_mean
         motor_friction, output_friction = self._motor_friction, self._output_friction
-        environment, mass_drop = self._environment_active, self._mass_drop
+        environment, next_switch = self._environment_active, self._next_switch
         fc, fs, inv_vst, inv_vs, fc_out = (self._fc, self._fs, self._inv_vst, self._inv_vs,
                                            self._fc_out)
         h, t0 = self._h, self._time
@@ -712,14 +815,16 @@ class SimulatedActuator:
             return
         for j in range(self.substeps):
             t = t0 + j * h
-            if mass_drop and not self._dropped:
+            if t >= next_switch:
+                # A window edge: the mass drops or is lifted (new matrices, maybe a new
+                # omega_L), or the profile starts or stops.
                 self._x = (x0, x1, x2, x3)
-                self._maybe_drop(t)
-                if self._dropped:
-                    x0, x1, x2, x3 = self._x
-                    ((a00, a01, a02, a03, b00, b01, b02), (a10, a11, a12, a13, b10, b11, b12),
-                     (a20, a21, a22, a23, b20, b21, b22), (a30, a31, a32, a33, b30, b31, b32)) \
-                        = self._active_rows
+                self._update_window(t)
+                next_switch = self._next_switch
+                x0, x1, x2, x3 = self._x
+                ((a00, a01, a02, a03, b00, b01, b02), (a10, a11, a12, a13, b10, b11, b12),
+                 (a20, a21, a22, a23, b20, b21, b22), (a30, a31, a32, a33, b30, b31, b32)) = \
+                    self._active_rows
             if decay is None:
                 current = command
             else:
@@ -749,5 +854,6 @@ class SimulatedActuator:
         self._applied = applied
         self._step_index += 1
         self._time = self._step_index * self.period
-        self._maybe_drop(self._time)
+        if self._time >= self._next_switch:
+            self._update_window(self._time)
         self._sample()

@@ -5,8 +5,9 @@ Names are relative (no leading ``/``), so ``-r __ns:=/left_hip`` moves all of th
 
 QoS: every topic of the control loop is reliable, keep-last. In lockstep a lost command or
 measurement would stall a step until the timeout. A reliable keep-last writer still drops
-what a slow reader has not acknowledged once its history is full, so the depth (100 samples,
-20 ms at 5 kHz) is what lets a recorder or a test on a busy 2-core machine keep every sample.
+what a slow reader has not acknowledged once its history is full, so the depth (1000 samples,
+0.2 s at 5 kHz) is what lets a recorder or a test on a busy 2-core machine keep every sample:
+at 100 a recorder lost samples when three test runs shared the 2 cores.
 """
 
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
@@ -26,14 +27,15 @@ CLOCK = '/clock'                              # rosgraph_msgs/Clock
 DIAGNOSTICS = '/diagnostics'                  # diagnostic_msgs/DiagnosticArray
 
 #: Measurements, commands, per-tick state.
-LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 #: References are few and each matters: kept for late joiners.
 REFERENCE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                            reliability=ReliabilityPolicy.RELIABLE,
                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
-#: /clock: reliable so both rclpy's best-effort time source and a reliable recorder match.
-CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+#: /clock: reliable so both rclpy's best-effort time source and a reliable recorder match;
+#: as deep as the loop's topics so that a lagging recorder keeps every tick of it too.
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
