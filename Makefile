@@ -3,8 +3,10 @@
 #   make venv       .venv with the pinned wheels (requirements.txt + constraints.txt)
 #   make build      colcon build of the workspace's packages into install/
 #   make test       venv + build, then pytest over test/
-#   make demo       venv + build, then sea_fig5 and sea_demo on config/valkyrie_hip.yaml into bags/
+#   make demo       venv + build, then sea_fig5 (the model) and sea_study (every experiment of
+#                   config/experiments recorded, analysed, compared with the paper) into bags/
 #   make bench      venv + build, then sea_bench (speed numbers; a benchmark, not a test)
+#   make calibrate  venv + build, then tools/calibrate_testbed.py (config/testbed_calibration.yaml)
 #   make clean      remove build/ install/ log/ (keeps .venv)
 #   make distclean  clean, and remove .venv
 #
@@ -53,7 +55,7 @@ VENV_ENV := export VIRTUAL_ENV='$(VENV)' PATH='$(VENV)/bin':"$$PATH" \
 WS_ENV := $(VENV_ENV); set +u; source '$(ROOT)/install/local_setup.bash'; set -u; \
 	export LD_LIBRARY_PATH="$${LD_LIBRARY_PATH%:}"
 
-.PHONY: venv build test demo bench clean distclean FORCE
+.PHONY: venv build test demo bench calibrate clean distclean FORCE
 
 venv: $(VENV_STAMP)
 
@@ -86,11 +88,14 @@ test: $(BUILD_STAMP)
 demo: $(BUILD_STAMP)
 	cd '$(ROOT)' && $(WS_ENV) && mkdir -p bags && \
 	  install/sea_core/lib/sea_core/sea_fig5 --params-file config/valkyrie_hip.yaml --output-dir bags && \
-	  install/sea_bringup/lib/sea_bringup/sea_demo --params-file config/valkyrie_hip.yaml --output-dir bags
+	  install/sea_bringup/lib/sea_bringup/sea_study --output-dir bags config/experiments/*.yaml
 
 bench: $(BUILD_STAMP)
 	cd '$(ROOT)' && $(WS_ENV) && \
 	  install/sea_bringup/lib/sea_bringup/sea_bench --params-file config/valkyrie_hip.yaml
+
+calibrate: $(BUILD_STAMP)
+	cd '$(ROOT)' && $(WS_ENV) && '$(VPY)' tools/calibrate_testbed.py
 
 clean:
 	rm -rf '$(ROOT)/build' '$(ROOT)/install' '$(ROOT)/log'

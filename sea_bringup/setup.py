@@ -18,7 +18,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'sea_demo = sea_bringup.demo:main',
+            'sea_study = sea_bringup.study:main',
             'sea_bench = sea_bringup.bench:main',
             'sea_experiment = sea_bringup.experiment:main',
         ],

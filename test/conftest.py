@@ -5,22 +5,50 @@ these variables when a context is created (and child processes inherit them):
 
 - ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``: discovery never leaves the machine.
 - ``ROS_STATIC_PEERS`` emptied: no unicast peers elsewhere either.
-- ``ROS_DOMAIN_ID``: ``SEA_TEST_DOMAIN_ID`` if set, else derived from this pytest
-  process id into 1..101, so two test runs on one machine do not see each other's
-  nodes (0, the default domain of interactive use, is never picked).
+- ``ROS_DOMAIN_ID``: ``SEA_TEST_DOMAIN_ID`` if set, else the first id in 1..101, starting
+  from one derived from this pytest process id, whose lock file
+  (``<tmp>/sea_test_domain_<id>.lock``, ``flock``) no other test run holds: two test runs on
+  one machine never share a domain (a pid-derived id alone collided about once in a hundred
+  pairs). The lock is held until the process ends. 0, the default domain of interactive
+  use, is never picked.
 """
 
+import fcntl
 import os
+import tempfile
 
 DOMAIN_ID_MIN = 1
 DOMAIN_ID_MAX = 101  # highest id the ROS 2 docs advise on Linux (ports above it
 #                       can fall into the ephemeral port range)
 
 
+_LOCK = None   # the open lock file of the domain this run holds
+
+
+def _locked_domain_id():
+    global _LOCK
+    count = DOMAIN_ID_MAX - DOMAIN_ID_MIN + 1
+    first = os.getpid() % count
+    for offset in range(count):
+        domain_id = DOMAIN_ID_MIN + (first + offset) % count
+        path = os.path.join(tempfile.gettempdir(), f'sea_test_domain_{domain_id}.lock')
+        handle = open(path, 'a+', encoding='utf-8')
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        _LOCK = handle
+        return domain_id
+    raise RuntimeError(f'every ROS domain id {DOMAIN_ID_MIN}..{DOMAIN_ID_MAX} is held by '
+                       'another test run (lock files sea_test_domain_*.lock in '
+                       f'{tempfile.gettempdir()}); set SEA_TEST_DOMAIN_ID')
+
+
 def _pick_domain_id():
     override = os.environ.get('SEA_TEST_DOMAIN_ID')
     if override is None or override == '':
-        return DOMAIN_ID_MIN + os.getpid() % (DOMAIN_ID_MAX - DOMAIN_ID_MIN + 1)
+        return _locked_domain_id()
     try:
         domain_id = int(override)
     except ValueError:

@@ -72,7 +72,7 @@ def main(argv=None) -> int:
           f'{PAPER_WIDTH_NO_DOB:g} N*m)')
     viscous_only = fig9_width(fig9, 0.0)
     print(f'   without friction the loop is {viscous_only:.2f} N*m wide (reflected motor '
-          'damping)')
+          'damping and Kdi)')
     if viscous_only >= PAPER_WIDTH_NO_DOB:
         print('   already wider than the paper\'s: no Coulomb friction fits', file=sys.stderr)
         return 1

@@ -19,8 +19,10 @@ experiment:
     - {at: 2.5, set: {dob_enabled: true}}
     - {at: 2.8, reference: 0.05, label: "DOB"}
   report:
-    - {metric: rise_time_s, name: "rise time 10-90 %", without: "no DOB", with: "DOB",
-       paper: {without: "slow", with: "faster"}}
+    - {metric: rise_time_s, name: "rise time 10-90 % of the step", without: "no DOB",
+       with: "DOB", paper: {without: "slow", with: "faster"}}
+    - {metric: rise_time_to_settled_s, name: "rise time 10-90 % of where it settled",
+       without: "no DOB", with: "DOB", paper: {without: "slow", with: "faster"}}
     - {metric: steady_state_error_rad, name: "steady-state error", without: "no DOB",
        with: "DOB", paper: {without: "large", with: "about 0"}}
     - {metric: rms_error_vs_desired_rad, name: "RMS error to the desired (13)",

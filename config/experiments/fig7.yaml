@@ -2,7 +2,10 @@
 # damped), reference held at 0, a 1.8 kg mass dropped on a 0.25 m lever at the output
 # (m g L = 4.41 N*m; the paper rounds to 4.5), on the actuator with friction. The simulator
 # drops the mass at 0.1 s, lifts it at 1.0 s, drops it again at 1.5 s and lifts it at 2.4 s;
-# the DOB is switched on at 1.2 s, while no mass hangs on the lever.
+# the DOB is switched on at 1.2 s, while no mass hangs on the lever. The desired (12) and the
+# model (14) of the analysis use the plant's JL = 0.15 kg*m^2; the hanging mass adds
+# m L^2 = 0.1125 kg*m^2, so the measured transients are slower than both (the paper, too,
+# sees slower transients with its dropped mass; the steady state does not depend on it).
 experiment:
   name: fig7
   title: "Fig. 7: 4.41 N*m external torque steps (1.8 kg on a 0.25 m lever) with friction"

@@ -18,7 +18,7 @@ experiment:
   simulator:
     environment.hand_enabled: true
     environment.hand_frequency_hz: 0.6
-    environment.hand_amplitude: 0.0611  # [rad] calibrated: tools/calibrate_testbed.py
+    environment.hand_amplitude: 0.0659  # [rad] calibrated: tools/calibrate_testbed.py
     environment.hand_stiffness: 1000.0
     environment.hand_damping: 10.0
   events:

@@ -1,5 +1,7 @@
 # The paper's Fig. 9 as a recorded run: hysteresis. The controller renders a stiffness of
-# Kpi = 100 N*m/rad (Kdi = 0: the ideal is the straight line tau = Kpi theta) while a person
+# Kpi = 100 N*m/rad with a little damping, Kdi = 1 N*m*s/rad (the paper gives no Kdi; with
+# Kdi = 0 and the DOB on, eqs. (14)-(15) are unstable, pole at s = +0.50 +- 19.25j rad/s, and
+# the controller refuses the switch; Kdi = 1 alone makes a loop 0.57 N*m wide) while a person
 # flexes the output between about +-30 N*m: a hand, a spring-damper (1000 N*m/rad,
 # 10 N*m*s/rad) pulling it along a 0.33 rad sinusoid at 0.15 Hz (the paper does not give the
 # speed; see ../testbed_calibration.yaml). The torque is the load cell's (external_torque).
@@ -12,7 +14,7 @@ experiment:
   seed: 9
   controller:
     Kpi: 100.0
-    Kdi: 0.0
+    Kdi: 1.0
     dob_enabled: false
   simulator:
     environment.hand_enabled: true

@@ -179,6 +179,10 @@ def paper_rows(title: str, spec: Sequence[dict], results: Sequence[dict]
                 for side, result in sides.items()}
         model = ' / '.join(_cell(result.get('model_' + key), scale, fmt)
                            if result is not None else '-' for result in sides.values())
+        if key.startswith('desired_'):
+            # The desired impedance is a model, not a measurement: in the model column.
+            model = ' / '.join(ours.values())
+            ours = {'without': '-', 'with': '-'}
         paper = row.get('paper') or {}
         paper_text = ' / '.join(_paper_value(paper.get(side), scale, fmt)
                                 for side in ('without', 'with'))

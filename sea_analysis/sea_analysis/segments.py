@@ -26,7 +26,9 @@ Per segment (all arrays vectorized; the python-control calls simulate the LTI re
   reference, plus the external torque over Kpi (the desired impedance (12)-(13) at DC);
 - rise time 10-90 %, overshoot and settling time (2 %) by ``control.step_info`` on the
   measured output with ``final_output`` the target;
-- steady-state error: mean of the last 10 % of the segment minus the target [rad];
+- steady-state error: mean of the last 10 % of the segment minus the target [rad], and the
+  rise time to that settled value (``rise_time_to_settled_s``: an output stopped short by
+  friction never reaches 90 % of the target);
 - RMS error to the desired impedance ((13) driven by the recorded reference, plus (12) driven
   by the recorded external torque, by ``control.forced_response``), and the same for the
   closed-loop model ((15) and (14) of :class:`sea_core.model.ClosedLoopModel` with the
@@ -400,10 +402,12 @@ def segment_metrics(run: RecordedRun, segment: Segment, plant: PlantParameters) 
     }
     in_cs = (cs['time'] >= segment.start - eps) & (cs['time'] < segment.end - eps)
     result['saturated_ticks'] = int(np.count_nonzero(cs['saturated'][in_cs]))
+    # Up to the last sample: in lockstep the simulator's end leaves the controller without
+    # samples, its watchdog trips, and the warning is stamped with the last sim time.
     result['controller_warnings'] = [
         {'time_s': entry.time, 'level': entry.level, 'text': entry.text}
         for entry in run.log if entry.node.endswith(CONTROLLER_NODE)
-        and segment.start - eps <= entry.time < segment.end - eps]
+        and segment.start - eps <= entry.time < min(segment.end, run.end_time) - eps]
     if times.size < 10:
         result['notes'].append(f'only {times.size} samples: no metrics')
         return result
@@ -438,6 +442,10 @@ def segment_metrics(run: RecordedRun, segment: Segment, plant: PlantParameters) 
     result.update(_step_info(tau, deviation, final))
     tail = max(1, int(math.ceil(0.1 * times.size)))
     result['steady_state_error_rad'] = float(np.mean(measured[-tail:]) - target)
+    # With a steady-state error the output may never reach 90 % of the target: the rise time
+    # to the value it settled at says how fast it got there (control.step_info's default).
+    result['rise_time_to_settled_s'] = _step_info(
+        tau, deviation, float(np.mean(measured[-tail:])) - base)['rise_time_s']
     if result['rise_time_s'] is None:
         result['notes'].append('the output did not reach 90 % of the step within the segment')
     elif result['settling_time_s'] is None:
@@ -461,6 +469,7 @@ def segment_metrics(run: RecordedRun, segment: Segment, plant: PlantParameters) 
             if filters:
                 result.update(model_overshoot_percent=None, model_settling_time_s=None,
                               model_steady_state_error_rad=None,
+                              model_rise_time_to_settled_s=None,
                               model_rms_error_vs_desired_rad=None)
             if not any(note.startswith('no model') for note in result['notes']):
                 result['notes'].append('no model prediction: the closed-loop model is not '
@@ -476,6 +485,8 @@ def segment_metrics(run: RecordedRun, segment: Segment, plant: PlantParameters) 
             result['model_overshoot_percent'] = info['overshoot_percent']
             result['model_settling_time_s'] = info['settling_time_s']
             result['model_steady_state_error_rad'] = float(np.mean(predicted[-tail:]) - target)
+            result['model_rise_time_to_settled_s'] = _step_info(
+                tau, predicted - base, float(np.mean(predicted[-tail:])) - base)['rise_time_s']
             result['model_rms_error_vs_desired_rad'] = _rms(predicted, desired)
     paper = PAPER_RISE_TIMES.get(segment.label) if step.kind == 'reference' and \
         math.isclose(kpi, FIG5_KPI) and math.isclose(kdi, FIG5_KDI) else None

@@ -200,7 +200,7 @@ def window_metrics(run: RecordedRun, window: Window, plant: PlantParameters,
     result['controller_warnings'] = [
         {'time_s': entry.time, 'level': entry.level, 'text': entry.text}
         for entry in run.log if entry.node.endswith(CONTROLLER_NODE)
-        and window.start - eps <= entry.time < window.end - eps]
+        and window.start - eps <= entry.time < min(window.end, run.end_time) - eps]
     if time.size < 10:
         result['notes'].append(f'only {time.size} samples after the first {settle:g} s: '
                                'no metrics')

@@ -303,13 +303,9 @@ def analysis_speed(params_file: str, work_dir: str, duration: float) -> list[str
     folder = os.path.join(work_dir, 'bench_20000101_000000', 'bag')
     os.makedirs(os.path.dirname(folder))
     bag = synthesize_bag(folder, params_file, duration)
-    started = time.perf_counter()
-    # python-control, scipy and matplotlib, which analyse() imports after the reading; timed
-    # apart, as a second run of sea_analyze in the same process would not pay for them.
-    import sea_analysis.report  # noqa: F401
-    import sea_analysis.segments  # noqa: F401
+    # (python-control, scipy and matplotlib, which analyse() imports after the reading, are
+    # loaded already: sea_core imports them.)
     from sea_analysis.analyze import analyse
-    imports = time.perf_counter() - started
     started = time.perf_counter()
     summary = analyse(folder)
     seconds = time.perf_counter() - started
@@ -327,8 +323,7 @@ def analysis_speed(params_file: str, work_dir: str, duration: float) -> list[str
         f'{reading["messages_per_second"]:8.0f} messages/s '
         f'({reading["messages_decoded"]} decoded: {reading["decoded_per_second"]:.0f}/s)',
         f'  whole analyse(<bag folder>):  {seconds:6.2f} s, {count / seconds:8.0f} messages/s '
-        f'({len(segments)} segments, rise times {rises} ms; imports before it '
-        f'{imports:.1f} s, not counted)',
+        f'({len(segments)} segments, rise times {rises} ms)',
     ]
 
 

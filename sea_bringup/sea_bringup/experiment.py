@@ -313,7 +313,7 @@ def run_experiment(experiment: Experiment, run_dir: str, record: bool = True,
                 if event.reference is None and event.parameters is None and \
                         event.label is None:
                     elapsed = time.monotonic() - started
-                    steps = run.sim_time() * run.rate()
+                    steps = run.received()
                     log(f'  {experiment.name}: {100.0 * event.at / experiment.duration:3.0f} % '
                         f'({run.sim_time():.2f} of {experiment.duration:g} s sim time, '
                         f'{steps / max(elapsed, 1e-9):.0f} steps/s)')

@@ -95,6 +95,11 @@ class LockstepSession:
         msg.header.stamp.nanosec = int(round((at - int(at)) * 1e9))
         self._reference_pub.publish(msg)
 
+    def received(self) -> int:
+        """Number of joint states received so far (step 0 may count more than once)."""
+        with self.client.lock:
+            return len(self.states)
+
     def sim_time(self) -> float:
         """Stamp of the newest joint state received [s] (0 before the first)."""
         with self.client.lock:
@@ -118,9 +123,10 @@ class LockstepSession:
         """Step rate of the simulation [Hz], from the first joint states' stamps."""
         with self.client.lock:
             stamps = [stamp_seconds(m.header.stamp) for m in self.states[:20]]
-        # Step 0 may come more than once (re-sent until a controller answered).
+        # Step 0 may come more than once (re-sent until a controller answered): the median of
+        # the positive differences.
         steps = [b - a for a, b in zip(stamps, stamps[1:]) if b > a]
-        return 1.0 / min(steps) if steps else 5000.0
+        return 1.0 / float(np.median(steps)) if steps else 5000.0
 
     def samples(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(time [s], theta_L [rad], tau_k [N*m])`` of every joint state received."""
