@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import math
+import textwrap
 from typing import Any, Sequence
 
 import numpy as np
@@ -289,14 +290,15 @@ def plot_run(results: Sequence[dict], path: str, title: str) -> None:
     fig, axes = plt.subplots(len(kinds) + 3, 1, figsize=(7.0, 3.2 * (len(kinds) + 3)), dpi=120,
                              squeeze=False)
     for ax, kind in zip(axes[:len(kinds), 0], kinds):
-        _plot_steps(ax, [r for r in steps if r['kind'] == kind], kind, title)
-    _plot_windows(axes[len(kinds):, 0], windows, title)
+        _plot_steps(ax, [r for r in steps if r['kind'] == kind], kind)
+    _plot_windows(axes[len(kinds):, 0], windows)
+    fig.suptitle(textwrap.fill(title, 90), fontsize=9)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
 
 
-def _plot_windows(axes, windows: Sequence[dict], title: str) -> None:
+def _plot_windows(axes, windows: Sequence[dict]) -> None:
     """Fig. 8 (a) position and (b) felt torque against time, Fig. 9 torque against position."""
     import matplotlib.pyplot as plt
     colors = plt.rcParams['axes.prop_cycle'].by_key()['color']
@@ -326,7 +328,7 @@ def _plot_windows(axes, windows: Sequence[dict], title: str) -> None:
     ax_loop.plot(line, kpi * line, color='k', linestyle='--', linewidth=1.0,
                  label=f'ideal: Kpi = {kpi:g} N*m/rad')
     ax_pos.set_ylabel(r'output position $\theta_L$ [rad]')
-    ax_pos.set_title(f'{title}: (a) motion imposed by the hand', fontsize=9)
+    ax_pos.set_title('(a) motion imposed by the hand', fontsize=9)
     ax_torque.set_ylabel(r'torque felt (load cell) $\tau_{ext}$ [N*m]')
     ax_torque.set_title('(b) torque felt at the output', fontsize=9)
     for ax in (ax_pos, ax_torque):
@@ -339,7 +341,7 @@ def _plot_windows(axes, windows: Sequence[dict], title: str) -> None:
         ax.legend(fontsize=6, loc='best')
 
 
-def _plot_steps(ax, mine: Sequence[dict], kind: str, title: str) -> None:
+def _plot_steps(ax, mine: Sequence[dict], kind: str) -> None:
     """One panel of :func:`plot_segments`: the segments of one kind of step."""
     import matplotlib.pyplot as plt
     colors = plt.rcParams['axes.prop_cycle'].by_key()['color']
@@ -374,7 +376,7 @@ def _plot_steps(ax, mine: Sequence[dict], kind: str, title: str) -> None:
     ax.set_xlabel('time from the step [s]')
     what = 'reference' if kind == 'reference' else 'external torque'
     ax.set_ylabel(r'output position change $\theta_L$ [rad]')
-    ax.set_title(f'{title}: {what} steps', fontsize=9)
+    ax.set_title(f'{what} steps', fontsize=9)
     ax.grid(True, alpha=0.3)
     if mine:
         ax.legend(fontsize=6, loc='lower right', ncol=1)
@@ -400,7 +402,8 @@ def plot_segments(results: Sequence[dict], path: str, title: str) -> None:
     fig, axes = plt.subplots(len(kinds), 1, figsize=(7.0, 4.2 * len(kinds)), dpi=120,
                              squeeze=False)
     for ax, kind in zip(axes[:, 0], kinds):
-        _plot_steps(ax, [r for r in drawn if r['kind'] == kind], kind, title)
+        _plot_steps(ax, [r for r in drawn if r['kind'] == kind], kind)
+    fig.suptitle(textwrap.fill(title, 90), fontsize=9)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
