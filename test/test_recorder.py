@@ -553,10 +553,11 @@ def test_sigint_mid_run_gives_a_complete_bag_of_the_chosen_topics(tmp_path):
 
 
 def test_a_stalled_recorder_reports_exactly_what_dds_lost(tmp_path):
-    """The recorder stopped (SIGSTOP) for 750 steps: DDS keeps 100 per publisher (1 of
-    /clock) and drops the rest; the recorder, continued, says how many on each topic."""
+    """The recorder stopped (SIGSTOP) for 2500 steps: DDS keeps 1000 per publisher (the
+    history depth of sea_ros_common.interfaces) and drops the rest; the recorder, continued,
+    says how many on each topic."""
     folder = tmp_path / 'stalled'
-    steps = 2500
+    steps = 5000
     with LockstepSession(CONFIG, steps * PERIOD_NS * 1e-9, str(tmp_path), tag='stall',
                          sim_args=WAIT_FOR_THREE) as run, \
             _recorder(tmp_path, folder, '-p', 'use_sim_time:=true') as recorder:
@@ -565,7 +566,7 @@ def test_a_stalled_recorder_reports_exactly_what_dds_lost(tmp_path):
         run.wait_until(0.1, timeout=120.0)
         recorder.process.send_signal(signal.SIGSTOP)
         try:
-            run.wait_until(run.sim_time() + 750 * PERIOD_NS * 1e-9, timeout=120.0)
+            run.wait_until(run.sim_time() + 2500 * PERIOD_NS * 1e-9, timeout=120.0)
         finally:
             recorder.process.send_signal(signal.SIGCONT)
         assert run.sim.wait(600.0) == 0

@@ -53,7 +53,7 @@ from sea_ros_common import interfaces as io
 
 from .client import wait_for
 from .processes import NodeProcess
-from .session import LockstepSession
+from .session import LockstepSession, wait_recorder_subscribed
 
 __all__ = ['main']
 
@@ -381,15 +381,6 @@ def _read_stamps(folder: str, topics) -> tuple[dict, list]:
     return stamps, diagnostics
 
 
-def _wait_recorder_reads(node, topics, timeout: float = 60.0) -> None:
-    """Until sea_recorder has subscribed to each of ``topics`` (as the ROS graph shows)."""
-    def subscribed():
-        return all(any(info.node_name == 'sea_recorder'
-                       for info in node.get_subscriptions_info_by_topic(topic))
-                   for topic in topics)
-    wait_for(subscribed, timeout, f'sea_recorder to subscribe to {", ".join(topics)}')
-
-
 def _recorder_columns(counts: dict, topic: str) -> str:
     if topic not in counts:
         return 'not in the report'
@@ -417,7 +408,7 @@ def recorder_lockstep(params_file: str, log_dir: str, duration: float) -> list[s
         try:
             run.publish_reference(0.1, 0.05)
             recorder.start()
-            _wait_recorder_reads(run.client.node, [f'/{io.MOTOR_CURRENT_COMMAND}',
+            wait_recorder_subscribed(run.client.node, [f'/{io.MOTOR_CURRENT_COMMAND}',
                                                    f'/{io.CONTROLLER_STATE}',
                                                    f'/{io.IMPEDANCE_REFERENCE}'])
             run.start_simulator()
@@ -487,7 +478,7 @@ def recorder_realtime(params_file: str, log_dir: str, rate_hz: float,
         try:
             controller.start()
             recorder.start()
-            _wait_recorder_reads(client.node, [f'/{io.MOTOR_CURRENT_COMMAND}',
+            wait_recorder_subscribed(client.node, [f'/{io.MOTOR_CURRENT_COMMAND}',
                                                f'/{io.CONTROLLER_STATE}', io.DIAGNOSTICS])
             sim.start()
             codes['sim'] = sim.wait(timeout=duration + 120.0)

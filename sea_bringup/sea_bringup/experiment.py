@@ -281,8 +281,10 @@ def run_experiment(experiment: Experiment, run_dir: str, record: bool = True,
         ``bag`` (folder or None), ``applied`` (list of (planned, actual sim time [s], values)),
         ``codes`` (exit codes of every process).
     """
+    from sea_ros_common import interfaces as io
+
     from .processes import NodeProcess
-    from .session import LockstepSession
+    from .session import LockstepSession, wait_recorder_subscribed
 
     sim_args = ros_arguments({'seed': experiment.seed, **experiment.simulator})
     if record:
@@ -302,6 +304,9 @@ def run_experiment(experiment: Experiment, run_dir: str, record: bool = True,
                 run.publish_reference(event.at, *event.reference)
             if recorder is not None:
                 recorder.start()
+                wait_recorder_subscribed(run.client.node, [
+                    f'/{io.MOTOR_CURRENT_COMMAND}', f'/{io.CONTROLLER_STATE}',
+                    f'/{io.IMPEDANCE_REFERENCE}'])
             run.start_simulator()
             run.wait_until(0.0, timeout=120.0)
             log(f'{experiment.name}: running {experiment.duration:g} s of sim time')

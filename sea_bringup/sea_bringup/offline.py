@@ -123,6 +123,9 @@ def play_offline(experiment: Experiment, simulator_overrides=None,
             next_event += 1
         m = actuator.measurement()
         tau_ext = actuator.external_torque()
+        if k == 0:
+            # As the node does with its first sample: filters at rest on it, no kick.
+            controller.prime(m.position, m.spring_torque, reference[0], reference[2])
         out = controller.step(m.position, m.spring_torque, reference[0], reference[1],
                               reference[2])
         columns[k] = (m.time, m.position, m.velocity, m.spring_torque, tau_ext, reference[0],

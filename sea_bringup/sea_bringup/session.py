@@ -20,10 +20,25 @@ from sea_ros_common import interfaces as io
 from .client import ClientNode, Parameters, wait_for
 from .processes import NodeProcess
 
-__all__ = ['LockstepSession', 'KEEP_ALL', 'stamp_seconds']
+__all__ = ['LockstepSession', 'KEEP_ALL', 'stamp_seconds', 'wait_recorder_subscribed']
 
 #: What a recorder asks for: every sample, none dropped by the reader.
 KEEP_ALL = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def wait_recorder_subscribed(node, topics, timeout: float = 60.0,
+                             recorder: str = 'sea_recorder') -> None:
+    """Block until the recorder node has subscribed to each of ``topics`` (the ROS graph).
+
+    A reliable, volatile writer does not keep what it sent before a reader matched: the
+    controller publishes from its first tick, so a recorder must be subscribed before the
+    simulator starts, or the bag misses the first ticks (and the first step with them).
+    """
+    def subscribed():
+        return all(any(info.node_name == recorder
+                       for info in node.get_subscriptions_info_by_topic(topic))
+                   for topic in topics)
+    wait_for(subscribed, timeout, f'{recorder} to subscribe to {", ".join(topics)}')
 
 
 def stamp_seconds(stamp) -> float:
