@@ -95,3 +95,17 @@ def test_missing_experiment_file(tmp_path):
 def test_ros_arguments_are_typed_as_rcl_reads_them():
     assert ros_arguments({'Kpi': 100.0, 'dob_enabled': False, 'seed': 3, 'x': 1e-05}) == [
         '-p', 'Kpi:=100.0', '-p', 'dob_enabled:=false', '-p', 'seed:=3', '-p', 'x:=1.0e-05']
+
+
+@pytest.mark.parametrize('args, match', [
+    (['nope.yaml'], "experiment file 'nope.yaml' does not exist"),
+    ([os.path.join(ROOT, 'config', 'experiments', 'fig5.yaml')] * 2, 'experiment names repeat'),
+])
+def test_study_refuses_bad_files_before_running_anything(tmp_path, args, match):
+    import subprocess
+    from sea_bringup.processes import executable
+    done = subprocess.run([executable('sea_bringup', 'sea_study'), '--output-dir',
+                           str(tmp_path), *args], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2
+    assert done.stderr.count('\n') == 1 and match in done.stderr, done.stderr
+    assert os.listdir(tmp_path) == []          # no study folder half made

@@ -570,7 +570,9 @@ def test_a_stalled_recorder_reports_exactly_what_dds_lost(tmp_path):
         finally:
             recorder.process.send_signal(signal.SIGCONT)
         assert run.sim.wait(600.0) == 0
-        code = recorder.stop()
+        # It has up to 1000 samples per topic to catch up on (seen once in a full suite: not
+        # stopped within 15 s of SIGINT), and a clean stop is what is tested: 60 s.
+        code = recorder.stop(timeout=60.0)
     assert code == 0, recorder.output()
     counts = _recorder_counts(recorder.output())
     bag = _read_bag(folder)

@@ -10,7 +10,7 @@ How a file is read:
 - A complete file (it ends with the MCAP magic) goes through ``mcap.reader.make_reader``, the
   seeking reader, which needs the summary and the footer.
 - A file a crash cut short (``kill -9`` of the recorder: no summary, no footer, the last chunk
-  half written) is read record after record with ``mcap.stream_reader.StreamReader``. The
+  half written) is read record after record (``sea_bag.cutfile``, mcap's ``StreamReader``). The
   seeking reader cannot do it: in mcap 1.6 ``iter_messages`` first reads the footer from the
   file's last bytes and raises (``RecordLengthLimitExceeded`` or ``InvalidMagic``: the bytes
   there are the middle of a chunk) before the first message; the non-seeking reader sorts by
@@ -26,19 +26,17 @@ the recorded clock (sim time in a lockstep run).
 from __future__ import annotations
 
 import os
-import struct
 import time
-import zlib
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterator
 
 import numpy as np
 import yaml
-from mcap.exceptions import McapError
 from mcap.reader import make_reader
-from mcap.records import Channel, Chunk, Message, Schema
-from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.records import Channel, Message, Schema
 from mcap_ros2.decoder import DecoderFactory
+
+from sea_bag.cutfile import CUT_ERRORS as _CUT, CompleteRecords
 
 __all__ = ['BagError', 'BagFiles', 'ParameterChange', 'LogEntry', 'RecordedRun', 'MAGIC',
            'TOPIC_TYPES', 'REQUIRED', 'locate_bag', 'read_run']
@@ -282,20 +280,6 @@ def _check_mcap(path: str) -> tuple[int, bool]:
 
 # -- reading the messages ----------------------------------------------------------------------
 
-def _complete(chunk: Chunk) -> bool:
-    """A chunk read whole: all its bytes there and, when it has one, its CRC right."""
-    if chunk.compression == '':
-        if len(chunk.data) != chunk.uncompressed_size:
-            return False
-        if chunk.uncompressed_crc:
-            return zlib.crc32(chunk.data) == chunk.uncompressed_crc
-    return True
-
-
-# What a cut record raises inside mcap's readers.
-_CUT = (McapError, struct.error, ValueError, EOFError, MemoryError, IndexError)
-
-
 class _Tally:
     """One file's read: messages past and decoded, channels seen, whether it was cut.
 
@@ -326,45 +310,31 @@ def _sequential(handle, wanted: set[str], tally: _Tally) -> Iterator[tuple]:
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
     decoders: dict[int, Callable] = {}
-    records = StreamReader(handle, emit_chunks=True).records
-    while True:
-        try:
-            record = next(records)
-            if isinstance(record, Chunk):
-                if not _complete(record):
-                    tally.cut = True
-                    return
-                contents = breakup_chunk(record)
-            else:
-                contents = [record]
-        except StopIteration:
-            return
-        except _CUT:
-            tally.cut = True
-            return
-        for item in contents:
-            if isinstance(item, Message):
-                tally.read += 1
-                tally.last_log_time = item.log_time
-                channel = channels.get(item.channel_id)
-                if channel is None or channel.topic not in wanted:
-                    continue
-                decoder = decoders.get(item.channel_id)
+    records = CompleteRecords(handle)
+    for item in records:
+        if isinstance(item, Message):
+            tally.read += 1
+            tally.last_log_time = item.log_time
+            channel = channels.get(item.channel_id)
+            if channel is None or channel.topic not in wanted:
+                continue
+            decoder = decoders.get(item.channel_id)
+            if decoder is None:
+                decoder = factory.decoder_for(channel.message_encoding,
+                                              schemas.get(channel.schema_id))
                 if decoder is None:
-                    decoder = factory.decoder_for(channel.message_encoding,
-                                                  schemas.get(channel.schema_id))
-                    if decoder is None:
-                        raise BagError(f'{channel.topic}: cannot decode its messages '
-                                       f'(encoding {channel.message_encoding!r}, no ros2msg '
-                                       'schema)')
-                    decoders[item.channel_id] = decoder
-                yield channel, item, decoder(item.data)
-            elif isinstance(item, Schema):
-                schemas[item.id] = item
-            elif isinstance(item, Channel):
-                channels[item.id] = item
-                schema = schemas.get(item.schema_id)
-                tally.channel(item.topic, schema.name if schema else '')
+                    raise BagError(f'{channel.topic}: cannot decode its messages '
+                                   f'(encoding {channel.message_encoding!r}, no ros2msg '
+                                   'schema)')
+                decoders[item.channel_id] = decoder
+            yield channel, item, decoder(item.data)
+        elif isinstance(item, Schema):
+            schemas[item.id] = item
+        elif isinstance(item, Channel):
+            channels[item.id] = item
+            schema = schemas.get(item.schema_id)
+            tally.channel(item.topic, schema.name if schema else '')
+    tally.cut = records.cut
 
 
 def _seeking(reader, summary, wanted: set[str], tally: _Tally) -> Iterator[tuple]:

@@ -20,20 +20,17 @@ data for too long, so a slow topic does not sit in memory for minutes.
 from __future__ import annotations
 
 import os
-import struct
 import time
-import zlib
 from dataclasses import dataclass
 from typing import Iterator
 
-from mcap.exceptions import McapError
-from mcap.records import Channel, Chunk, Message, Schema
-from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.records import Channel, Message, Schema
 from mcap.writer import CompressionType, Writer
 
 from . import __version__
 from .bagformat import TopicSummary, bag_metadata, metadata_yaml, qos_yaml_string, \
     serialized_metadata
+from .cutfile import CompleteRecords
 from .definitions import MessageDefinition
 
 __all__ = ['BagWriter', 'BagFolderError', 'read_messages', 'DEFAULT_CHUNK_SIZE']
@@ -242,46 +239,19 @@ class BagWriter:
         return metadata
 
 
-def _complete(chunk: Chunk) -> bool:
-    """A chunk read back whole: all its bytes there and, when it has one, its CRC right."""
-    if chunk.compression == '' and len(chunk.data) != chunk.uncompressed_size:
-        return False
-    if chunk.uncompressed_crc and chunk.compression == '':
-        return zlib.crc32(chunk.data) == chunk.uncompressed_crc
-    return True
-
-
 def read_messages(path: str) -> Iterator[tuple[Schema | None, Channel, Message]]:
     """Messages of an MCAP file in file order, also of one a crash cut short.
 
-    Reads the records one after the other (no summary needed) and stops quietly at the first
-    incomplete record: every message of a complete chunk is returned, none of the cut one.
-    (``mcap.reader.make_reader(f).iter_messages()`` needs the footer and raises on a cut
-    file; mcap's ``StreamReader`` alone hands a cut chunk's leading messages over, the last
-    of them truncated, because a short read is not an error there: hence the CRC check.)
+    Every message of a complete chunk, none of a cut one (:mod:`sea_bag.cutfile`).
     """
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
     with open(path, 'rb') as handle:
-        records = StreamReader(handle, emit_chunks=True).records
-        while True:
-            try:
-                record = next(records)
-                if isinstance(record, Chunk):
-                    if not _complete(record):
-                        return
-                    contents = breakup_chunk(record)
-                else:
-                    contents = [record]
-            except StopIteration:
-                return
-            except (McapError, struct.error, ValueError, EOFError, MemoryError):
-                return      # the cut: an incomplete record
-            for item in contents:
-                if isinstance(item, Schema):
-                    schemas[item.id] = item
-                elif isinstance(item, Channel):
-                    channels[item.id] = item
-                elif isinstance(item, Message):
-                    channel = channels[item.channel_id]
-                    yield schemas.get(channel.schema_id), channel, item
+        for item in CompleteRecords(handle):
+            if isinstance(item, Schema):
+                schemas[item.id] = item
+            elif isinstance(item, Channel):
+                channels[item.id] = item
+            else:
+                channel = channels[item.channel_id]
+                yield schemas.get(channel.schema_id), channel, item

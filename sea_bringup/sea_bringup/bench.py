@@ -37,9 +37,7 @@ import time
 import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import WrenchStamped
 from rosgraph_msgs.msg import Clock as ClockMsg
-from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
 from sea_core.actuator import (EnvironmentConfig, NonIdealities, SimulatedActuator,
@@ -47,9 +45,10 @@ from sea_core.actuator import (EnvironmentConfig, NonIdealities, SimulatedActuat
 from sea_core.controller import DobImpedanceController
 from sea_core.params import (CONTROLLER_TABLE, ControllerConfig, PlantParameters,
                              controller_from_mapping, load_parameter_file, plant_from_mapping)
-from sea_msgs.msg import (ControllerState, ImpedanceReference, MotorCurrentCommand,
-                          PlantGroundTruth, SpringTorque)
+from sea_msgs.msg import ControllerState, ImpedanceReference, MotorCurrentCommand
 from sea_ros_common import interfaces as io
+
+from sea_plant_sim_node.node import step_messages
 
 from .client import wait_for
 from .processes import NodeProcess
@@ -249,24 +248,12 @@ def synthesize_bag(folder: str, params_file: str, duration: float) -> dict:
             stamp = _time_msg(ns)
             header = Header(stamp=stamp, frame_id=joint)
             write('/clock', ns, ns, ClockMsg(clock=stamp))
+            joint_state, spring, external, truth = step_messages(actuator, header, joint)
+            write('/joint_states', ns, ns, joint_state)
+            write('/spring_torque', ns, ns, spring)
+            write('/external_torque', ns, ns, external)
+            write(GROUND_TRUTH_TOPIC, ns, ns, truth)
             sample = actuator.measurement()
-            write('/joint_states', ns, ns, JointState(
-                header=header, name=[joint], position=[sample.position],
-                velocity=[sample.velocity], effort=[sample.spring_torque]))
-            write('/spring_torque', ns, ns, SpringTorque(header=header,
-                                                         torque=sample.spring_torque))
-            truth = actuator.ground_truth()
-            wrench = WrenchStamped(header=header)
-            wrench.wrench.torque.z = truth.external_torque
-            write('/external_torque', ns, ns, wrench)
-            write(GROUND_TRUTH_TOPIC, ns, ns, PlantGroundTruth(
-                header=header, motor_position=truth.motor_position,
-                motor_velocity=truth.motor_velocity, load_position=truth.load_position,
-                load_velocity=truth.load_velocity, spring_torque=truth.spring_torque,
-                external_torque=truth.external_torque,
-                motor_friction_torque=truth.motor_friction_torque,
-                output_friction_torque=truth.output_friction_torque,
-                applied_current=truth.applied_current))
             # sea_control_node._tick
             while references and references[0][0] <= ns:
                 reference = references.pop(0)[1:]

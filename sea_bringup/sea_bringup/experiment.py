@@ -409,10 +409,23 @@ def _write_run_info(experiment: Experiment, run_dir: str, applied=None) -> None:
         yaml.safe_dump(info, stream, sort_keys=False)
 
 
+def new_run_folder(prog: str, parent: str, name: str) -> str | None:
+    """Create ``<parent>/<name>_<YYYYmmdd_HHMMSS>``; None, said on stderr, if it cannot be."""
+    import datetime
+    import sys
+    stamp = datetime.datetime.now().strftime('%Y%m%d_%H%M%S')
+    folder = os.path.join(parent, f'{name}_{stamp}')
+    try:
+        os.makedirs(folder, exist_ok=False)
+    except OSError as error:
+        print(f'{prog}: error: cannot create {folder!r}: {error.strerror}', file=sys.stderr)
+        return None
+    return folder
+
+
 def main(argv=None) -> int:
     """Command line of ``sea_experiment``."""
     import argparse
-    import datetime
     import sys
 
     parser = argparse.ArgumentParser(
@@ -429,13 +442,8 @@ def main(argv=None) -> int:
     except ExperimentError as error:
         print(f'sea_experiment: error: {error}', file=sys.stderr)
         return 2
-    stamp = datetime.datetime.now().strftime('%Y%m%d_%H%M%S')
-    run_dir = os.path.join(args.output_dir, f'{experiment.name}_{stamp}')
-    try:
-        os.makedirs(run_dir, exist_ok=False)
-    except OSError as error:
-        print(f'sea_experiment: error: cannot create {run_dir!r}: {error.strerror}',
-              file=sys.stderr)
+    run_dir = new_run_folder('sea_experiment', args.output_dir, experiment.name)
+    if run_dir is None:
         return 2
     try:
         result = run_experiment(experiment, run_dir, record=not args.no_record)

@@ -16,7 +16,6 @@ paths.
 from __future__ import annotations
 
 import argparse
-import datetime
 import glob
 import os
 import sys
@@ -24,7 +23,7 @@ import time
 
 from sea_core.params import SeaParameterError
 
-from .experiment import ExperimentError, load_experiment, run_experiment
+from .experiment import ExperimentError, load_experiment, new_run_folder, run_experiment
 
 __all__ = ['run_study', 'study_markdown', 'main']
 
@@ -127,13 +126,8 @@ def main(argv=None) -> int:
     if len(set(names)) != len(names):
         print(f'sea_study: error: experiment names repeat: {", ".join(names)}', file=sys.stderr)
         return 2
-    stamp = datetime.datetime.now().strftime('%Y%m%d_%H%M%S')
-    study_dir = os.path.join(args.output_dir, f'study_{stamp}')
-    try:
-        os.makedirs(study_dir, exist_ok=False)
-    except OSError as error:
-        print(f'sea_study: error: cannot create {study_dir!r}: {error.strerror}',
-              file=sys.stderr)
+    study_dir = new_run_folder('sea_study', args.output_dir, 'study')
+    if study_dir is None:
         return 2
     print(f'sea_study: {len(experiments)} experiments into {study_dir}', flush=True)
     try:

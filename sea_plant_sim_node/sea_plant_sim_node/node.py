@@ -39,7 +39,7 @@ from sea_ros_common import diagnostics, interfaces as io
 from sea_ros_common.parameters import ParameterBinding, table_specs
 from sea_ros_common.runner import EXECUTOR_SPEC, run_node
 
-__all__ = ['SeaPlantSimNode', 'NODE_TABLE', 'main']
+__all__ = ['SeaPlantSimNode', 'NODE_TABLE', 'step_messages', 'main']
 
 #: Parameters of the simulator's plumbing (the physics are sea_core's tables).
 NODE_TABLE = (
@@ -68,6 +68,35 @@ NODE_TABLE = (
     EXECUTOR_SPEC,
 )
 
+
+
+def step_messages(actuator: SimulatedActuator, header: Header, joint_name: str) -> tuple:
+    """The messages of one step: what the sensors read and what really happened.
+
+    Returns
+    -------
+    tuple
+        ``(JointState, SpringTorque, WrenchStamped, PlantGroundTruth)``, all with ``header``:
+        the joint's position [rad], velocity [rad/s] and spring torque as effort [N*m]; the
+        spring torque [N*m]; the external torque about the joint axis as torque.z [N*m]; the
+        ground truth.
+    """
+    sample = actuator.measurement()
+    truth = actuator.ground_truth()
+    external = WrenchStamped(header=header)
+    external.wrench.torque.z = truth.external_torque
+    return (JointState(header=header, name=[joint_name], position=[sample.position],
+                       velocity=[sample.velocity], effort=[sample.spring_torque]),
+            SpringTorque(header=header, torque=sample.spring_torque),
+            external,
+            PlantGroundTruth(
+                header=header, motor_position=truth.motor_position,
+                motor_velocity=truth.motor_velocity, load_position=truth.load_position,
+                load_velocity=truth.load_velocity, spring_torque=truth.spring_torque,
+                external_torque=truth.external_torque,
+                motor_friction_torque=truth.motor_friction_torque,
+                output_friction_torque=truth.output_friction_torque,
+                applied_current=truth.applied_current))
 
 class SeaPlantSimNode(Node):
     """The simulator node; see the module docstring."""
@@ -142,23 +171,11 @@ class SeaPlantSimNode(Node):
         header = Header(stamp=stamp, frame_id=self._joint_name)
         if self._lockstep:
             self._clock_pub.publish(ClockMsg(clock=stamp))
-        sample = self._actuator.measurement()
-        self._joint_pub.publish(JointState(
-            header=header, name=[self._joint_name], position=[sample.position],
-            velocity=[sample.velocity], effort=[sample.spring_torque]))
-        self._torque_pub.publish(SpringTorque(header=header, torque=sample.spring_torque))
-        truth = self._actuator.ground_truth()
-        wrench = WrenchStamped(header=header)
-        wrench.wrench.torque.z = truth.external_torque
-        self._external_pub.publish(wrench)
-        self._truth_pub.publish(PlantGroundTruth(
-            header=header, motor_position=truth.motor_position,
-            motor_velocity=truth.motor_velocity, load_position=truth.load_position,
-            load_velocity=truth.load_velocity, spring_torque=truth.spring_torque,
-            external_torque=truth.external_torque,
-            motor_friction_torque=truth.motor_friction_torque,
-            output_friction_torque=truth.output_friction_torque,
-            applied_current=truth.applied_current))
+        joint, torque, external, truth = step_messages(self._actuator, header, self._joint_name)
+        self._joint_pub.publish(joint)
+        self._torque_pub.publish(torque)
+        self._external_pub.publish(external)
+        self._truth_pub.publish(truth)
         self._awaiting = nanoseconds
 
     def _advance(self) -> None:
