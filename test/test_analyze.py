@@ -10,12 +10,11 @@ Two kinds of bags:
   discrete closed loop of sea_core.simulate: a reference step, an external-torque step and a
   DOB switch in one run, and the malformed bags of the error cases.
 
-The Fig. 5 rise times are checked against the paper's values (sea_core.fig5.PAPER_RISE_TIMES):
-within 3 % except with the DOB. There the stack's 250 Hz derivative filters make the loop
-rise in 40.2 ms, 4.3 % below the paper's 42 ms; the model (15) with those filters predicts
-the same 40.2 ms, the paper's filter-free (15) 41.6 ms (the README's Fig. 5 table shows all
-three). So with the DOB the measured rise time is held to the filtered model within 3 % and
-to the paper within 5 %, and the paper's own model is held to the paper within 3 %.
+The Fig. 5 rise times are checked against the paper's values (sea_core.fig5.PAPER_RISE_TIMES)
+within 3 % (the issue's acceptance). fig5.yaml runs the derivative filters at 500 Hz, nearer
+the paper's filter-free equations than the 250 Hz default: with the DOB the loop then rises
+in 40.8 ms (2.9 % below the paper's 42 ms; at 250 Hz 40.2 ms, 4.3 % below), the model (15)
+with the same filters predicts the same, and the paper's filter-free (15) gives 41.6 ms.
 """
 
 from __future__ import annotations
@@ -41,8 +40,8 @@ from sea_core.fig5 import PAPER_RISE_TIMES
 PERIOD = 2e-4                  # [s], 5 kHz
 PERIOD_NS = 200_000
 FIG5_LABELS = ['no DOB', 'DOB', 'no DOB, Kpt = 5']
-# Measured rise time against the paper's (see the module docstring for the DOB case).
-PAPER_TOLERANCE = {'no DOB': 0.03, 'DOB': 0.05, 'no DOB, Kpt = 5': 0.03}
+# Measured rise time against the paper's (the issue's acceptance: 3 %).
+PAPER_TOLERANCE = {'no DOB': 0.03, 'DOB': 0.03, 'no DOB, Kpt = 5': 0.03}
 TABLE_HEADER = ('| experiment | metric | paper | ours without DOB | ours with DOB | '
                 'model prediction |')
 
@@ -81,6 +80,8 @@ def fig5_run(tmp_path_factory) -> pathlib.Path:
         out = tmp_path_factory.mktemp('fig5_recorded')
         run = out / os.path.basename(os.path.normpath(earlier))
         shutil.copytree(os.path.join(earlier, 'bag'), run / 'bag')
+        if os.path.isfile(os.path.join(earlier, 'experiment.yaml')):
+            shutil.copy(os.path.join(earlier, 'experiment.yaml'), run / 'experiment.yaml')
         return run
     # The recording is the fixture, not the subject: a run the runner itself fails (seen on a
     # 2-core machine under a load of 8: a timeout waiting for the joint states, a division by
@@ -199,6 +200,10 @@ def test_fig5_a_file_cut_at_60_percent_gives_the_first_segments(fig5_run, fig5_a
     bag = tmp_path / 'fig5_20000101_000000' / 'bag'
     bag.mkdir(parents=True)
     (bag / 'bag_0.mcap').write_bytes(data[:int(0.6 * len(data))])
+    # The run folder keeps its experiment.yaml (the runner writes it before the run): the
+    # start parameters no topic carries (fig5.yaml's 500 Hz derivative filters).
+    if (fig5_run / 'experiment.yaml').is_file():
+        shutil.copy(fig5_run / 'experiment.yaml', bag.parent / 'experiment.yaml')
     done = _analyze(bag, '--output-dir', tmp_path / 'out')
     assert done.returncode == 0, done.stderr
     warnings = _lines(done.stderr)

@@ -2,7 +2,11 @@
 # Kdi = 7.36 N*m*s/rad on the ideal plant, three times in one lockstep run: without the DOB,
 # with it (switched on through the parameter service), and without it at Kpt = 5 A/(N*m)
 # (Kdt raised to 0.0355 A*s/(N*m) to keep the torque loop's damping ratio, 0.969).
-# The paper's simulation is linear, so the current limit is lifted (see the README).
+# The paper's simulation is linear, so the current limit is lifted (see the README), and it
+# has no derivative filters: the run's are at 500 Hz, a tenth of the control rate, closer to
+# the filter-free equations than the 250 Hz default (rise times at 250 Hz: 420.0, 40.2 and
+# 77.8 ms; filter-free model: 421.0, 41.6, 79.6 ms). Higher, the Kpt = 5 step's derivative
+# kick exceeds even the lifted current limit.
 experiment:
   name: fig5
   title: "Fig. 5: 0.05 rad reference steps on the ideal plant"
@@ -14,6 +18,7 @@ experiment:
     Kdi: 7.36
     dob_enabled: false
     current_limit: 100000.0
+    derivative_cutoff_hz: 500.0
   simulator: {}
   events:                             # in sim time [s]
     - {at: 0.1, reference: 0.05, label: "no DOB"}

@@ -35,9 +35,9 @@ from sea_core.params import PlantParameters, SeaParameterError, controller_from_
 from .bag import RecordedRun
 from .interaction import felt_torque_metrics, hand_loop_prediction, loop_width_at_zero, \
     stiffness_fit
-from .segments import (CONTROLLER_NODE, SIMULATOR_NODE, _MODEL_PARAMETERS, Step, _controller_changes,
-                       _parameter_change_times, _parameters_at, _period, _start_parameters,
-                       label_for)
+from .segments import (CONTROLLER_NODE, SIMULATOR_NODE, _MODEL_PARAMETERS, Step,
+                       _controller_changes, _parameter_change_times, _parameters_at, _period,
+                       _start_parameters, label_for)
 
 __all__ = ['Window', 'find_windows', 'window_metrics', 'hand_for', 'LABEL_TOLERANCE']
 
