@@ -32,6 +32,9 @@ experiment:
   report:
     - {metric: steady_state_error_rad, name: "steady-state deflection error", without: "no DOB",
        with: "DOB", paper: {without: "large", with: "about 0"}}
-    - {metric: settling_time_s, name: "settling time 2 %", without: "no DOB", with: "DOB"}
+    # (Not the 2 % settling time: the band is 0.09 mrad, and where friction lets the output
+    # stop inside or outside it moves the time by 100 ms between runs.)
+    - {metric: rise_time_to_settled_s, name: "rise time 10-90 % of where it settled",
+       without: "no DOB", with: "DOB", paper: {without: "slow", with: "faster"}}
     - {metric: rms_error_vs_desired_rad, name: "RMS error to the desired (12)",
        without: "no DOB", with: "DOB"}
