@@ -200,10 +200,8 @@ def test_fig5_a_file_cut_at_60_percent_gives_the_first_segments(fig5_run, fig5_a
     bag = tmp_path / 'fig5_20000101_000000' / 'bag'
     bag.mkdir(parents=True)
     (bag / 'bag_0.mcap').write_bytes(data[:int(0.6 * len(data))])
-    # The run folder keeps its experiment.yaml (the runner writes it before the run): the
-    # start parameters no topic carries (fig5.yaml's 500 Hz derivative filters).
-    if (fig5_run / 'experiment.yaml').is_file():
-        shutil.copy(fig5_run / 'experiment.yaml', bag.parent / 'experiment.yaml')
+    # No experiment.yaml: the start parameters no topic carries (fig5.yaml's 500 Hz
+    # derivative filters) come from the recorder's snapshot in the bag, which the cut keeps.
     done = _analyze(bag, '--output-dir', tmp_path / 'out')
     assert done.returncode == 0, done.stderr
     warnings = _lines(done.stderr)

@@ -21,6 +21,7 @@ test stalls it on purpose and checks the count, and the recorded lockstep run is
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import signal
@@ -306,6 +307,23 @@ def test_lockstep_run_and_recorder_end_cleanly(lockstep):
     assert 'Traceback' not in lockstep.output
     name = os.path.basename(lockstep.bag.folder)
     assert sorted(os.listdir(lockstep.bag.folder)) == sorted([f'{name}_0.mcap', 'metadata.yaml'])
+
+
+def test_start_parameters_of_each_node_are_in_the_bag(lockstep):
+    # What no topic carries (the values given at start), read back with the mcap reader.
+    name = os.path.basename(lockstep.bag.folder)
+    with open(os.path.join(lockstep.bag.folder, f'{name}_0.mcap'), 'rb') as handle:
+        records = [m for m in make_reader(handle).iter_metadata() if m.name == 'sea_parameters']
+    snapshots = {m.metadata['node']: (int(m.metadata['time_ns']),
+                                      json.loads(m.metadata['parameters'])) for m in records}
+    assert {'/sea_control_node', '/sea_plant_sim_node'} <= set(snapshots), sorted(snapshots)
+    controller = snapshots['/sea_control_node'][1]
+    assert controller['Kpi'] == 100.0 and controller['dob_enabled'] is True
+    assert controller['nominal.N'] == 120.0 and controller['use_sim_time'] is False
+    simulator = snapshots['/sea_plant_sim_node'][1]
+    assert simulator['plant.k'] == 3700.0 and simulator['time_mode'] == 'lockstep'
+    assert all(time_ns >= 0 for time_ns, _ in snapshots.values())
+    assert 'parameters of /sea_control_node: ' in lockstep.output
 
 
 def test_bag_has_ros2_profile_one_schema_per_type_and_a_summary(lockstep):

@@ -42,7 +42,7 @@ def _default_output_dir(folder: str | None, mcap_path: str) -> str:
     return os.path.dirname(os.path.abspath(mcap_path))
 
 
-def _parameter_rule(segments: list, info) -> str:
+def _parameter_rule(segments: list, start_source: str | None) -> str:
     defaulted = sorted({name for s in segments for name, source in s.sources.items()
                         if source.startswith('default') and not name.startswith('nominal.')})
     nominal = any(source.startswith('default') for s in segments
@@ -51,8 +51,8 @@ def _parameter_rule(segments: list, info) -> str:
         return 'no segment.'
     text = ('Kpi, Kdi and dob_enabled as the controller reported them in controller_state at '
             'each step; the others from /parameter_events')
-    if info.controller:
-        text += ' over the start values of experiment.yaml'
+    if start_source:
+        text += f' over the start values of {start_source}'
     if defaulted:
         text += ('; never changed and not in the bag, so the defaults of sea_core.params: '
                  + ', '.join(defaulted) + (' and nominal.*' if nominal else '') +
@@ -91,15 +91,23 @@ def analyse(path: str, namespace: str = '', joint: str | None = None) -> dict:
     from sea_core.params import CONTROLLER_TABLE, SeaParameterError
 
     from .report import PAPER_HEADER, paper_rows, table_rows
-    from .segments import find_segments, find_steps, plant_for, segment_metrics
+    from .segments import (CONTROLLER_NODE, SIMULATOR_NODE, find_segments, find_steps,
+                           plant_for, segment_metrics)
     from .windows import find_windows, hand_for, window_metrics
+    # Start parameters: experiment.yaml's, else the recorder's snapshot in the bag.
+    controller, simulator, source = info.controller, info.simulator, 'experiment.yaml'
+    if not controller and not simulator:
+        controller = run.start_parameters(CONTROLLER_NODE)
+        simulator = run.start_parameters(SIMULATOR_NODE)
+        source = 'the bag (sea_record\'s parameter snapshot)'
     try:
-        plant, plant_source = plant_for(info.simulator, run)
-        segments = find_segments(run, resolved=info.controller, labels=info.labels)
+        plant, plant_source = plant_for(simulator, run, source)
+        segments = find_segments(run, resolved=controller, labels=info.labels,
+                                 resolved_source=source)
         results = [segment_metrics(run, segment, plant) for segment in segments]
-        windows = find_windows(run, find_steps(run), resolved=info.controller,
-                               labels=info.labels)
-        hand, hand_source = hand_for(info.simulator, run) if windows else (None, 'not needed')
+        windows = find_windows(run, find_steps(run), resolved=controller, labels=info.labels,
+                               resolved_source=source)
+        hand, hand_source = hand_for(simulator, run, source) if windows else (None, 'not needed')
         results += [window_metrics(run, window, plant, hand) for window in windows]
     except SeaParameterError as error:
         raise BagError(f'parameters of the run are not valid: {error}') from None
@@ -140,7 +148,7 @@ def analyse(path: str, namespace: str = '', joint: str | None = None) -> dict:
         'hand_source': hand_source,
         'title': info.title,
         'label_rule': label_rule,
-        'parameter_rule': _parameter_rule(segments, info),
+        'parameter_rule': _parameter_rule(segments + windows, source if controller else None),
         'units': UNITS,
         'parameter_units': {spec.name: spec.unit for spec in CONTROLLER_TABLE},
         'segments': results,

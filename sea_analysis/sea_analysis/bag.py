@@ -25,6 +25,7 @@ the recorded clock (sim time in a lockstep run).
 
 from __future__ import annotations
 
+import json
 import os
 import time
 from dataclasses import dataclass, field
@@ -33,12 +34,13 @@ from typing import Any, Callable, Iterator
 import numpy as np
 import yaml
 from mcap.reader import make_reader
-from mcap.records import Channel, Message, Schema
+from mcap.records import Channel, Message, Metadata, Schema
 from mcap_ros2.decoder import DecoderFactory
 
-from sea_bag.cutfile import CUT_ERRORS as _CUT, CompleteRecords
+from sea_bag.cutfile import CUT_ERRORS as _CUT, PARAMETER_SNAPSHOT, CompleteRecords
 
-__all__ = ['BagError', 'BagFiles', 'ParameterChange', 'LogEntry', 'RecordedRun', 'MAGIC',
+__all__ = ['BagError', 'BagFiles', 'ParameterChange', 'ParameterSnapshot', 'LogEntry',
+           'RecordedRun', 'MAGIC',
            'TOPIC_TYPES', 'REQUIRED', 'locate_bag', 'read_run']
 
 #: The 8 bytes an MCAP file starts and ends with.
@@ -112,6 +114,26 @@ class ParameterChange:
 
 
 @dataclass(frozen=True)
+class ParameterSnapshot:
+    """Every parameter of one node as sea_record asked for it (an MCAP Metadata record).
+
+    Attributes
+    ----------
+    node : str
+        Fully qualified node name.
+    time : float
+        The recorder's ROS time when it wrote them [s] (sim time in lockstep; 0 before the
+        first /clock).
+    values : dict
+        Parameter name to value.
+    """
+
+    node: str
+    time: float
+    values: dict[str, Any]
+
+
+@dataclass(frozen=True)
 class LogEntry:
     """One ``/rosout`` line of level WARN or worse: ``time`` [s], ``level``, ``node``, ``text``."""
 
@@ -160,6 +182,8 @@ class RecordedRun:
         Size of the files [bytes].
     seconds : float
         Wall time the reading and decoding took [s].
+    parameter_snapshots : list of ParameterSnapshot
+        The recorder's snapshots of each node's parameters (the start values no topic has).
     """
 
     joint_states: dict[str, np.ndarray]
@@ -176,6 +200,14 @@ class RecordedRun:
     messages_decoded: int
     bytes_read: int
     seconds: float
+    parameter_snapshots: list[ParameterSnapshot] = field(default_factory=list)
+
+    def start_parameters(self, node: str) -> dict[str, Any]:
+        """The first snapshot of the node whose name ends with ``node`` (empty: none)."""
+        for snapshot in self.parameter_snapshots:
+            if snapshot.node.rstrip('/').endswith(node):
+                return dict(snapshot.values)
+        return {}
 
     @property
     def end_time(self) -> float:
@@ -295,6 +327,19 @@ class _Tally:
         self.decoded = 0
         self.cut = False
         self.last_log_time = None
+        self.snapshots: list[ParameterSnapshot] = []
+
+    def metadata(self, name: str, values: dict) -> None:
+        """Keep a recorder's parameter snapshot (an MCAP Metadata record); others are left."""
+        if name != PARAMETER_SNAPSHOT:
+            return
+        try:
+            parameters = json.loads(values['parameters'])
+            snapshot = ParameterSnapshot(str(values['node']), int(values['time_ns']) * 1e-9,
+                                         dict(parameters))
+        except (KeyError, ValueError, TypeError):
+            return
+        self.snapshots.append(snapshot)
 
     def channel(self, topic: str, type_name: str) -> None:
         self.topics[topic] = type_name
@@ -334,6 +379,8 @@ def _sequential(handle, wanted: set[str], tally: _Tally) -> Iterator[tuple]:
             channels[item.id] = item
             schema = schemas.get(item.schema_id)
             tally.channel(item.topic, schema.name if schema else '')
+        elif isinstance(item, Metadata):
+            tally.metadata(item.name, item.metadata)
     tally.cut = records.cut
 
 
@@ -343,6 +390,8 @@ def _seeking(reader, summary, wanted: set[str], tally: _Tally) -> Iterator[tuple
     for channel in summary.channels.values():
         schema = summary.schemas.get(channel.schema_id)
         tally.channel(channel.topic, schema.name if schema else '')
+    for record in reader.iter_metadata():
+        tally.metadata(record.name, record.metadata)
     topics = [topic for topic in tally.topics if topic in wanted]
     if not topics:
         return
@@ -449,6 +498,7 @@ def read_run(bag: BagFiles, namespace: str = '', joint: str | None = None) -> Re
     changes: list[ParameterChange] = []
     log: list[LogEntry] = []
     topics: dict[str, str] = {}
+    snapshots: list[ParameterSnapshot] = []
     joint_index, joint_name = None, joint
     read = decoded = size_total = 0
     cut_short = False
@@ -510,6 +560,7 @@ def read_run(bag: BagFiles, namespace: str = '', joint: str | None = None) -> Re
                 warnings.append(f'{path!r} is damaged ({_first_line(error)}); analysed the '
                                 'messages before the damage')
             topics.update(tally.topics)
+            snapshots += tally.snapshots
             read += tally.read
             decoded += tally.decoded
             if not complete:
@@ -537,4 +588,5 @@ def read_run(bag: BagFiles, namespace: str = '', joint: str | None = None) -> Re
         external_torque=_by_time(ext_t, ext_cols, dedupe=True),
         parameter_changes=changes, log=log, topics=topics, joint_name=joint_name,
         cut_short=cut_short, warnings=warnings, messages_read=read, messages_decoded=decoded,
-        bytes_read=size_total, seconds=time.perf_counter() - started)
+        bytes_read=size_total, seconds=time.perf_counter() - started,
+        parameter_snapshots=sorted(snapshots, key=lambda snapshot: snapshot.time))

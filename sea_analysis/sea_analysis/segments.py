@@ -9,14 +9,15 @@ the next event (step, or a change of a controller parameter) or at the end of th
 Each segment carries the controller parameters in force at its step:
 
 1. the defaults of :mod:`sea_core.params` (Table I),
-2. overlaid with the run's resolved start parameters when an ``experiment.yaml`` gives them,
+2. overlaid with the run's start parameters: an ``experiment.yaml``'s, else the recorder's
+   snapshot of the controller's parameters in the bag (MCAP Metadata ``sea_parameters``),
 3. with every ``/parameter_events`` change of the controller node up to the step,
 4. and Kpi, Kdi and dob_enabled as the controller reported them in ``controller_state`` at
    the step's tick.
 
-Where 2 is missing, a parameter set only at the start (``-p current_limit:=...``) and never
-changed is not in the bag, and the default is used; ``sources`` says where each value came
-from. The model responses do not depend on the current limit (they are linear), but they do on
+Where 2 is missing (a bag of another recorder), a parameter set only at the start
+(``-p current_limit:=...``) and never changed is not in the bag, and the default is used;
+``sources`` says where each value came from. The model responses do not depend on the current limit (they are linear), but they do on
 every gain, wq, the derivative cutoff and the plant.
 
 Per segment (all arrays vectorized; the python-control calls simulate the LTI responses):
@@ -255,27 +256,32 @@ def _parameters_at(run: RecordedRun, at: float, start_values: Mapping[str, Any],
     return values, sources
 
 
-def _start_parameters(resolved: Mapping[str, Any] | None) -> tuple[dict, dict]:
+def _start_parameters(resolved: Mapping[str, Any] | None,
+                      source: str = 'experiment.yaml') -> tuple[dict, dict]:
     values = controller_defaults()
     sources = {name: 'default (sea_core.params)' for name in values}
     for name, value in (resolved or {}).items():
         if name in _MODEL_PARAMETERS:
             values[name] = value
-            sources[name] = 'experiment.yaml'
+            sources[name] = source
     return values, sources
 
 
 def find_segments(run: RecordedRun, resolved: Mapping[str, Any] | None = None,
-                  labels: Mapping[float, str] | None = None, **step_options) -> list[Segment]:
+                  labels: Mapping[float, str] | None = None,
+                  resolved_source: str = 'experiment.yaml', **step_options) -> list[Segment]:
     """The segments of a run with the controller parameters in force at each step.
 
     Parameters
     ----------
     run : RecordedRun
     resolved : mapping, optional
-        The controller's parameters at the start of the run (``experiment.yaml``).
+        The controller's parameters at the start of the run (``experiment.yaml``, or the
+        recorder's snapshot in the bag).
     labels : mapping of float to str, optional
         Segment names by the time [s] of their step (the experiment file's labels).
+    resolved_source : str
+        Where ``resolved`` came from (for ``sources``).
     **step_options
         Passed to :func:`find_steps`.
 
@@ -289,7 +295,7 @@ def find_segments(run: RecordedRun, resolved: Mapping[str, Any] | None = None,
     eps = 0.5 * period
     end_of_data = run.end_time
     steps = [step for step in find_steps(run, **step_options) if step.time < end_of_data - eps]
-    start_values, start_sources = _start_parameters(resolved)
+    start_values, start_sources = _start_parameters(resolved, resolved_source)
     changes = _controller_changes(run)
     first_tick = float(cs['time'][0])
     change_times = _parameter_change_times(run, first_tick)
@@ -497,8 +503,8 @@ def segment_metrics(run: RecordedRun, segment: Segment, plant: PlantParameters) 
     return result
 
 
-def plant_for(resolved_simulator: Mapping[str, Any] | None, run: RecordedRun
-              ) -> tuple[PlantParameters, str]:
+def plant_for(resolved_simulator: Mapping[str, Any] | None, run: RecordedRun,
+              resolved_source: str = 'experiment.yaml') -> tuple[PlantParameters, str]:
     """The simulated plant of the run and where it came from.
 
     Parameters
@@ -528,5 +534,5 @@ def plant_for(resolved_simulator: Mapping[str, Any] | None, run: RecordedRun
             source = '/parameter_events of the simulator'
     if resolved_simulator:
         values.update({k: v for k, v in resolved_simulator.items() if k.startswith('plant.')})
-        source = 'experiment.yaml'
+        source = resolved_source
     return plant_from_mapping(values), source

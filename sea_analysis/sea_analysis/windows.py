@@ -74,8 +74,8 @@ class Window:
 
 
 def find_windows(run: RecordedRun, steps: list[Step], resolved: Mapping[str, Any] | None = None,
-                 labels: Mapping[float, str] | None = None, min_length: float = 0.5
-                 ) -> list[Window]:
+                 labels: Mapping[float, str] | None = None, min_length: float = 0.5,
+                 resolved_source: str = 'experiment.yaml') -> list[Window]:
     """The interaction windows of a run (see the module docstring).
 
     Parameters
@@ -89,6 +89,8 @@ def find_windows(run: RecordedRun, steps: list[Step], resolved: Mapping[str, Any
         Labels by event time [s]; the one within :data:`LABEL_TOLERANCE` of a window's start.
     min_length : float
         Shortest window measured [s].
+    resolved_source : str
+        Where ``resolved`` came from (for ``sources``).
     """
     cs, ext = run.controller_state, run.external_torque
     if cs['time'].size < 2 or ext['time'].size < 2:
@@ -96,7 +98,7 @@ def find_windows(run: RecordedRun, steps: list[Step], resolved: Mapping[str, Any
     eps = 0.5 * _period(cs['time'])
     first, last = float(cs['time'][0]), run.end_time
     cuts = [first, *[float(t) for t in _parameter_change_times(run, first) if t < last], last]
-    start_values, start_sources = _start_parameters(resolved)
+    start_values, start_sources = _start_parameters(resolved, resolved_source)
     changes = _controller_changes(run)
     windows = []
     for start, end in zip(cuts[:-1], cuts[1:]):
@@ -118,8 +120,8 @@ def find_windows(run: RecordedRun, steps: list[Step], resolved: Mapping[str, Any
     return windows
 
 
-def hand_for(resolved_simulator: Mapping[str, Any] | None, run: RecordedRun
-             ) -> tuple[EnvironmentConfig | None, str]:
+def hand_for(resolved_simulator: Mapping[str, Any] | None, run: RecordedRun,
+             resolved_source: str = 'experiment.yaml') -> tuple[EnvironmentConfig | None, str]:
     """The hand of the run: experiment.yaml's, else the simulator's declared parameters.
 
     Returns
@@ -139,7 +141,7 @@ def hand_for(resolved_simulator: Mapping[str, Any] | None, run: RecordedRun
         found = {k: v for k, v in resolved_simulator.items() if k.startswith('environment.')}
         if found:
             values.update(found)
-            source = 'experiment.yaml'
+            source = resolved_source
     try:
         environment = environment_from_mapping(values)
     except SeaParameterError as error:

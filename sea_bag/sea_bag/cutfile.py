@@ -15,10 +15,14 @@ import zlib
 from typing import BinaryIO, Iterator
 
 from mcap.exceptions import McapError
-from mcap.records import Channel, Chunk, Message, Schema
+from mcap.records import Channel, Chunk, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 
-__all__ = ['CompleteRecords', 'chunk_complete', 'CUT_ERRORS']
+__all__ = ['CompleteRecords', 'chunk_complete', 'CUT_ERRORS', 'PARAMETER_SNAPSHOT']
+
+#: Name of the MCAP Metadata records in which sea_record keeps a node's parameters
+#: (:meth:`sea_bag.writer.BagWriter.add_parameter_snapshot`).
+PARAMETER_SNAPSHOT = 'sea_parameters'
 
 #: What a cut record raises inside mcap's readers.
 CUT_ERRORS = (McapError, struct.error, ValueError, EOFError, MemoryError, IndexError)
@@ -35,7 +39,7 @@ def chunk_complete(chunk: Chunk) -> bool:
 
 
 class CompleteRecords:
-    """The Schema, Channel and Message records of a file, in file order, up to a cut.
+    """The Schema, Channel, Message and Metadata records of a file, in order, up to a cut.
 
     Iterate once; afterwards :attr:`cut` says whether the file ended in an incomplete record.
 
@@ -49,7 +53,7 @@ class CompleteRecords:
         self._handle = handle
         self.cut = False
 
-    def __iter__(self) -> Iterator[Schema | Channel | Message]:
+    def __iter__(self) -> Iterator[Schema | Channel | Message | Metadata]:
         records = StreamReader(self._handle, emit_chunks=True).records
         while True:
             try:
@@ -67,5 +71,5 @@ class CompleteRecords:
                 self.cut = True
                 return
             for item in contents:
-                if isinstance(item, (Schema, Channel, Message)):
+                if isinstance(item, (Schema, Channel, Message, Metadata)):
                     yield item

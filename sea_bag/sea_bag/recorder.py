@@ -40,6 +40,13 @@ log lines give the run's write cost and callback durations). Messages that canno
 (disk full) are counted and reported, and the exit code stays 0.
 On stop the recorder first takes what is already delivered (``drain_timeout``), then closes
 the bag and logs the counts of every topic.
+
+Parameters a node was started with are in no message (``/parameter_events`` carries only
+changes, and its declarations came before the recorder). So the recorder also asks every node
+it sees in the graph, once, for all its parameters (the services ``ros2 param dump`` calls)
+and writes them as an MCAP Metadata record ``sea_parameters`` (node, time, JSON values;
+:meth:`sea_bag.writer.BagWriter.add_parameter_snapshot`): with them the bag alone says how
+its run was configured.
 """
 
 from __future__ import annotations
@@ -50,15 +57,18 @@ import signal
 import struct
 import sys
 import time
+from dataclasses import dataclass
+from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rcl_interfaces.srv import GetParameters, ListParameters
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter
+from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
@@ -90,6 +100,7 @@ DEFAULT_TOPICS = (
 PENDING_LIMIT = 100_000
 _QUIET = 0.1        # [s] without a message that ends the drain
 JOINT_STATES_DELAY = 0.25   # [s] from the last other subscription to the joint_states one
+PARAMETER_LOOK_PERIOD = 0.2  # [s] between looks for nodes whose parameters are not written
 
 
 class _OutputSpec(TextSpec):
@@ -208,6 +219,15 @@ class _Topic:
         self.lost = 0           # reported lost by DDS before they reached the recorder
 
 
+@dataclass
+class _Snapshot:
+    """The two service clients asking one node for its parameters, and whether they asked."""
+
+    lister: Any
+    getter: Any
+    asked: bool = False
+
+
 class SeaRecorder(Node):
     """The recorder node; see the module docstring."""
 
@@ -264,6 +284,8 @@ class SeaRecorder(Node):
                                                   self._on_discovery, clock=steady)
         self.create_timer(max(self._chunk_max_age / 4.0, 0.005), self._on_chunk_timer,
                           clock=steady)
+        self._snapshots: dict[str, _Snapshot] = {}   # every node seen, by full name
+        self.create_timer(PARAMETER_LOOK_PERIOD, self._on_parameter_look, clock=steady)
         self.get_logger().info(
             f'recording to {self._bag.path} ({_plural(len(self._wanted), "topic")}'
             f'{", sim time" if self._sim_time else ""}, chunks of {values["chunk_size"]} B)')
@@ -310,6 +332,48 @@ class SeaRecorder(Node):
             self._subscribe(name, *ready[name])
             if name != self._joint_states:
                 self._subscribed_at = now
+
+    # -- parameter snapshots ------------------------------------------------------------------
+
+    def _on_parameter_look(self) -> None:
+        me = self.get_fully_qualified_name()
+        for name, namespace in self.get_node_names_and_namespaces():
+            node = namespace.rstrip('/') + '/' + name
+            if node != me and node not in self._snapshots and not name.startswith('_'):
+                self._snapshots[node] = _Snapshot(
+                    self.create_client(ListParameters, f'{node}/list_parameters'),
+                    self.create_client(GetParameters, f'{node}/get_parameters'))
+        for node, snapshot in self._snapshots.items():
+            if snapshot.asked or not (snapshot.lister.service_is_ready()
+                                      and snapshot.getter.service_is_ready()):
+                continue
+            snapshot.asked = True
+            snapshot.lister.call_async(ListParameters.Request()).add_done_callback(
+                lambda future, node=node: self._on_listed(node, future))
+
+    def _on_listed(self, node: str, future) -> None:
+        snapshot = self._snapshots[node]
+        if future.cancelled() or future.result() is None:
+            return
+        names = list(future.result().result.names)
+        snapshot.getter.call_async(GetParameters.Request(names=names)).add_done_callback(
+            lambda got: self._on_values(node, names, got))
+
+    def _on_values(self, node: str, names: list, future) -> None:
+        snapshot = self._snapshots[node]
+        if future.cancelled() or future.result() is None:
+            return
+        values = {name: parameter_value_to_python(value)
+                  for name, value in zip(names, future.result().values)}
+        now = self._clock_ns if self._sim_time else self.get_clock().now().nanoseconds
+        try:
+            self._bag.add_parameter_snapshot(node, now or 0, values)
+        except OSError as error:
+            self._warn_once(f'snapshot {node}', f'parameters of {node} not written: {error}')
+        else:
+            self.get_logger().info(f'parameters of {node}: {len(values)} written to the bag')
+        self.destroy_client(snapshot.lister)
+        self.destroy_client(snapshot.getter)
 
     def _subscribe(self, name: str, types: list, publishers: list) -> None:
         type_name = types[0]

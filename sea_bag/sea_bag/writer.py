@@ -19,6 +19,7 @@ data for too long, so a slow topic does not sit in memory for minutes.
 
 from __future__ import annotations
 
+import json
 import os
 import time
 from dataclasses import dataclass
@@ -30,10 +31,11 @@ from mcap.writer import CompressionType, Writer
 from . import __version__
 from .bagformat import TopicSummary, bag_metadata, metadata_yaml, qos_yaml_string, \
     serialized_metadata
-from .cutfile import CompleteRecords
+from .cutfile import PARAMETER_SNAPSHOT, CompleteRecords
 from .definitions import MessageDefinition
 
-__all__ = ['BagWriter', 'BagFolderError', 'read_messages', 'DEFAULT_CHUNK_SIZE']
+__all__ = ['BagWriter', 'BagFolderError', 'read_messages', 'DEFAULT_CHUNK_SIZE',
+           'PARAMETER_SNAPSHOT']
 
 #: Smaller than Jazzy's 768 KiB, so that a crash loses little: about 70 lockstep steps of the
 #: stack's topics.
@@ -215,6 +217,21 @@ class BagWriter:
             summaries.append(entry.summary)
         return bag_metadata(summaries, self.file_name, start, duration, totals.count)
 
+    def add_parameter_snapshot(self, node: str, time_ns: int, values: dict) -> None:
+        """A Metadata record ``sea_parameters``: every parameter of ``node`` at ``time_ns``.
+
+        The bag's topics carry a parameter only when it changes (``/parameter_events``); what
+        a node was started with (``--params-file``, ``-p``) is in no message. The record maps
+        ``node`` (fully qualified name), ``time_ns`` (the recorder's ROS time, sim time in
+        lockstep) and ``parameters`` (JSON of ``{name: value}``) as MCAP metadata strings;
+        rosbag2 reads only its own ``rosbag2`` record and leaves others alone.
+        """
+        if self.closed:
+            return
+        self._mcap.add_metadata(PARAMETER_SNAPSHOT, {
+            'node': node, 'time_ns': str(int(time_ns)),
+            'parameters': json.dumps(values, sort_keys=True)})
+
     def _write_metadata_record(self) -> None:
         self._mcap.add_metadata('rosbag2',
                                 {'serialized_metadata': serialized_metadata(self.metadata())})
@@ -252,6 +269,6 @@ def read_messages(path: str) -> Iterator[tuple[Schema | None, Channel, Message]]
                 schemas[item.id] = item
             elif isinstance(item, Channel):
                 channels[item.id] = item
-            else:
+            elif isinstance(item, Message):
                 channel = channels[item.channel_id]
                 yield schemas.get(channel.schema_id), channel, item

@@ -283,6 +283,7 @@ def run_experiment(experiment: Experiment, run_dir: str, record: bool = True,
     """
     from sea_ros_common import interfaces as io
 
+    from .client import wait_for
     from .processes import NodeProcess
     from .session import LockstepSession, wait_recorder_subscribed
 
@@ -307,6 +308,9 @@ def run_experiment(experiment: Experiment, run_dir: str, record: bool = True,
                 wait_recorder_subscribed(run.client.node, [
                     f'/{io.MOTOR_CURRENT_COMMAND}', f'/{io.CONTROLLER_STATE}',
                     f'/{io.IMPEDANCE_REFERENCE}'])
+                # The controller's start parameters in the bag before anything can change.
+                wait_for(lambda: 'parameters of /sea_control_node: ' in recorder.output(), 60.0,
+                         'sea_record to write the controller\'s parameters')
             run.start_simulator()
             run.wait_until(0.0, timeout=120.0)
             log(f'{experiment.name}: running {experiment.duration:g} s of sim time')
