@@ -45,15 +45,13 @@ it, the way ``SeaPlant.step``'s ``disturbance`` callback is.
 from __future__ import annotations
 
 import collections
-import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
 
-from .params import (ChoiceSpec, ParameterSpec, PlantParameters, SeaParameterError,
-                     _split_group, _validated)
+from .params import ChoiceSpec, ParameterSpec, PlantParameters, SeaParameterError, TableConfig
 from .plant import SeaPlant
 
 __all__ = [
@@ -165,14 +163,8 @@ ENVIRONMENT_TABLE: tuple[ParameterSpec, ...] = (
 )
 
 
-def _frozen_validated(instance, table, prefix: str) -> None:
-    values = _validated(table, dataclasses.asdict(instance), prefix)
-    for name, value in values.items():
-        object.__setattr__(instance, name, value)
-
-
 @dataclass(frozen=True)
-class NonIdealities:
+class NonIdealities(TableConfig):
     """Non-idealities of the simulated actuator (:data:`ACTUATOR_TABLE`); defaults are off.
 
     Attributes
@@ -207,6 +199,9 @@ class NonIdealities:
         Sensor delay [periods].
     """
 
+    TABLE = ACTUATOR_TABLE    # no annotation: a class attribute, not a field
+    PREFIX = 'nonideal.'
+
     motor_coulomb: float = 0.0
     motor_stribeck: float = 0.0
     motor_stribeck_velocity: float = 1.0
@@ -222,16 +217,10 @@ class NonIdealities:
     amplifier_bandwidth_hz: float = 0.0
     measurement_delay_steps: int = 0
 
-    def __post_init__(self):
-        _frozen_validated(self, ACTUATOR_TABLE, 'nonideal.')
-
-    def replace(self, **changes) -> 'NonIdealities':
-        """Return a copy with some fields changed (validated)."""
-        return dataclasses.replace(self, **changes)
 
 
 @dataclass(frozen=True)
-class EnvironmentConfig:
+class EnvironmentConfig(TableConfig):
     """What the environment does at the output (:data:`ENVIRONMENT_TABLE`); default nothing.
 
     Attributes
@@ -290,6 +279,9 @@ class EnvironmentConfig:
     d = 0. The hand is not windowed: it follows ``hand_start`` alone.
     """
 
+    TABLE = ENVIRONMENT_TABLE    # no annotation: a class attribute, not a field
+    PREFIX = 'environment.'
+
     torque_profile: str = 'none'
     torque_amplitude: float = 0.0
     torque_start: float = 0.0
@@ -311,7 +303,7 @@ class EnvironmentConfig:
     hand_start: float = 0.0
 
     def __post_init__(self):
-        _frozen_validated(self, ENVIRONMENT_TABLE, 'environment.')
+        super().__post_init__()
         duration, period = self.torque_duration, self.torque_period
         if period > 0.0 and not 0.0 < duration < period:
             # Else the profile would never be removed before it starts again.
@@ -319,10 +311,6 @@ class EnvironmentConfig:
                 f'environment.torque_duration = {duration:g} s must be > 0 and < '
                 f'environment.torque_period = {period:g} s (a repeating profile must end '
                 f'before it starts again; torque_period = 0 starts it once)')
-
-    def replace(self, **changes) -> 'EnvironmentConfig':
-        """Return a copy with some fields changed (validated)."""
-        return dataclasses.replace(self, **changes)
 
 
 def nonidealities_from_mapping(values: Mapping[str, Any],
@@ -335,8 +323,7 @@ def nonidealities_from_mapping(values: Mapping[str, Any],
         If a value is invalid or a name unknown; the message names ``<group>.<name>``, the
         value and the allowed range.
     """
-    inside, _ = _split_group(values, group)
-    return NonIdealities(**_validated(ACTUATOR_TABLE, inside, group + '.'))
+    return NonIdealities.from_mapping(values, group)
 
 
 def environment_from_mapping(values: Mapping[str, Any],
@@ -349,8 +336,7 @@ def environment_from_mapping(values: Mapping[str, Any],
         If a value is invalid or a name unknown; the message names ``<group>.<name>``, the
         value and the allowed range (or values).
     """
-    inside, _ = _split_group(values, group)
-    return EnvironmentConfig(**_validated(ENVIRONMENT_TABLE, inside, group + '.'))
+    return EnvironmentConfig.from_mapping(values, group)
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ import dataclasses
 import math
 import os
 from dataclasses import dataclass
-from typing import Any, Iterable, Mapping
+from typing import Any, ClassVar, Iterable, Mapping
 
 import yaml
 
@@ -27,6 +27,7 @@ __all__ = [
     'TextSpec',
     'PLANT_TABLE',
     'CONTROLLER_TABLE',
+    'TableConfig',
     'PlantParameters',
     'ControllerConfig',
     'load_parameter_file',
@@ -224,8 +225,41 @@ def _validated(table: Iterable[ParameterSpec], values: Mapping[str, Any],
     return result
 
 
+class TableConfig:
+    """Base of the frozen dataclasses whose fields are the rows of one parameter table.
+
+    A subclass sets ``TABLE`` (its :class:`ParameterSpec` rows) and ``PREFIX`` (how a
+    message names a field, e.g. ``'nonideal.'``); every instance is validated against the
+    table when it is made, also by :meth:`replace`.
+    """
+
+    TABLE: ClassVar[tuple[ParameterSpec, ...]] = ()
+    PREFIX: ClassVar[str] = ''
+
+    def __post_init__(self):
+        values = _validated(self.TABLE, dataclasses.asdict(self), self.PREFIX)
+        for name, value in values.items():
+            object.__setattr__(self, name, value)
+
+    def replace(self, **changes):
+        """Return a copy with some fields changed (validated)."""
+        return dataclasses.replace(self, **changes)
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any], group: str):
+        """Build from flat ``<group>.<name>`` entries (others ignored).
+
+        Raises
+        ------
+        SeaParameterError
+            If a value is invalid or a name unknown; the message names ``<group>.<name>``.
+        """
+        inside, _ = _split_group(values, group)
+        return cls(**_validated(cls.TABLE, inside, group + '.'))
+
+
 @dataclass(frozen=True)
-class PlantParameters:
+class PlantParameters(TableConfig):
     """Physical SEA parameters of eqs. (1)-(2), SI units (Table I defaults).
 
     Attributes
@@ -246,6 +280,8 @@ class PlantParameters:
         Gear ratio [-].
     """
 
+    TABLE = PLANT_TABLE    # no annotation: a class attribute, not a field
+
     Jm: float = 0.00013
     bm: float = 0.0076
     JL: float = 0.15
@@ -253,15 +289,6 @@ class PlantParameters:
     k: float = 3700.0
     kt: float = 0.05
     N: float = 120.0
-
-    def __post_init__(self):
-        values = _validated(PLANT_TABLE, dataclasses.asdict(self), '')
-        for name, value in values.items():
-            object.__setattr__(self, name, value)
-
-    def replace(self, **changes) -> 'PlantParameters':
-        """Return a copy with some fields changed (validated)."""
-        return dataclasses.replace(self, **changes)
 
 
 @dataclass(frozen=True)
@@ -423,8 +450,7 @@ def plant_from_mapping(values: Mapping[str, Any], group: str = 'plant') -> Plant
     SeaParameterError
         If a value is invalid or a name unknown; the message names ``<group>.<name>``.
     """
-    inside, _ = _split_group(values, group)
-    return PlantParameters(**_validated(PLANT_TABLE, inside, group + '.'))
+    return PlantParameters.from_mapping(values, group)
 
 
 def controller_from_mapping(values: Mapping[str, Any]) -> ControllerConfig:
