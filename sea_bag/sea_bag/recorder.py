@@ -53,9 +53,7 @@ from __future__ import annotations
 
 import datetime
 import importlib
-import signal
 import struct
-import sys
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -66,16 +64,14 @@ from rcl_interfaces.srv import GetParameters, ListParameters
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterUninitializedException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 
 from sea_core.params import ParameterSpec, SeaParameterError, TextSpec
 from sea_ros_common import interfaces as io
 from sea_ros_common.parameters import ParameterBinding, StartupParameterError, table_specs
-from sea_ros_common.runner import EXECUTOR_SPEC
+from sea_ros_common.runner import EXECUTOR_SPEC, run_node
 
 from .bagformat import qos_dict
 from .definitions import message_definition, split_type, stamp_offset, type_hash
@@ -503,6 +499,11 @@ class SeaRecorder(Node):
         return {name: (t.received, t.written, t.failed, t.lost)
                 for name, t in self._topics.items() if t.record}
 
+    def destroy_node(self) -> None:
+        """Close the bag first: also after an external shutdown, when run_node skips stop()."""
+        self.stop()
+        super().destroy_node()
+
     def stop(self) -> None:
         """Close the bag (summary, metadata.yaml) and log what was recorded."""
         if self._bag.closed:
@@ -538,18 +539,11 @@ class SeaRecorder(Node):
             log.warning(f'{lost} messages were lost in transport, reported by DDS (see above)')
 
 
-def _executor(node: Node):
-    if node.get_parameter(EXECUTOR_SPEC.name).value == 'events':
-        from rclpy.experimental import EventsExecutor
-        return EventsExecutor()
-    return SingleThreadedExecutor()
-
-
-def _drain(executor, node: SeaRecorder, timeout: float, stop: dict) -> None:
+def _drain(executor, node: SeaRecorder, signals) -> None:
     """Spin on while delivered messages keep coming (a second signal ends it at once)."""
-    deadline = time.monotonic() + timeout
+    deadline = time.monotonic() + node.drain_timeout
     count, quiet_since = node.received_total, time.monotonic()
-    while rclpy.ok() and stop['signals'] < 2:
+    while rclpy.ok() and signals() < 2:
         now = time.monotonic()
         if now >= deadline or now - quiet_since >= _QUIET:
             return
@@ -561,39 +555,11 @@ def _drain(executor, node: SeaRecorder, timeout: float, stop: dict) -> None:
 def main(args=None) -> int:
     """Entry point of ``ros2 run sea_bag sea_record``.
 
-    Like :func:`sea_ros_common.runner.run_node` (own SIGINT/SIGTERM handlers, exit 0 after a
-    clean stop, 2 with a one-line error for bad startup parameters), plus the drain of the
-    delivered messages before the bag is closed.
+    :func:`sea_ros_common.runner.run_node` (own SIGINT/SIGTERM handlers, exit 0 after a clean
+    stop, 2 with a one-line error for bad startup parameters), with the drain of the delivered
+    messages before the bag is closed.
     """
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = {'signals': 0}
-
-    def request_stop(signum, frame):   # noqa: ARG001 - signal handler signature
-        stop['signals'] += 1
-
-    previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
-    node = None
-    try:
-        try:
-            node = SeaRecorder()
-        except SeaParameterError as error:
-            print(f'{PROGRAM}: error: {error}', file=sys.stderr)
-            return 2
-        executor = _executor(node)
-        executor.add_node(node)
-        while not stop['signals'] and rclpy.ok():
-            executor.spin_once(timeout_sec=0.05)
-        _drain(executor, node, node.drain_timeout, stop)
-        return 0
-    except (KeyboardInterrupt, ExternalShutdownException):
-        return 0
-    finally:
-        if node is not None:
-            node.stop()
-            node.destroy_node()
-        rclpy.try_shutdown()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+    return run_node(SeaRecorder, PROGRAM, args, drain=_drain)
 
 
 if __name__ == '__main__':

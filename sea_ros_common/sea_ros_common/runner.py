@@ -38,7 +38,8 @@ def _executor(node: Node):
     return SingleThreadedExecutor()
 
 
-def run_node(factory: Callable[[], Node], program: str, args=None) -> int:
+def run_node(factory: Callable[[], Node], program: str, args=None,
+             drain: Callable | None = None) -> int:
     """Build the node with ``factory`` and spin it until a signal or shutdown.
 
     Parameters
@@ -49,6 +50,10 @@ def run_node(factory: Callable[[], Node], program: str, args=None) -> int:
         Name used in the one-line error message.
     args : list of str, optional
         Command-line arguments (``--ros-args ...``); ``sys.argv`` when None.
+    drain : callable, optional
+        ``drain(executor, node, signals)``, called once the spin loop has ended and before
+        the node is stopped, to go on spinning a while (the recorder takes what is already
+        delivered); ``signals()`` is the number of SIGINT/SIGTERM received so far.
 
     Returns
     -------
@@ -56,10 +61,10 @@ def run_node(factory: Callable[[], Node], program: str, args=None) -> int:
         0 after a clean stop, 2 when the parameters were refused at startup.
     """
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = {'requested': False}
+    stop = {'signals': 0}
 
     def request_stop(signum, frame):   # noqa: ARG001 - signal handler signature
-        stop['requested'] = True
+        stop['signals'] += 1
 
     previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     node = None
@@ -72,9 +77,11 @@ def run_node(factory: Callable[[], Node], program: str, args=None) -> int:
         executor = _executor(node)
         executor.add_node(node)
         # A node may end by itself (the simulator after its duration): ``node.finished``.
-        while not stop['requested'] and rclpy.ok() and not getattr(node, 'finished', False):
+        while not stop['signals'] and rclpy.ok() and not getattr(node, 'finished', False):
             # Short timeout so a signal is seen promptly even when nothing arrives.
             executor.spin_once(timeout_sec=0.05)
+        if drain is not None:
+            drain(executor, node, lambda: stop['signals'])
         return 0
     except (KeyboardInterrupt, ExternalShutdownException):
         return 0
