@@ -29,7 +29,7 @@ from typing import Any
 
 import yaml
 
-from sea_core.params import SeaParameterError
+from sea_core.params import SeaParameterError, read_yaml_file
 
 __all__ = ['ExperimentError', 'Event', 'Experiment', 'load_experiment', 'ros_arguments',
            'merged_parameters', 'run_experiment', 'main']
@@ -157,17 +157,7 @@ def load_experiment(path: str) -> Experiment:
     ExperimentError
         One line naming the file, the key and what is wrong.
     """
-    try:
-        with open(path, encoding='utf-8') as stream:
-            document = yaml.safe_load(stream)
-    except FileNotFoundError:
-        raise ExperimentError(f'experiment file {path!r} does not exist') from None
-    except OSError as error:
-        raise ExperimentError(f'experiment file {path!r} cannot be read: {error.strerror}') \
-            from None
-    except yaml.YAMLError as error:
-        first = str(error).splitlines()[0] if str(error) else 'invalid YAML'
-        raise ExperimentError(f'experiment file {path!r} is not valid YAML: {first}') from None
+    document = read_yaml_file(path, 'experiment file', ExperimentError)
     if not isinstance(document, dict) or not isinstance(document.get('experiment'), dict):
         raise ExperimentError(f'experiment file {path!r} must hold a map "experiment:"')
     raw = document['experiment']

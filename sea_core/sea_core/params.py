@@ -31,6 +31,7 @@ __all__ = [
     'PlantParameters',
     'ControllerConfig',
     'load_parameter_file',
+    'read_yaml_file',
     'plant_from_mapping',
     'controller_from_mapping',
 ]
@@ -363,6 +364,26 @@ class ControllerConfig:
         return dataclasses.replace(self, **changes)
 
 
+def read_yaml_file(path: str, what: str, error: type = SeaParameterError) -> Any:
+    """The YAML document in ``path``, or ``error`` with one line naming ``what`` and the path.
+
+    Raises
+    ------
+    SeaParameterError (or ``error``)
+        If the file is missing, cannot be read or is not valid YAML.
+    """
+    try:
+        with open(path, encoding='utf-8') as stream:
+            return yaml.safe_load(stream)
+    except FileNotFoundError:
+        raise error(f'{what} {path!r} does not exist') from None
+    except OSError as failure:
+        raise error(f'{what} {path!r} cannot be read: {failure.strerror}') from None
+    except yaml.YAMLError as failure:
+        first_line = str(failure).splitlines()[0] if str(failure) else 'invalid YAML'
+        raise error(f'{what} {path!r} is not valid YAML: {first_line}') from None
+
+
 def load_parameter_file(path: str | os.PathLike, node: str) -> dict[str, Any]:
     """Read the ``ros__parameters`` of one node from a ROS 2 parameter file.
 
@@ -389,18 +410,7 @@ def load_parameter_file(path: str | os.PathLike, node: str) -> dict[str, Any]:
         If the file is missing, is not valid YAML or has no parameters for the node.
     """
     path = os.fspath(path)
-    try:
-        with open(path, encoding='utf-8') as stream:
-            document = yaml.safe_load(stream)
-    except FileNotFoundError:
-        raise SeaParameterError(f'parameter file {path!r} does not exist') from None
-    except OSError as error:
-        raise SeaParameterError(f'parameter file {path!r} cannot be read: {error.strerror}') \
-            from None
-    except yaml.YAMLError as error:
-        first_line = str(error).splitlines()[0] if str(error) else 'invalid YAML'
-        raise SeaParameterError(f'parameter file {path!r} is not valid YAML: {first_line}') \
-            from None
+    document = read_yaml_file(path, 'parameter file')
     if not isinstance(document, dict):
         raise SeaParameterError(
             f'parameter file {path!r} must map node names to "ros__parameters"')
