@@ -55,7 +55,8 @@ from sea_core.params import CONTROLLER_TABLE, PLANT_TABLE, PlantParameters, \
 from .bag import RecordedRun
 
 __all__ = ['Step', 'Segment', 'controller_defaults', 'find_steps', 'find_segments',
-           'segment_metrics', 'label_for', 'plant_for', 'CONTROLLER_NODE', 'SIMULATOR_NODE']
+           'segment_metrics', 'label_for', 'plant_for', 'simulator_values', 'CONTROLLER_NODE',
+           'SIMULATOR_NODE']
 
 CONTROLLER_NODE = 'sea_control_node'
 SIMULATOR_NODE = 'sea_plant_sim_node'
@@ -526,13 +527,28 @@ def plant_for(resolved_simulator: Mapping[str, Any] | None, run: RecordedRun,
     SeaParameterError
         If a value is out of range.
     """
-    values = {}
-    source = 'default (sea_core.params, Table I): the simulator\'s parameters are not in the bag'
+    values, source = simulator_values(
+        resolved_simulator, run, 'plant.', resolved_source,
+        'default (sea_core.params, Table I): the simulator\'s parameters are not in the bag')
+    return plant_from_mapping(values), source
+
+
+def simulator_values(resolved_simulator: Mapping[str, Any] | None, run: RecordedRun,
+                     prefix: str, resolved_source: str, missing: str) -> tuple[dict, str]:
+    """The simulator's ``<prefix>*`` parameters and where they came from.
+
+    The simulator's declared values in ``/parameter_events``, overridden by
+    ``resolved_simulator`` (experiment.yaml, or the recorder's snapshot) where it has any;
+    ``missing`` is the source when neither has one.
+    """
+    values: dict[str, Any] = {}
+    source = missing
     for change in run.parameter_changes:
         if change.node.rstrip('/').endswith(SIMULATOR_NODE):
-            values.update({k: v for k, v in change.values.items() if k.startswith('plant.')})
+            values.update({k: v for k, v in change.values.items() if k.startswith(prefix)})
             source = '/parameter_events of the simulator'
-    if resolved_simulator:
-        values.update({k: v for k, v in resolved_simulator.items() if k.startswith('plant.')})
+    found = {k: v for k, v in (resolved_simulator or {}).items() if k.startswith(prefix)}
+    if found:
+        values.update(found)
         source = resolved_source
-    return plant_from_mapping(values), source
+    return values, source

@@ -35,9 +35,9 @@ from sea_core.params import PlantParameters, SeaParameterError, controller_from_
 from .bag import RecordedRun
 from .interaction import felt_torque_metrics, hand_loop_prediction, loop_width_at_zero, \
     stiffness_fit
-from .segments import (CONTROLLER_NODE, SIMULATOR_NODE, _MODEL_PARAMETERS, Step,
-                       _controller_changes, _parameter_change_times, _parameters_at, _period,
-                       _start_parameters, label_for)
+from .segments import (CONTROLLER_NODE, _MODEL_PARAMETERS, Step, _controller_changes,
+                       _parameter_change_times, _parameters_at, _period, _start_parameters,
+                       label_for, simulator_values)
 
 __all__ = ['Window', 'find_windows', 'window_metrics', 'hand_for', 'LABEL_TOLERANCE']
 
@@ -130,18 +130,9 @@ def hand_for(resolved_simulator: Mapping[str, Any] | None, run: RecordedRun,
         None when neither source has ``environment.hand_enabled`` true.
     source : str
     """
-    values: dict[str, Any] = {}
-    source = 'none: no environment.hand_* parameters in experiment.yaml or the bag'
-    for change in run.parameter_changes:
-        if change.node.rstrip('/').endswith(SIMULATOR_NODE):
-            values.update({k: v for k, v in change.values.items()
-                           if k.startswith('environment.')})
-            source = '/parameter_events of the simulator'
-    if resolved_simulator:
-        found = {k: v for k, v in resolved_simulator.items() if k.startswith('environment.')}
-        if found:
-            values.update(found)
-            source = resolved_source
+    values, source = simulator_values(
+        resolved_simulator, run, 'environment.', resolved_source,
+        'none: no environment.hand_* parameters in experiment.yaml or the bag')
     try:
         environment = environment_from_mapping(values)
     except SeaParameterError as error:
