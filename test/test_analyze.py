@@ -34,7 +34,7 @@ import pytest
 import yaml
 
 from ros_harness import ROOT
-
+from sea_bringup.processes import executable
 from sea_core.fig5 import PAPER_RISE_TIMES
 
 PERIOD = 2e-4                  # [s], 5 kHz
@@ -46,15 +46,8 @@ TABLE_HEADER = ('| experiment | metric | paper | ours without DOB | ours with DO
                 'model prediction |')
 
 
-def _executable(package: str, name: str) -> str:
-    from ament_index_python.packages import get_package_prefix
-    path = os.path.join(get_package_prefix(package), 'lib', package, name)
-    assert os.access(path, os.X_OK), path
-    return path
-
-
 def _analyze(*args, timeout=300.0) -> subprocess.CompletedProcess:
-    return subprocess.run([_executable('sea_analysis', 'sea_analyze'), *map(str, args)],
+    return subprocess.run([executable('sea_analysis', 'sea_analyze'), *map(str, args)],
                           capture_output=True, text=True, timeout=timeout)
 
 
@@ -89,7 +82,7 @@ def fig5_run(tmp_path_factory) -> pathlib.Path:
     for attempt in (1, 2):
         out = tmp_path_factory.mktemp('fig5_recorded')
         done = subprocess.run(
-            [_executable('sea_bringup', 'sea_experiment'),
+            [executable('sea_bringup', 'sea_experiment'),
              os.path.join(ROOT, 'config', 'experiments', 'fig5.yaml'), '--output-dir',
              str(out)], capture_output=True, text=True, timeout=600.0)
         if done.returncode == 0 or attempt == 2:
