@@ -44,11 +44,11 @@ def test_parameter_file_wildcard_and_node_override(tmp_path):
     ('Kdi', math.nan, r'Kdi = nan must be finite, in \[0, 10000\] N\*m\*s/rad'),
     ('Kpt', math.inf, r'Kpt = inf must be finite'),
     ('Kdt', -0.01, r'Kdt = -0.01 is out of range \[0, 100\]'),
-    ('wq', 0.0, r'wq = 0.0 is out of range \(0, 1e\+06\] rad/s'),
+    ('wq', 0.0, r'wq = 0.0 is out of range \[0.1, 1e\+06\] rad/s'),
     ('wq', 20000.0, r'wq = 20000 rad/s must be < pi\*control_rate_hz = 15708 rad/s'),
     ('derivative_cutoff_hz', 2600.0, r'derivative_cutoff_hz = 2600 Hz must be < '
                                      r'control_rate_hz/2 = 2500 Hz'),
-    ('current_limit', -3.0, r'current_limit = -3.0 is out of range \(0, 100000\] A'),
+    ('current_limit', -3.0, r'current_limit = -3.0 is out of range \[0.001, 100000\] A'),
     ('Kpi', 'stiff', r"Kpi = 'stiff' must be a number"),
     ('dob_enabled', 1, r'dob_enabled = 1 must be a bool'),
     ('Kpi', True, r'Kpi = True must be a number'),
@@ -61,10 +61,10 @@ def test_bad_controller_values_name_parameter_and_range(name, value, match):
 
 
 @pytest.mark.parametrize('name, value, match', [
-    ('Jm', 0.0, r'plant\.Jm = 0.0 is out of range \(0, 10\] kg\*m\^2'),
-    ('k', -5.0, r'plant\.k = -5.0 is out of range \(0, 1e\+06\] N\*m/rad'),
+    ('Jm', 0.0, r'plant\.Jm = 0.0 is out of range \[1e-07, 1\] kg\*m\^2'),
+    ('k', -5.0, r'plant\.k = -5.0 is out of range \[10, 1e\+06\] N\*m/rad'),
     ('N', math.nan, r'plant\.N = nan must be finite'),
-    ('bm', -1e-3, r'plant\.bm = -0.001 is out of range \[0, 100\] N\*m\*s/rad'),
+    ('bm', -1e-3, r'plant\.bm = -0.001 is out of range \[0, 10\] N\*m\*s/rad'),
 ])
 def test_bad_plant_values_name_parameter_and_range(name, value, match):
     with pytest.raises(SeaParameterError, match=match):

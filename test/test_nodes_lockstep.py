@@ -136,7 +136,7 @@ def _bad_cases():
         ('bool for float', dict(Kdi=True), 'Kdi = True must be a number'),
         ('string for bool', dict(dob_enabled='yes'), "dob_enabled = 'yes' must be a bool"),
         ('out of range', dict(Kpi=2.0e5), 'Kpi = 200000.0 is out of range'),
-        ('open bound', dict(current_limit=0.0), 'current_limit = 0.0 is out of range (0,'),
+        ('open bound', dict(current_limit=0.0), 'current_limit = 0.0 is out of range [0.001,'),
         ('above Nyquist', dict(wq=20000.0), 'wq = 20000 rad/s must be < pi*control_rate_hz'),
         ('unstable', dict(Kpi=20000.0), 'unstable for the nominal plant: pole at s = '),
         ('unstable when sampled', dict(Kpt=1000.0), 'unstable at 5000 Hz for the nominal '

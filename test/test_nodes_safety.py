@@ -17,9 +17,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from ros_harness import CONFIG
+from ros_harness import CONFIG, controller_process, sim_process
 from sea_bringup.client import Parameters, client_node, wait_for
-from sea_bringup.processes import NodeProcess
 from sea_control_node.node import NODE_TABLE as CONTROL_NODE_TABLE
 from sea_core.controller import DobImpedanceController
 from sea_core.params import controller_from_mapping, load_parameter_file
@@ -38,16 +37,6 @@ WALL_CLOCK = 10 ** 15
 
 
 # -- helpers -------------------------------------------------------------------------------------
-
-def controller_process(tmp_path, tag, *args):
-    return NodeProcess('sea_control_node', 'sea_control_node',
-                       ['--params-file', CONFIG, *args], tmp_path, tag=tag)
-
-
-def sim_process(tmp_path, tag, *args):
-    return NodeProcess('sea_plant_sim_node', 'sea_plant_sim_node',
-                       ['--params-file', CONFIG, *args], tmp_path, tag=tag)
-
 
 def subscribe(tn, msg_type, topic, qos=KEEP_ALL):
     """Subscribe; return the list that (receive time on the steady clock [s], msg) go to, and
@@ -618,7 +607,7 @@ def test_lockstep_simulator_outlives_a_dead_controller(tmp_path):
 
 @pytest.mark.parametrize('override, message', [
     ('time_mode:=fast', "time_mode = 'fast' must be one of 'lockstep', 'realtime'"),
-    ('plant.k:=-1.0', 'plant.k = -1.0 is out of range (0, 1e+06] N*m/rad'),
+    ('plant.k:=-1.0', 'plant.k = -1.0 is out of range [10, 1e+06] N*m/rad'),
 ], ids=['time_mode', 'plant.k'])
 def test_simulator_refuses_bad_startup_parameters(tmp_path, override, message):
     with sim_process(tmp_path, 'sim', '-p', override) as bad:

@@ -19,12 +19,21 @@
   and the controller's tick count; with the recorder's own received / written / lost in
   transport counts from its final report.
 
-``--sections`` picks some of them; the durations are options.
+- no input stops the loop (``fuzz``): >= 10,000 parameter sets through the parameter
+  services of both nodes and >= 100,000 odd messages at them (sea_bringup.fuzz, the
+  campaigns of test_fuzz.py at length), with the violations counted;
+- faults (``faults``): kill -9 of the controller and of the simulator at random moments of
+  a realtime run at 1 kHz, the time to zero current, and whether control resumes after a
+  restart.
+
+``--sections`` picks some of them; the durations and counts are options; ``--json`` writes
+the numbers of the fuzz and faults sections.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
 import re
@@ -545,7 +554,128 @@ def recorder_realtime(params_file: str, log_dir: str, rate_hz: float,
     return lines
 
 
-SECTIONS = ('compute', 'lockstep', 'realtime', 'analysis', 'recorder')
+# -- no input stops the loop: the long fuzz and fault campaigns --------------------------------
+
+def fuzz_campaign(params_file: str, log_dir: str, parameter_sets: int,
+                  messages: int) -> tuple[list[str], dict]:
+    """The fuzz campaigns of test_fuzz.py at length (sea_bringup.fuzz), against both nodes.
+
+    Returns the printed lines and the numbers (bench JSON key ``fuzz``).
+    """
+    import random
+
+    from . import fuzz
+    from .client import Parameters, client_node
+
+    args = ['--params-file', params_file]
+    lines, numbers = [], {'parameter_sets': 0, 'parameter_violations': 0, 'messages': 0,
+                          'bad_commands': 0, 'node_deaths': 0}
+    for node, share in (('sea_control_node', 0.9), ('sea_plant_sim_node', 0.1)):
+        with client_node() as client, NodeProcess(node, node, args, log_dir,
+                                                  tag=f'fuzz_{node}') as process:
+            params = Parameters(client, f'/{node}')
+            singles = fuzz.parameter_fuzz(params, lambda: process.process.poll() is None,
+                                          random.Random(1), batches=0)
+            stats = fuzz.parameter_fuzz(
+                params, lambda: process.process.poll() is None, random.Random(2),
+                batches=max(int(share * parameter_sets) - singles['sets'], 0), max_singles=0)
+            died = process.process.poll() is not None
+        sets = singles['sets'] + stats['sets']
+        violations = singles['violations'] + stats['violations']
+        numbers['parameter_sets'] += sets
+        numbers['parameter_violations'] += len(violations)
+        numbers['node_deaths'] += died
+        lines.append(f'fuzz: {node:18s} {sets:6d} parameter sets '
+                     f'({singles["accepted"] + stats["accepted"]} accepted) in '
+                     f'{singles["seconds"] + stats["seconds"]:.0f} s: {len(violations)} '
+                     f'violations, {"died" if died else "alive"}')
+        lines += [f'  violation: {v}' for v in violations[:5]]
+    # Each odd pair costs 2 messages, a valid pair after every tenth 0.2 more, plus the
+    # references (a fifth of the pairs): 2.4 messages a pair toward the controller; a tenth
+    # of the total goes to the simulator as odd commands.
+    pairs = int(0.9 * messages / 2.4) + 1
+    with client_node() as client, NodeProcess('sea_control_node', 'sea_control_node', args,
+                                              log_dir, tag='fuzz_messages') as process:
+        stats = fuzz.controller_message_campaign(
+            client, lambda: process.process.poll() is None, random.Random(3), pairs,
+            pairs // 5, current_limit=controller_from_mapping(
+                load_parameter_file(params_file, 'sea_control_node')).current_limit)
+    bad = stats['nonfinite_commands'] + stats['commands_over_limit']
+    numbers['messages'] += stats['messages']
+    numbers['bad_commands'] += bad
+    numbers['node_deaths'] += not stats['alive']
+    lines.append(f'fuzz: sea_control_node   {stats["messages"]:6d} odd measurements and '
+                 f'references: {stats["commands"]} commands, {bad} not finite or over the '
+                 f'limit, {"alive" if stats["alive"] else "died"}, '
+                 f'{"still answering" if stats["answered_after"] else "NOT answering"}')
+    limit = 30.0
+    with client_node() as client, NodeProcess(
+            'sea_plant_sim_node', 'sea_plant_sim_node',
+            args + ['-p', 'time_mode:=realtime', '-p', 'rate_hz:=1000.0',
+                    '-p', f'nonideal.amplifier_current_limit:={limit}'],
+            log_dir, tag='fuzz_commands') as process:
+        stats = fuzz.simulator_command_campaign(
+            client, lambda: process.process.poll() is None, random.Random(4),
+            max(messages - numbers['messages'], 1000), limit, 0.05)
+    bad = stats['nonfinite_applied'] + stats['applied_over_limit']
+    numbers['messages'] += stats['messages']
+    numbers['bad_commands'] += bad
+    numbers['node_deaths'] += not stats['alive']
+    numbers['watchdog_zero_after_s'] = stats['zero_after_s']
+    zero = ('never' if stats['zero_after_s'] is None
+            else f'{1e3 * stats["zero_after_s"]:.0f} ms after the last')
+    lines.append(f'fuzz: sea_plant_sim_node {stats["messages"]:6d} odd commands: '
+                 f'{stats["steps"]} steps, {bad} applied currents not finite or over the '
+                 f'limit, {"alive" if stats["alive"] else "died"}; zero current {zero} '
+                 '(command_watchdog 50 ms)')
+    return lines, numbers
+
+
+def fault_campaign(params_file: str, log_dir: str, rounds: int) -> tuple[list[str], dict]:
+    """kill -9 of either node at random moments in realtime at 1 kHz, then its restart
+    (sea_bringup.fuzz.fault_campaign). Returns the lines and the numbers (JSON ``faults``)."""
+    import random
+
+    from . import fuzz
+    from .client import client_node
+
+    sensor_timeout, watchdog = 0.1, 0.05
+    args = ['--params-file', params_file]
+    count = {'controller': 0, 'simulator': 0}
+
+    def start(name, package, extra):
+        def started():
+            count[name] += 1
+            return NodeProcess(package, package, args + extra, log_dir,
+                               tag=f'faults_{name}_{count[name]}').start()
+        return started
+    with client_node() as client:
+        result = fuzz.fault_campaign(
+            client,
+            start('controller', 'sea_control_node', ['-p', 'control_rate_hz:=1000.0',
+                                                     '-p', f'sensor_timeout:={sensor_timeout}']),
+            start('simulator', 'sea_plant_sim_node', [
+                '-p', 'time_mode:=realtime', '-p', 'rate_hz:=1000.0',
+                '-p', 'environment.torque_profile:=step',
+                '-p', 'environment.torque_amplitude:=1.0',
+                '-p', f'command_watchdog:={watchdog}']),
+            random.Random(5), rounds, watchdog, sensor_timeout)
+    lines = []
+    for name, limit, what in (('controller', watchdog, 'applied current zero (ground truth)'),
+                              ('simulator', sensor_timeout, 'zero current commanded')):
+        stats = result[name]
+        delays = [d for d in stats['zero_delays_s'] if d is not None]
+        stats['zero_within_limit'] = sum(d <= limit for d in delays)
+        stats['zero_delay_max_s'] = max(delays) if delays else None
+        worst = f'{1e3 * max(delays):.0f} ms' if delays else '-'
+        lines.append(f'faults: kill -9 of the {name:10s} x {stats["kills"]:2d}: {what} after '
+                     f'{len(delays)} of them (within {1e3 * limit:.0f} ms: '
+                     f'{stats["zero_within_limit"]}, worst {worst}); control resumed after '
+                     f'{stats["resumed"]} restarts')
+    return lines, result
+
+
+SECTIONS = ('compute', 'lockstep', 'realtime', 'analysis', 'recorder', 'fuzz', 'faults')
 
 
 def main(argv=None) -> int:
@@ -566,6 +696,16 @@ def main(argv=None) -> int:
     parser.add_argument('--recorder-realtime-seconds', type=float, default=30.0,
                         help='length of the recorded realtime run at 1 kHz (default: '
                              '%(default)s s)')
+    parser.add_argument('--fuzz-parameter-sets', type=int, default=10000,
+                        help='parameter sets of the fuzz campaign, both nodes (default: '
+                             '%(default)s)')
+    parser.add_argument('--fuzz-messages', type=int, default=100000,
+                        help='odd messages of the fuzz campaign (default: %(default)s)')
+    parser.add_argument('--fault-rounds', type=int, default=20,
+                        help='kill -9 rounds of the fault campaign, alternating the nodes '
+                             '(default: %(default)s)')
+    parser.add_argument('--json', metavar='PATH',
+                        help='also write the numbers of the fuzz and faults sections as JSON')
     parser.add_argument('--sections', default=','.join(SECTIONS),
                         help='comma-separated sections to run, of ' + ', '.join(SECTIONS) +
                              ' (default: all)')
@@ -582,10 +722,16 @@ def main(argv=None) -> int:
               file=sys.stderr)
         return 2
     for name in ('realtime_seconds', 'lockstep_seconds', 'analysis_seconds',
-                 'recorder_lockstep_seconds', 'recorder_realtime_seconds'):
-        if not getattr(args, name) > 0.0:
+                 'recorder_lockstep_seconds', 'recorder_realtime_seconds',
+                 'fuzz_parameter_sets', 'fuzz_messages', 'fault_rounds'):
+        if not getattr(args, name) > 0:
             print(f'sea_bench: error: --{name.replace("_", "-")} must be > 0', file=sys.stderr)
             return 2
+    if args.json and not os.path.isdir(os.path.dirname(os.path.abspath(args.json))):
+        print(f'sea_bench: error: --json {args.json!r}: its folder does not exist',
+              file=sys.stderr)
+        return 2
+    numbers = {}
     started = time.monotonic()
     print(f'sea_bench on {platform.node()}: {os.cpu_count()} cores, '
           f'{platform.processor() or platform.machine()}, Python {platform.python_version()}; '
@@ -613,6 +759,18 @@ def main(argv=None) -> int:
             for line in recorder_realtime(args.params_file, log_dir, 1000.0,
                                           args.recorder_realtime_seconds):
                 print(line, flush=True)
+        if 'fuzz' in sections:
+            lines, numbers['fuzz'] = fuzz_campaign(args.params_file, log_dir,
+                                                   args.fuzz_parameter_sets, args.fuzz_messages)
+            print('\n'.join(lines), flush=True)
+        if 'faults' in sections:
+            lines, numbers['faults'] = fault_campaign(args.params_file, log_dir,
+                                                      args.fault_rounds)
+            print('\n'.join(lines), flush=True)
+    if args.json:
+        with open(args.json, 'w', encoding='utf-8') as stream:
+            json.dump(numbers, stream, indent=2)
+            stream.write('\n')
     print(f'sea_bench: {time.monotonic() - started:.0f} s in all; load average now '
           + ' '.join(f'{v:.2f}' for v in os.getloadavg()), flush=True)
     return 0

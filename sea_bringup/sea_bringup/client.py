@@ -93,6 +93,14 @@ class Parameters:
     def set_raw(self, parameters):
         return self._result(self.client.set_parameters(parameters)).results
 
+    def set_atomically_raw(self, parameters):
+        """set_parameters_atomically with Parameter objects: one result for the batch."""
+        return self._result(self.client.set_parameters_atomically(parameters)).result
+
+    def list_names(self):
+        """Every parameter the node has declared (list_parameters, as ``ros2 param list``)."""
+        return list(self._result(self.client.list_parameters()).result.names)
+
     def set_atomically(self, **values):
         return self._result(self.client.set_parameters_atomically(
             [Parameter(k, value=v) for k, v in values.items()])).result

@@ -431,6 +431,8 @@ def main(argv=None) -> int:
                              '(default: %(default)s)')
     parser.add_argument('--no-record', action='store_true', help='run without the recorder')
     args = parser.parse_args(argv)
+    from .processes import stop_children_on_sigterm
+    stop_children_on_sigterm()
     try:
         experiment = load_experiment(args.experiment)
     except ExperimentError as error:

@@ -2,7 +2,9 @@
 
 Executables are found as ``ros2 run <package> <executable>`` finds them: the package's prefix
 from the ament index, then ``lib/<package>/<executable>``. A process is always ended by its
-own id (SIGINT, then SIGKILL if it hangs), also when the caller fails.
+own id (SIGINT, then SIGKILL if it hangs), also when the caller fails. Each process leads
+its own process group and the signal goes to that group, as a terminal's Ctrl-C reaches
+``ros2 run`` and the node under it alike.
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ import subprocess
 
 from ament_index_python.packages import get_package_prefix
 
-__all__ = ['executable', 'NodeProcess']
+__all__ = ['executable', 'NodeProcess', 'stop_children_on_sigterm']
 
 
 def executable(package: str, name: str) -> str:
@@ -48,19 +50,27 @@ class NodeProcess:
         self._stdout = open(self.stdout_path, 'wb')
         self._stderr = open(self.stderr_path, 'wb')
         self.process = subprocess.Popen(self.command, stdout=self._stdout, stderr=self._stderr,
-                                        stdin=subprocess.DEVNULL, env=os.environ.copy())
+                                        stdin=subprocess.DEVNULL, env=os.environ.copy(),
+                                        start_new_session=True)
         return self
+
+    def send(self, sig) -> None:
+        """Send ``sig`` to the process's group (it leads it: its pid is the group id)."""
+        try:
+            os.killpg(self.process.pid, sig)
+        except ProcessLookupError:
+            pass
 
     def stop(self, sig=signal.SIGINT, timeout=15.0) -> int:
         """End the process (by its id) and return its exit code."""
         if self.process is None:
             return 0
         if self.process.poll() is None:
-            self.process.send_signal(sig)
+            self.send(sig)
             try:
                 self.process.wait(timeout)
             except subprocess.TimeoutExpired:
-                self.process.kill()
+                self.send(signal.SIGKILL)
                 self.process.wait()
         self._stdout.close()
         self._stderr.close()
@@ -68,7 +78,7 @@ class NodeProcess:
 
     def kill(self) -> None:
         """SIGKILL, as a crash would."""
-        self.process.kill()
+        self.send(signal.SIGKILL)
         self.process.wait()
 
     def wait(self, timeout: float) -> int:
@@ -83,3 +93,12 @@ class NodeProcess:
 
     def __exit__(self, *exc):
         self.stop()
+
+
+def stop_children_on_sigterm() -> None:
+    """Make SIGTERM end this program as Ctrl-C does: through ``KeyboardInterrupt``, so the
+    ``with`` blocks of its :class:`NodeProcess` children stop them (they lead their own
+    process groups and no longer get the terminal's signals themselves)."""
+    def interrupt(signum, frame):   # noqa: ARG001 - signal handler signature
+        raise KeyboardInterrupt
+    signal.signal(signal.SIGTERM, interrupt)

@@ -24,6 +24,7 @@ import time
 from sea_core.params import SeaParameterError
 
 from .experiment import ExperimentError, load_experiment, new_run_folder, run_experiment
+from .processes import stop_children_on_sigterm
 
 __all__ = ['run_study', 'study_markdown', 'main']
 
@@ -111,6 +112,7 @@ def main(argv=None) -> int:
     parser.add_argument('--output-dir', default='bags',
                         help='folder in which study_<time> is created (default: %(default)s)')
     args = parser.parse_args(argv)
+    stop_children_on_sigterm()
     files = args.experiments or sorted(glob.glob(os.path.join('config', 'experiments',
                                                               '*.yaml')))
     if not files:

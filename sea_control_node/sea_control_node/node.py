@@ -16,7 +16,9 @@ from __future__ import annotations
 import bisect
 import math
 import time
+import warnings
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
@@ -47,8 +49,23 @@ NODE_TABLE = (
                   'sample arriving first ends the wait at once'),
     ParameterSpec('diagnostics_period', float, 1.0, 's', 0.05, 60.0, True,
                   'period of the /diagnostics status'),
+    # What the actuator can be: a finite measurement outside is a sensor fault, treated like
+    # a NaN (counted, warned once, never used), and a reference outside is dropped.
+    ParameterSpec('position_min', float, -math.pi, 'rad', -1.0e4, 1.0e4, False,
+                  'lower joint limit: a measured position or a reference below it is not used'),
+    ParameterSpec('position_max', float, math.pi, 'rad', -1.0e4, 1.0e4, False,
+                  'upper joint limit: a measured position or a reference above it is not used; '
+                  'must be > position_min'),
+    ParameterSpec('velocity_limit', float, 100.0, 'rad/s', 1e-3, 1.0e5, False,
+                  'largest plausible output velocity magnitude (measured or referenced)'),
+    ParameterSpec('torque_sensor_range', float, 1000.0, 'N*m', 1e-3, 1.0e6, False,
+                  'range of the spring torque sensor: a larger measured magnitude, or a '
+                  'larger feed-forward torque, is not used'),
     EXECUTOR_SPEC,
 )
+
+#: Pending (future-stamped) references kept at most; more are dropped and counted.
+MAX_PENDING_REFERENCES = 1000
 
 
 def _pair_check_period(pair_timeout: float) -> float:
@@ -74,16 +91,47 @@ def check_controller_values(values: dict) -> None:
     accepts). Marginal stability (a free load, e.g. Kpi = Kdi = 0 for transparency) is
     accepted.
 
+    A check that cannot reach a verdict (a numerical failure of any kind) refuses the set
+    too: a parameter set never ends the node.
+
     Raises
     ------
     SeaParameterError
         With the gains and the offending pole in the message.
     """
+    low, high = values.get('position_min', -math.pi), values.get('position_max', math.pi)
+    if not low < high:
+        raise SeaParameterError(f'position_min = {low:g} rad must be < position_max = '
+                                f'{high:g} rad')
     config = controller_from_mapping(
         {k: v for k, v in values.items() if k in _CONTROLLER_NAMES})
     gains = (f'Kpi = {config.Kpi:g}, Kdi = {config.Kdi:g}, Kpt = {config.Kpt:g}, '
              f'Kdt = {config.Kdt:g}, wq = {config.wq:g} with dob_enabled = '
              f'{str(config.dob_enabled).lower()}')
+    try:
+        with warnings.catch_warnings(), np.errstate(over='raise', invalid='raise',
+                                                    divide='raise'):
+            # A warning (scipy's LinAlgWarning: an ill-conditioned matrix in the Tustin
+            # discretization, e.g. Kdt = 1e-300) means the verdict cannot be trusted either.
+            warnings.simplefilter('error')
+            _check_stability(config, gains)
+    except SeaParameterError:
+        raise
+    except Exception as error:      # noqa: BLE001 - any failure is a refusal, never a crash
+        first = str(error).splitlines()[0] if str(error) else ''
+        raise SeaParameterError(
+            f'{gains}: the stability check failed numerically '
+            f'({type(error).__name__}: {first}), so the set is refused') from None
+
+
+def _check_stability(config, gains: str) -> None:
+    # The controller this set builds, one tick from rest: its discrete filters must be
+    # finite (Tustin of extreme but in-range values can overflow), or applying the set
+    # after it was accepted would fail.
+    probe = DobImpedanceController(config)
+    probe.prime(0.0, 0.0)
+    if not math.isfinite(probe.step(0.0, 1.0, 0.0).current):
+        raise FloatingPointError('the discretized controller is not finite')
     verdict, pole = ClosedLoopModel(config.nominal, config, derivative_filters=True).stability()
     if verdict == 'unstable':
         raise SeaParameterError(
@@ -117,6 +165,7 @@ class SeaControlNode(Node):
         self._joint_name = values['joint_name']
         self._sensor_timeout = values['sensor_timeout']
         self._pair_timeout = values['pair_timeout']
+        self._set_limits(values)
         self._controller = DobImpedanceController(self._config)
         self._needs_prime = True
 
@@ -142,6 +191,8 @@ class SeaControlNode(Node):
         self._invalid_samples = 0
         self._saturated_ticks = 0
         self._timeouts = 0
+        self._invalid_references = 0
+        self._output_faults = 0
 
         self._command_pub = self.create_publisher(MotorCurrentCommand, io.MOTOR_CURRENT_COMMAND,
                                                   io.LOOP_QOS)
@@ -153,7 +204,8 @@ class SeaControlNode(Node):
         self._torque_sub = self.create_subscription(SpringTorque, io.SPRING_TORQUE,
                                                     self._on_spring_torque, io.LOOP_QOS)
         self._reference_sub = self.create_subscription(
-            ImpedanceReference, io.IMPEDANCE_REFERENCE, self._on_reference, io.REFERENCE_QOS)
+            ImpedanceReference, io.IMPEDANCE_REFERENCE, self._on_reference,
+            io.REFERENCE_SUBSCRIPTION_QOS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         # Health timers run on the steady clock: they must fire when sim time stands still.
         # The pair timeout is a periodic check of the pending half's age, never a one-shot
@@ -190,9 +242,16 @@ class SeaControlNode(Node):
             self._sensor_timeout = values['sensor_timeout']
             self._watchdog.timer_period_ns = int(self._sensor_timeout / 5.0 * 1e9)
             self._watchdog.reset()
+        self._set_limits(values)
         if values['pair_timeout'] != self._pair_timeout:
             self._pair_timeout = values['pair_timeout']
             self._pair_timer.timer_period_ns = int(_pair_check_period(self._pair_timeout) * 1e9)
+
+    def _set_limits(self, values: dict) -> None:
+        self._position_min = values['position_min']
+        self._position_max = values['position_max']
+        self._velocity_limit = values['velocity_limit']
+        self._torque_range = values['torque_sensor_range']
 
     # -- measurements -------------------------------------------------------------------------
 
@@ -212,14 +271,23 @@ class SeaControlNode(Node):
                                      f'(names: {list(msg.name)})')
             return
         key = _stamp_key(msg.header.stamp)
+        valid = False
         if not _finite(position, velocity):
-            self._invalid_samples += 1
             self._warn_once('nan_joint', f'non-finite joint state (position = {position}, '
                                          f'velocity = {velocity}): holding the last valid one')
-            position, velocity = self._last_position, self._last_velocity
-            valid = False
+        elif not self._position_min <= position <= self._position_max:
+            self._warn_once('range_position', f'joint position {position:g} rad outside the '
+                            f'joint limits [{self._position_min:g}, {self._position_max:g}] '
+                            'rad: holding the last valid one')
+        elif abs(velocity) > self._velocity_limit:
+            self._warn_once('range_velocity', f'joint velocity {velocity:g} rad/s beyond '
+                            f'velocity_limit = {self._velocity_limit:g} rad/s: holding the last '
+                            'valid one')
         else:
             valid = True
+        if not valid:
+            self._invalid_samples += 1
+            position, velocity = self._last_position, self._last_velocity
         if self._joint is not None:
             self._flush_older()     # its spring torque never came
         self._joint = (key, msg.header.stamp, position, velocity, valid)
@@ -228,11 +296,16 @@ class SeaControlNode(Node):
     def _on_spring_torque(self, msg: SpringTorque) -> None:
         key = _stamp_key(msg.header.stamp)
         torque = msg.torque
-        valid = _finite(torque)
+        valid = _finite(torque) and abs(torque) <= self._torque_range
         if not valid:
             self._invalid_samples += 1
-            self._warn_once('nan_torque', f'non-finite spring torque ({torque}): holding the '
-                                          'last valid one')
+            if _finite(torque):
+                self._warn_once('range_torque', f'spring torque {torque:g} N*m beyond '
+                                f'torque_sensor_range = {self._torque_range:g} N*m: holding '
+                                'the last valid one')
+            else:
+                self._warn_once('nan_torque', f'non-finite spring torque ({torque}): holding '
+                                'the last valid one')
             torque = self._last_torque
         if self._torque is not None:
             self._flush_older()     # its joint state never came
@@ -242,7 +315,25 @@ class SeaControlNode(Node):
     def _on_reference(self, msg: ImpedanceReference) -> None:
         values = (msg.position, msg.velocity, msg.feedforward_torque)
         if not _finite(*values):
-            self._warn_once('nan_reference', f'non-finite impedance reference {values} dropped')
+            kind, problem = 'nan', 'is not finite'
+        elif not self._position_min <= values[0] <= self._position_max:
+            kind, problem = 'position', (f'has a position outside the joint limits '
+                                         f'[{self._position_min:g}, {self._position_max:g}] rad')
+        elif abs(values[1]) > self._velocity_limit:
+            kind, problem = 'velocity', (f'has a velocity beyond velocity_limit = '
+                                         f'{self._velocity_limit:g} rad/s')
+        elif abs(values[2]) > self._torque_range:
+            kind, problem = 'torque', (f'has a feed-forward torque beyond torque_sensor_range '
+                                       f'= {self._torque_range:g} N*m')
+        elif len(self._references) >= MAX_PENDING_REFERENCES:
+            kind, problem = 'full', (f'comes with {MAX_PENDING_REFERENCES} references still '
+                                     'pending')
+        else:
+            kind = ''
+        if kind:
+            self._invalid_references += 1
+            self._warn_once('reference_' + kind, f'impedance reference {values} {problem}: '
+                            'dropped')
             return
         # A reference applies from its stamp on (zero stamp: at once), so a run can be
         # scripted ahead of sim time and still be repeatable.
@@ -345,6 +436,16 @@ class SeaControlNode(Node):
             self._controller.prime(position, torque, theta_ref, tau_ff)
             self._needs_prime = False
         out = self._controller.step(position, torque, theta_ref, omega_ref, tau_ff)
+        if not math.isfinite(out.current):
+            # Cannot come from the checked inputs and gains; if it ever does, the filters'
+            # state is what broke: zero current, and a fresh, primed controller next tick.
+            self._output_faults += 1
+            self._enter_fault(f'the control law gave a non-finite current '
+                              f'({out.current}) for position {position:g} rad, spring torque '
+                              f'{torque:g} N*m')
+            self._publish_current(0.0, stamp)
+            self._last_command = 0.0
+            return
         self._ticks += 1
         self._saturated_ticks += out.saturated
         self._publish_current(out.current, stamp)
@@ -393,7 +494,7 @@ class SeaControlNode(Node):
         self._ticks_at_report, self._report_time = self._ticks, now
         if self._fault:
             level, message = diagnostics.ERROR, self._fault
-        elif self._pair_misses or self._invalid_samples:
+        elif self._pair_misses or self._invalid_samples or self._invalid_references:
             level, message = diagnostics.WARN, 'running; late or invalid samples counted'
         else:
             level, message = diagnostics.OK, 'running'
@@ -401,6 +502,8 @@ class SeaControlNode(Node):
             'loop_rate_hz': f'{rate:.1f}', 'ticks': self._ticks,
             'late_samples': self._pair_misses, 'invalid_samples': self._invalid_samples,
             'saturated_ticks': self._saturated_ticks, 'sensor_timeouts': self._timeouts,
+            'invalid_references': self._invalid_references,
+            'output_faults': self._output_faults,
             'watchdog': 'tripped' if self._fault else 'ok',
             'dob_enabled': str(self._config.dob_enabled).lower(),
             'Kpi': f'{self._config.Kpi:g}', 'Kdi': f'{self._config.Kdi:g}',
@@ -418,7 +521,9 @@ class SeaControlNode(Node):
     def counters(self) -> dict:
         """Tick, miss and fault counters (for tests and the benchmark)."""
         return {'ticks': self._ticks, 'late_samples': self._pair_misses,
-                'invalid_samples': self._invalid_samples, 'sensor_timeouts': self._timeouts}
+                'invalid_samples': self._invalid_samples, 'sensor_timeouts': self._timeouts,
+                'invalid_references': self._invalid_references,
+                'output_faults': self._output_faults}
 
 
 def _header(stamp, frame_id: str) -> Header:

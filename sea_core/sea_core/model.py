@@ -28,7 +28,7 @@ __all__ = [
     'filtered_derivative', 'pn_inverse', 'dob_filter', 'plant_transfer_functions',
     'ClosedLoopModel', 'StepMetrics', 'step_metrics', 'desired_reference_response',
     'desired_external_torque_response', 'frequency_response', 'torque_loop_damping',
-    'kdt_for_damping', 'discrete_loop', 'discrete_stability',
+    'kdt_for_damping', 'discrete_loop', 'discrete_stability', 'scaled_roots',
 ]
 
 Poly = np.ndarray
@@ -185,6 +185,34 @@ def step_metrics(system, amplitude: float = 1.0, timepts=None) -> StepMetrics:
                        peak=float(info['Peak']) * abs(amplitude))
 
 
+def scaled_roots(poly: Sequence[float]) -> np.ndarray:
+    """Roots of ``poly`` (highest power first), found on a balanced frequency scale.
+
+    The coefficients of (14)-(15) span dozens of decades (``N^2 Jm JL`` against
+    ``k Kpi ...``). Substituting ``s = w0 x`` with ``w0 = |a_last / a_0|^(1/n)`` makes the
+    first and last coefficients equal in magnitude before the companion-matrix eigenvalues are
+    taken, then scales the roots back. Exact zeros at the end are roots at the origin.
+
+    Raises
+    ------
+    ValueError
+        If a coefficient is not finite.
+    """
+    coefficients = np.trim_zeros(np.asarray(poly, dtype=float), 'f')
+    if not np.all(np.isfinite(coefficients)):
+        raise ValueError('polynomial coefficients are not finite')
+    origin = len(coefficients) - len(np.trim_zeros(coefficients, 'b'))
+    core = np.trim_zeros(coefficients, 'b')
+    degree = len(core) - 1
+    if degree < 1:
+        return np.zeros(origin, dtype=complex)
+    w0 = (abs(core[-1]) / abs(core[0])) ** (1.0 / degree)
+    scaled = core * w0 ** np.arange(degree, -1, -1, dtype=float)
+    scaled = scaled / np.max(np.abs(scaled))
+    roots = np.roots(scaled).astype(complex) * w0
+    return np.concatenate([roots, np.zeros(origin, dtype=complex)])
+
+
 class ClosedLoopModel:
     """Closed-loop responses (14) and (15) of Fig. 4 for one parameter set.
 
@@ -284,7 +312,7 @@ class ClosedLoopModel:
 
     def poles(self) -> np.ndarray:
         """Closed-loop poles [rad/s], the roots of the shared denominator of (14)-(15)."""
-        return np.roots(self._den)
+        return scaled_roots(self._den)
 
     def stability(self, tolerance: float = 1e-6) -> tuple[str, complex | None]:
         """Classify the closed loop.
@@ -406,6 +434,8 @@ def discrete_stability(plant: PlantParameters, config: ControllerConfig,
     """Classify :func:`discrete_loop`: 'stable', 'marginal' (poles on z = 1 only: a free
     load) or 'unstable', with the offending pole in z (None when stable)."""
     poles = discrete_loop(plant, config, dob).poles()
+    if not np.all(np.isfinite(poles)):
+        raise FloatingPointError('the discrete loop has non-finite poles')
     magnitude = np.abs(poles)
     at_one = np.abs(poles - 1.0) <= 1e-6
     outside = (magnitude >= 1.0 - tolerance) & ~at_one

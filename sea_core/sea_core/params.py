@@ -163,21 +163,24 @@ def _spec(*args, **kwargs) -> ParameterSpec:
 
 
 #: Physical parameters of the SEA (Table I, left). The simulator uses them as ``plant.<name>``,
-#: the controller's nominal model (Pn^-1, eq. 9) as ``nominal.<name>``.
+#: the controller's nominal model (Pn^-1, eq. 9) as ``nominal.<name>``. The ranges span what
+#: an SEA can be (a small servo to a large joint), closed at both ends: inside them the
+#: stability check's polynomials stay finite (an open (0, ...] range let wq = 1e-300 through,
+#: whose 1/wq^2 is inf).
 PLANT_TABLE: tuple[ParameterSpec, ...] = (
-    _spec('Jm', float, 0.00013, 'kg*m^2', 0.0, 10.0, True,
-          'motor inertia J_m, motor side of the gear', low_open=True),
-    _spec('bm', float, 0.0076, 'N*m*s/rad', 0.0, 100.0, True,
+    _spec('Jm', float, 0.00013, 'kg*m^2', 1.0e-7, 1.0, True,
+          'motor inertia J_m, motor side of the gear'),
+    _spec('bm', float, 0.0076, 'N*m*s/rad', 0.0, 10.0, True,
           'motor viscous damping b_m, motor side of the gear'),
-    _spec('JL', float, 0.15, 'kg*m^2', 0.0, 1000.0, True,
-          'load (output) inertia J_L', low_open=True),
+    _spec('JL', float, 0.15, 'kg*m^2', 1.0e-4, 1000.0, True,
+          'load (output) inertia J_L'),
     _spec('bL', float, 0.0, 'N*m*s/rad', 0.0, 1000.0, True,
           'load (output) viscous damping b_L'),
-    _spec('k', float, 3700.0, 'N*m/rad', 0.0, 1.0e6, True,
-          'series spring rate k', low_open=True),
-    _spec('kt', float, 0.05, 'N*m/A', 0.0, 10.0, True,
-          'motor torque constant k_t', low_open=True),
-    _spec('N', float, 120.0, '-', 1.0, 10000.0, True,
+    _spec('k', float, 3700.0, 'N*m/rad', 10.0, 1.0e6, True,
+          'series spring rate k'),
+    _spec('kt', float, 0.05, 'N*m/A', 1.0e-3, 10.0, True,
+          'motor torque constant k_t'),
+    _spec('N', float, 120.0, '-', 1.0, 1000.0, True,
           'gear ratio N (motor angle / output angle)'),
 )
 
@@ -191,15 +194,14 @@ CONTROLLER_TABLE: tuple[ParameterSpec, ...] = (
           'torque-loop proportional gain K_pt of T(s), eq. (8)'),
     _spec('Kdt', float, 0.0143, 'A*s/(N*m)', 0.0, 100.0, False,
           'torque-loop derivative gain K_dt of T(s), eq. (8)'),
-    _spec('wq', float, 188.5, 'rad/s', 0.0, 1.0e6, False,
-          'cutoff of the DOB low-pass Q(s), eq. (10); must stay below pi*control_rate_hz',
-          low_open=True),
+    _spec('wq', float, 188.5, 'rad/s', 0.1, 1.0e6, False,
+          'cutoff of the DOB low-pass Q(s), eq. (10); must stay below pi*control_rate_hz'),
     _spec('dob_enabled', bool, True, '-', description='disturbance observer on (bumpless switch)'),
-    _spec('derivative_cutoff_hz', float, 250.0, 'Hz', 0.0, 1.0e5, False,
+    _spec('derivative_cutoff_hz', float, 250.0, 'Hz', 0.1, 1.0e5, False,
           'cutoff of the first-order filters on the derivative terms of I(s) and T(s); '
-          'must stay below control_rate_hz/2', low_open=True),
-    _spec('current_limit', float, 30.0, 'A', 0.0, 1.0e5, False,
-          'largest motor current command magnitude', low_open=True),
+          'must stay below control_rate_hz/2'),
+    _spec('current_limit', float, 30.0, 'A', 1.0e-3, 1.0e5, False,
+          'largest motor current command magnitude'),
     _spec('control_rate_hz', float, 5000.0, 'Hz', 10.0, 100000.0, True,
           'controller tick rate (the paper runs at 5 kHz)'),
 )

@@ -15,10 +15,16 @@ Two time modes:
   step proceed with the last command, counted, so a dead controller never hangs it.
 - ``realtime``: steps on the wall clock at ``rate_hz``; a command that has not answered the
   previous step when the next one is due is counted late and the last one is kept.
+
+The amplifier fails safe, as a motor drive does: a command that is not finite or beyond
+``nonideal.amplifier_current_limit`` is an amplifier fault (counted, zero current for it), and
+no valid command for ``command_watchdog`` seconds of wall time (a dead controller) applies
+zero current until a valid one comes, in both modes; both are reported in ``/diagnostics``.
 """
 
 from __future__ import annotations
 
+import math
 import time
 
 from builtin_interfaces.msg import Time
@@ -61,6 +67,10 @@ NODE_TABLE = (
     ParameterSpec('wait_for_subscribers', int, 1, '-', 1, 1000, True,
                   'lockstep: start once this many subscribers are matched on joint_states '
                   '(the controller, plus a recorder or a test that must see step 0)'),
+    ParameterSpec('command_watchdog', float, 0.05, 's', 0.0, 10.0, False,
+                  'amplifier watchdog: no valid command for this long (wall clock) and the '
+                  'amplifier applies zero current until the next one, in both time modes '
+                  '(0: off)'),
     ParameterSpec('duration', float, 0.0, 's', 0.0, 1.0e6, True,
                   'simulated time after which the node ends by itself; 0 runs until stopped'),
     ParameterSpec('diagnostics_period', float, 1.0, 's', 0.05, 60.0, True,
@@ -113,7 +123,9 @@ class SeaPlantSimNode(Node):
         self._steps_total = (round(values['duration'] / self._period)
                              if values['duration'] > 0.0 else None)
         self._command_timeout = values['command_timeout']
+        self._command_watchdog = values['command_watchdog']
         self._wait_for_subscribers = values['wait_for_subscribers']
+        self._amplifier_limit = values['nonideal.amplifier_current_limit']
         self._actuator = SimulatedActuator(
             plant_from_mapping(values), self._period, values['substeps'],
             nonideal=nonidealities_from_mapping(values),
@@ -125,6 +137,11 @@ class SeaPlantSimNode(Node):
         self._deadline = None          # lockstep: steady time [s] the awaited step times out
         self._started = False          # realtime: step 0 published
         self._late = 0
+        self._last_valid_command = None   # steady time [s] of the last valid command
+        self._amplifier_faults = 0
+        self._watchdog_trips = 0
+        self._watchdog_tripped = False
+        self._warned = set()
         self._steps = 0
         self._steps_at_report = 0
         self._report_time = time.monotonic()
@@ -152,6 +169,7 @@ class SeaPlantSimNode(Node):
 
     def _apply_parameters(self, values: dict) -> None:
         self._command_timeout = values['command_timeout']
+        self._command_watchdog = values['command_watchdog']
         if self._lockstep and self._answered:
             self._timeout_timer.timer_period_ns = int(
                 _timeout_check_period(self._command_timeout) * 1e9)
@@ -179,7 +197,7 @@ class SeaPlantSimNode(Node):
         self._awaiting = nanoseconds
 
     def _advance(self) -> None:
-        self._actuator.step(self._current)
+        self._actuator.step(self._current)   # finite and within the limit (_command_value)
         self._steps += 1
         if self._steps_total is not None and self._actuator.step_index >= self._steps_total:
             self.finished = True
@@ -190,19 +208,53 @@ class SeaPlantSimNode(Node):
             return
         self._publish_step()
 
-    # -- lockstep -----------------------------------------------------------------------------
-
     def _controller_present(self) -> bool:
         return (self._command_sub.get_publisher_count() > 0
                 and self._joint_pub.get_subscription_count() >= self._wait_for_subscribers
                 and self._torque_pub.get_subscription_count() > 0)
+
+    # -- the amplifier --------------------------------------------------------------------------
+
+    def _command_value(self, msg: MotorCurrentCommand) -> float:
+        """The current the amplifier applies for ``msg`` [A]: the command, or zero for a
+        faulty one (not finite, or beyond the amplifier's limit), counted."""
+        current = msg.current
+        if math.isfinite(current) and abs(current) <= self._amplifier_limit:
+            self._last_valid_command = time.monotonic()
+            if self._watchdog_tripped:
+                self._watchdog_tripped = False
+                self.get_logger().info('valid commands again: the amplifier follows them')
+            return current
+        self._amplifier_faults += 1
+        if 'fault' not in self._warned:
+            self._warned.add('fault')
+            self.get_logger().warning(
+                f'amplifier fault: current command {current} A is not finite or beyond '
+                f'nonideal.amplifier_current_limit = {self._amplifier_limit:g} A: zero current '
+                'applied (reported once; counted in /diagnostics)')
+        return 0.0
+
+    def _check_watchdog(self) -> None:
+        """Zero current once no valid command came for ``command_watchdog`` seconds."""
+        if self._command_watchdog <= 0.0 or self._last_valid_command is None:
+            return
+        if (not self._watchdog_tripped
+                and time.monotonic() - self._last_valid_command > self._command_watchdog):
+            self._watchdog_tripped = True
+            self._watchdog_trips += 1
+            self.get_logger().error(f'no valid command for {self._command_watchdog:g} s '
+                                    '(command_watchdog): zero current')
+        if self._watchdog_tripped:
+            self._current = 0.0
+
+    # -- lockstep -----------------------------------------------------------------------------
 
     def _on_command(self, msg: MotorCurrentCommand) -> None:
         key = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         if self._lockstep:
             if self.finished or key != self._awaiting:
                 return      # an answer to a step already taken (after a timeout)
-            self._current = msg.current
+            self._current = self._command_value(msg)
             if not self._answered:
                 self._answered = True
                 # From now on the timer checks the awaited step's deadline (_on_timeout).
@@ -211,7 +263,7 @@ class SeaPlantSimNode(Node):
             self._advance()
             self._deadline = time.monotonic() + self._command_timeout
         else:
-            self._current = msg.current
+            self._current = self._command_value(msg)
             if key == self._awaiting:
                 self._awaiting = None      # answered in time
 
@@ -239,6 +291,7 @@ class SeaPlantSimNode(Node):
         self._deadline = max(self._deadline + self._command_timeout,
                              now + 0.5 * self._command_timeout)
         self._late += 1
+        self._check_watchdog()
         self._advance()
 
     # -- realtime -----------------------------------------------------------------------------
@@ -253,6 +306,7 @@ class SeaPlantSimNode(Node):
             return
         if self._awaiting is not None:
             self._late += 1                # the previous step was not answered in time
+        self._check_watchdog()
         self._advance()
 
     # -- diagnostics and stop -----------------------------------------------------------------
@@ -261,20 +315,31 @@ class SeaPlantSimNode(Node):
         now = time.monotonic()
         rate = (self._steps - self._steps_at_report) / max(now - self._report_time, 1e-9)
         self._steps_at_report, self._report_time = self._steps, now
-        level = diagnostics.WARN if self._late else diagnostics.OK
+        if self._watchdog_tripped:
+            level = diagnostics.ERROR
+            message = 'amplifier watchdog: no valid command, zero current'
+        elif self._late or self._amplifier_faults:
+            level, message = diagnostics.WARN, 'running; late or faulty commands counted'
+        else:
+            level, message = diagnostics.OK, 'running'
+        if self._lockstep and not self._answered:
+            message = 'waiting for a controller'
         self._diagnostics_pub.publish(diagnostics.status_array(
             self.get_clock().now().to_msg(), f'{self.get_fully_qualified_name()}: '
-            f'{self._joint_name}', self._joint_name, level,
-            'waiting for a controller' if self._lockstep and not self._answered else 'running',
+            f'{self._joint_name}', self._joint_name, level, message,
             {'steps_per_second': f'{rate:.1f}', 'steps': self._steps,
              'sim_time': f'{self._actuator.time:.4f}', 'late_commands': self._late,
+             'amplifier_faults': self._amplifier_faults,
+             'watchdog_trips': self._watchdog_trips,
+             'watchdog': 'tripped' if self._watchdog_tripped else 'ok',
              'time_mode': 'lockstep' if self._lockstep else 'realtime'}))
 
     @property
     def counters(self) -> dict:
         """Step and late-command counters (for tests and the benchmark)."""
         return {'steps': self._steps, 'late_commands': self._late,
-                'sim_time': self._actuator.time}
+                'sim_time': self._actuator.time, 'amplifier_faults': self._amplifier_faults,
+                'watchdog_trips': self._watchdog_trips}
 
 
 def _timeout_check_period(command_timeout: float) -> float:

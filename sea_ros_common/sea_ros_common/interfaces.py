@@ -14,7 +14,7 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityP
 
 __all__ = ['JOINT_STATES', 'SPRING_TORQUE', 'MOTOR_CURRENT_COMMAND', 'CONTROLLER_STATE',
            'IMPEDANCE_REFERENCE', 'EXTERNAL_TORQUE', 'GROUND_TRUTH', 'CLOCK', 'DIAGNOSTICS',
-           'LOOP_QOS', 'REFERENCE_QOS', 'CLOCK_QOS']
+           'LOOP_QOS', 'REFERENCE_QOS', 'REFERENCE_SUBSCRIPTION_QOS', 'CLOCK_QOS']
 
 JOINT_STATES = 'joint_states'                 # sensor_msgs/JointState
 SPRING_TORQUE = 'spring_torque'               # sea_msgs/SpringTorque
@@ -30,10 +30,19 @@ DIAGNOSTICS = '/diagnostics'                  # diagnostic_msgs/DiagnosticArray
 LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
-#: References are few and each matters: kept for late joiners.
+#: References are few and each matters: a publisher keeps them for late joiners (a recorder
+#: started after the first reference still gets it).
 REFERENCE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                            reliability=ReliabilityPolicy.RELIABLE,
                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: The controller's subscription: volatile, so that it matches what ``ros2 topic pub``
+#: offers by default (its 'default' profile: reliable, volatile, keep-last 10); a
+#: transient-local subscription is incompatible with a volatile publisher and the message
+#: never arrives. A transient-local publisher still matches it: a runner that must deliver a
+#: reference published ahead waits for the match first (``publisher.get_subscription_count()``).
+REFERENCE_SUBSCRIPTION_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                                        reliability=ReliabilityPolicy.RELIABLE,
+                                        durability=DurabilityPolicy.VOLATILE)
 #: /clock: reliable so both rclpy's best-effort time source and a reliable recorder match;
 #: as deep as the loop's topics so that a lagging recorder keeps every tick of it too.
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
