@@ -214,12 +214,12 @@ def test_kill_either_node_in_realtime_zeroes_the_current_and_a_restart_resumes(t
                            '-p', 'environment.torque_amplitude:=1.0').start()
 
     with client_node() as tn:
-        # settle: a simulator killed within a second of the controller's restart can stall
-        # the new controller's executor for 1-2 s in Fast DDS's shared-memory transport (see
-        # fault_campaign); the bench measures that case, the test the controller's own timing.
+        # settle: a simulator killed within a couple of seconds of the controller's restart
+        # can block the new controller in a synchronous Fast DDS publish for seconds (see
+        # fault_campaign); the bench measures that case, the test the watchdogs' own timing.
         result = fuzz.fault_campaign(tn, start_controller, start_simulator, random.Random(3),
                                      rounds=2, watchdog=WATCHDOG, sensor_timeout=sensor_timeout,
-                                     settle=2.0)
+                                     settle=3.0)
     for name, limit in (('controller', WATCHDOG), ('simulator', sensor_timeout)):
         stats = result[name]
         assert stats['kills'] == 1 and stats['resumed'] == 1, result

@@ -546,12 +546,9 @@ def test_realtime_mode_tracks_and_ctrl_c_ends_with_zero_current(tmp_path):
 
 # -- 5. a dead controller in lockstep ------------------------------------------------------------
 
-def test_lockstep_simulator_outlives_a_dead_controller(tmp_path):
-    command_timeout = 0.05
-    steps = 120
-    duration = steps * PERIOD
-    kill_at = 3                       # the controller dies once it has answered steps 0..2
-    with client_node() as tn, controller_process(tmp_path, 'controller') as controller:
+def _dead_controller_run(tmp_path, attempt, command_timeout, duration, kill_at):
+    """One lockstep run whose controller is killed once step ``kill_at`` is seen."""
+    with client_node() as tn, controller_process(tmp_path, f'controller_{attempt}') as controller:
         killed = threading.Event()
         states = []
 
@@ -566,13 +563,30 @@ def test_lockstep_simulator_outlives_a_dead_controller(tmp_path):
                 killed.set()
         tn.node.create_subscription(JointState, io.JOINT_STATES, on_state, KEEP_ALL)
         diagnostics = record(tn, DiagnosticArray, io.DIAGNOSTICS)
-        with sim_process(tmp_path, 'sim', '-p', f'command_timeout:={command_timeout}',
+        with sim_process(tmp_path, f'sim_{attempt}', '-p', f'command_timeout:={command_timeout}',
                          '-p', f'duration:={duration}', '-p', 'wait_for_subscribers:=2',
                          '-p', 'diagnostics_period:=0.25') as sim:
             assert killed.wait(60.0), 'the controller never answered'
             controller.kill()
             sim_code = sim.wait(timeout=60.0)
         ended = time.monotonic()
+    return tn, controller, sim, sim_code, states, diagnostics, killed, ended
+
+
+def test_lockstep_simulator_outlives_a_dead_controller(tmp_path):
+    command_timeout = 0.05
+    steps = 120
+    duration = steps * PERIOD
+    kill_at = 3                       # the controller dies once it has answered steps 0..2
+    # The kill comes from this test's subscription: when that lags behind the simulator by
+    # the whole run (120 steps take about 80 ms), the controller answers every step before
+    # it dies and there is nothing to test. Such a run is tried again (at most three times).
+    for attempt in range(3):
+        tn, controller, sim, sim_code, states, diagnostics, killed, ended = \
+            _dead_controller_run(tmp_path, attempt, command_timeout, duration, kill_at)
+        late = [rx for rx, _ in snapshot(tn, states) if rx > killed.time + 2.0 * command_timeout]
+        if len(late) > 30:
+            break
     assert_clean_exit(sim_code, sim)
 
     received = snapshot(tn, states)

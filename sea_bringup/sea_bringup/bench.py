@@ -633,7 +633,8 @@ def fuzz_campaign(params_file: str, log_dir: str, parameter_sets: int,
 
 def fault_campaign(params_file: str, log_dir: str, rounds: int) -> tuple[list[str], dict]:
     """kill -9 of either node at random moments in realtime at 1 kHz, then its restart
-    (sea_bringup.fuzz.fault_campaign). Returns the lines and the numbers (JSON ``faults``)."""
+    (sea_bringup.fuzz.fault_campaign). Returns the lines and the numbers (JSON ``faults``:
+    ``random`` and ``settled``, each per node)."""
     import random
 
     from . import fuzz
@@ -649,30 +650,35 @@ def fault_campaign(params_file: str, log_dir: str, rounds: int) -> tuple[list[st
             return NodeProcess(package, package, args + extra, log_dir,
                                tag=f'faults_{name}_{count[name]}').start()
         return started
-    with client_node() as client:
-        result = fuzz.fault_campaign(
-            client,
-            start('controller', 'sea_control_node', ['-p', 'control_rate_hz:=1000.0',
-                                                     '-p', f'sensor_timeout:={sensor_timeout}']),
-            start('simulator', 'sea_plant_sim_node', [
-                '-p', 'time_mode:=realtime', '-p', 'rate_hz:=1000.0',
-                '-p', 'environment.torque_profile:=step',
-                '-p', 'environment.torque_amplitude:=1.0',
-                '-p', f'command_watchdog:={watchdog}']),
-            random.Random(5), rounds, watchdog, sensor_timeout)
-    lines = []
-    for name, limit, what in (('controller', watchdog, 'applied current zero (ground truth)'),
-                              ('simulator', sensor_timeout, 'zero current commanded')):
-        stats = result[name]
-        delays = [d for d in stats['zero_delays_s'] if d is not None]
-        stats['zero_within_limit'] = sum(d <= limit for d in delays)
-        stats['zero_delay_max_s'] = max(delays) if delays else None
-        worst = f'{1e3 * max(delays):.0f} ms' if delays else '-'
-        lines.append(f'faults: kill -9 of the {name:10s} x {stats["kills"]:2d}: {what} after '
-                     f'{len(delays)} of them (within {1e3 * limit:.0f} ms: '
-                     f'{stats["zero_within_limit"]}, worst {worst}); control resumed after '
-                     f'{stats["resumed"]} restarts')
-    return lines, result
+    lines, results = [], {}
+    # At random moments (0-0.5 s after the loop runs again), then with 3 s more after each
+    # restart: a simulator killed soon after the controller's restart can block the
+    # controller in a synchronous Fast DDS publish (sea_bringup.fuzz.fault_campaign).
+    for case, settle in (('random', 0.0), ('settled', 3.0)):
+        with client_node() as client:
+            result = fuzz.fault_campaign(
+                client,
+                start('controller', 'sea_control_node', [
+                    '-p', 'control_rate_hz:=1000.0', '-p', f'sensor_timeout:={sensor_timeout}']),
+                start('simulator', 'sea_plant_sim_node', [
+                    '-p', 'time_mode:=realtime', '-p', 'rate_hz:=1000.0',
+                    '-p', 'environment.torque_profile:=step',
+                    '-p', 'environment.torque_amplitude:=1.0',
+                    '-p', f'command_watchdog:={watchdog}']),
+                random.Random(5), rounds, watchdog, sensor_timeout, settle=settle)
+        for name, limit, what in (('controller', watchdog, 'applied current zero (ground truth)'),
+                                  ('simulator', sensor_timeout, 'zero current commanded')):
+            stats = result[name]
+            delays = [d for d in stats['zero_delays_s'] if d is not None]
+            stats['zero_within_limit'] = sum(d <= limit for d in delays)
+            stats['zero_delay_max_s'] = max(delays) if delays else None
+            worst = f'{1e3 * max(delays):.0f} ms' if delays else '-'
+            lines.append(f'faults ({case}): kill -9 of the {name:10s} x {stats["kills"]:2d}: '
+                         f'{what} after {len(delays)} (within {1e3 * limit:.0f} ms: '
+                         f'{stats["zero_within_limit"]}, worst {worst}); control resumed '
+                         f'after {stats["resumed"]} restarts')
+        results[case] = result
+    return lines, results
 
 
 SECTIONS = ('compute', 'lockstep', 'realtime', 'analysis', 'recorder', 'fuzz', 'faults')

@@ -430,18 +430,20 @@ def fault_campaign(client, start_controller, start_simulator, rng: random.Random
         Start the node's process and return it (a started ``NodeProcess``), the simulator in
         realtime with an external torque that keeps the command away from zero.
     settle : float
-        Wait this long [s] more once the loop runs before each kill. With Fast DDS's default
-        shared-memory transport, a simulator killed within about a second of a controller's
-        (re)start stalled that controller's executor for 1-2 s, so its zero came late
-        (measured here; not seen with ``FASTDDS_BUILTIN_TRANSPORTS=UDPv4``); ``settle`` = 0
-        measures that too.
+        Wait this long [s] more once the loop runs before each kill. A simulator killed
+        within a couple of seconds of the controller's (re)start blocked the controller in
+        ``Publisher.publish`` (py-spy) for 0.3-3 s in about a third of such kills, so its
+        zero came late; Fast DDS's synchronous publication mode (rmw_fastrtps' default) does
+        that, ``RMW_FASTRTPS_PUBLICATION_MODE=ASYNCHRONOUS`` did not, but made realtime at
+        1 kHz 58 % late instead of 13-19 %. ``settle`` = 0 measures that case too.
 
     Returns
     -------
     dict
         Per node (``controller``, ``simulator``): ``kills``, ``zero_delays_s`` (kill to zero
-        current, one per kill, None where it never came), ``resumed`` (restarts after which
-        control resumed).
+        current, one per kill, None where it never came), ``late_answers`` (per kill: what
+        came after it stamped before it, a backlog still being worked through), ``resumed``
+        (restarts after which control resumed).
     """
     from sea_msgs.msg import PlantGroundTruth
     from sea_ros_common import interfaces as io
@@ -461,7 +463,7 @@ def fault_campaign(client, start_controller, start_simulator, rng: random.Random
     client.node.create_subscription(PlantGroundTruth, GROUND_TRUTH_TOPIC, on_truth, KEEP_ALL)
     client.node.create_subscription(MotorCurrentCommand, io.MOTOR_CURRENT_COMMAND, on_command,
                                     KEEP_ALL)
-    result = {name: {'kills': 0, 'zero_delays_s': [], 'resumed': 0}
+    result = {name: {'kills': 0, 'zero_delays_s': [], 'late_answers': [], 'resumed': 0}
               for name in ('controller', 'simulator')}
     processes = {'controller': start_controller(), 'simulator': start_simulator()}
     starts = {'controller': start_controller, 'simulator': start_simulator}
@@ -503,6 +505,10 @@ def fault_campaign(client, start_controller, start_simulator, rng: random.Random
                 # The applied current at the simulator's steps; the controller's commands
                 # (the watchdog's zeros carry the controller's own time).
                 after = [(stamp, value) for _, stamp, value in series if stamp >= killed]
+                # Answers to samples stamped before the kill that came after it: a backlog
+                # the controller was still working through.
+                stale = sum(rx >= killed and stamp < killed for rx, stamp, _ in series)
+            result[victim]['late_answers'].append(stale)
             zero_from = None
             for t, value in reversed(after):
                 if value != 0.0:
