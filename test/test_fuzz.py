@@ -8,10 +8,12 @@ campaigns of the same functions are in ``sea_bench`` (sections ``fuzz`` and ``fa
 
 import math
 import random
+import time
 
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
 
 from ros_harness import CONFIG, controller_process, sim_process
 from sea_bringup import fuzz
@@ -21,7 +23,7 @@ from sea_control_node.node import check_controller_values
 from sea_core.model import ClosedLoopModel, scaled_roots
 from sea_core.params import (CONTROLLER_TABLE, PLANT_TABLE, ControllerConfig,
                              SeaParameterError, controller_from_mapping, load_parameter_file)
-from sea_msgs.msg import ControllerState, ImpedanceReference
+from sea_msgs.msg import ControllerState, ImpedanceReference, SpringTorque
 from sea_ros_common import interfaces as io
 
 CURRENT_LIMIT = 30.0       # [A] config/valkyrie_hip.yaml
@@ -177,22 +179,37 @@ def test_reference_published_as_ros2_topic_pub_does_is_applied(tmp_path):
         wait_for(lambda: publisher.get_subscription_count() >= 1, 30.0,
                  'a matching subscription, as ros2 topic pub --once waits for')
         publisher.publish(ImpedanceReference(position=0.05))
-        joint_pub = tn.node.create_publisher(type(fuzz._fresh_pair('sea_joint')[0]),
-                                             io.JOINT_STATES, fuzz.ROS2_TOPIC_PUB_QOS)
-        torque_pub = tn.node.create_publisher(type(fuzz._fresh_pair('sea_joint')[1]),
-                                              io.SPRING_TORQUE, fuzz.ROS2_TOPIC_PUB_QOS)
+        joint_pub = tn.node.create_publisher(JointState, io.JOINT_STATES,
+                                             fuzz.ROS2_TOPIC_PUB_QOS)
+        torque_pub = tn.node.create_publisher(SpringTorque, io.SPRING_TORQUE,
+                                              fuzz.ROS2_TOPIC_PUB_QOS)
         wait_for(lambda: joint_pub.get_subscription_count() and torque_pub.get_subscription_count()
                  and tn.node.count_subscribers(io.CONTROLLER_STATE) > 0
                  and tn.node.count_publishers(io.CONTROLLER_STATE) > 0, 30.0, 'the topics')
 
-        def applied():
-            joint, torque = fuzz._fresh_pair('sea_joint')
+        def applied(position):
+            joint, torque = fuzz.fresh_pair('sea_joint')
             joint_pub.publish(joint)
             torque_pub.publish(torque)
             with tn.lock:
-                return any(s.reference_position == 0.05 for s in states)
-        wait_for(applied, 10.0, 'a controller state with the reference 0.05 rad', period=0.05)
-    assert 'incompatible QoS' not in process.output(), process.output()
+                return any(s.reference_position == position for s in states)
+        wait_for(lambda: applied(0.05), 10.0, 'a controller state with the reference 0.05 rad',
+                 period=0.05)
+        # A flood of references due far ahead fills the pending list; one due now still
+        # gets in (the one due last is dropped instead).
+        for k in range(1100):
+            flood = ImpedanceReference(position=0.01)
+            flood.header.stamp.sec = 2 ** 31 - 1 - k
+            publisher.publish(flood)
+            if k % 5 == 4:
+                time.sleep(0.002)      # the controller's reader (keep-last 10) keeps up
+        time.sleep(0.5)
+        publisher.publish(ImpedanceReference(position=0.07))
+        wait_for(lambda: applied(0.07), 10.0, 'the reference due now after the flood',
+                 period=0.05)
+    output = process.output()
+    assert 'incompatible QoS' not in output, output
+    assert 'more than 1000 impedance references pending' in output, output
 
 
 # -- kill -9 ----------------------------------------------------------------------------------------

@@ -27,7 +27,8 @@ from sensor_msgs.msg import JointState
 from sea_msgs.msg import ImpedanceReference, MotorCurrentCommand, SpringTorque
 
 __all__ = ['ROS2_TOPIC_PUB_QOS', 'EDGE_FLOATS', 'parameter_cases', 'parameter_fuzz',
-           'odd_measurements', 'odd_references', 'odd_commands', 'values_equal']
+           'odd_measurements', 'odd_references', 'odd_commands', 'values_equal', 'fresh_pair',
+           'controller_message_campaign', 'simulator_command_campaign', 'fault_campaign']
 
 #: What ``ros2 topic pub`` offers by default (ros2cli, ros2topic/verb/pub.py: the 'default'
 #: preset, rmw_qos_profile_default): reliable, volatile, keep-last 10.
@@ -279,7 +280,7 @@ def _stamp_seconds(msg) -> float:
     return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
 
 
-def _fresh_pair(joint_name: str, position: float = 0.0, torque: float = 0.0):
+def fresh_pair(joint_name: str, position: float = 0.0, torque: float = 0.0):
     """A valid joint state and spring torque of one sample, stamped now (wall clock)."""
     joint = JointState(name=[joint_name], position=[position], velocity=[0.0], effort=[torque])
     joint.header.stamp.sec, joint.header.stamp.nanosec = divmod(time.time_ns(), 1_000_000_000)
@@ -331,12 +332,12 @@ def controller_message_campaign(client, alive, rng: random.Random, pairs: int,
             sent += 1
             owed -= 1.0
         if k % 10 == 9:
-            for msg in _fresh_pair(joint_name, rng.uniform(-0.1, 0.1), rng.uniform(-5.0, 5.0)):
+            for msg in fresh_pair(joint_name, rng.uniform(-0.1, 0.1), rng.uniform(-5.0, 5.0)):
                 (joint_pub if isinstance(msg, JointState) else torque_pub).publish(msg)
             sent += 2
             time.sleep(0.002)        # a sensor's pace, roughly: the reader keeps up
     time.sleep(0.5)
-    joint, torque = _fresh_pair(joint_name)
+    joint, torque = fresh_pair(joint_name)
     joint_pub.publish(joint)
     torque_pub.publish(torque)
     sent += 2

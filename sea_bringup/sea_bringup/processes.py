@@ -4,7 +4,9 @@ Executables are found as ``ros2 run <package> <executable>`` finds them: the pac
 from the ament index, then ``lib/<package>/<executable>``. A process is always ended by its
 own id (SIGINT, then SIGKILL if it hangs), also when the caller fails. Each process leads
 its own process group and the signal goes to that group, as a terminal's Ctrl-C reaches
-``ros2 run`` and the node under it alike.
+``ros2 run`` and the node under it alike. The group stays in this program's session (not
+``start_new_session``): a group in a session of its own is orphaned, and the recorder test
+that stops and continues a node (SIGSTOP, SIGCONT) then hung in 1 of 4 runs.
 """
 
 from __future__ import annotations
@@ -51,7 +53,7 @@ class NodeProcess:
         self._stderr = open(self.stderr_path, 'wb')
         self.process = subprocess.Popen(self.command, stdout=self._stdout, stderr=self._stderr,
                                         stdin=subprocess.DEVNULL, env=os.environ.copy(),
-                                        start_new_session=True)
+                                        process_group=0)
         return self
 
     def send(self, sig) -> None:

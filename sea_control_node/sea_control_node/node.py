@@ -64,7 +64,8 @@ NODE_TABLE = (
     EXECUTOR_SPEC,
 )
 
-#: Pending (future-stamped) references kept at most; more are dropped and counted.
+#: Pending (future-stamped) references kept at most; beyond it the one due last is dropped
+#: and counted.
 MAX_PENDING_REFERENCES = 1000
 
 
@@ -325,9 +326,6 @@ class SeaControlNode(Node):
         elif abs(values[2]) > self._torque_range:
             kind, problem = 'torque', (f'has a feed-forward torque beyond torque_sensor_range '
                                        f'= {self._torque_range:g} N*m')
-        elif len(self._references) >= MAX_PENDING_REFERENCES:
-            kind, problem = 'full', (f'comes with {MAX_PENDING_REFERENCES} references still '
-                                     'pending')
         else:
             kind = ''
         if kind:
@@ -338,6 +336,12 @@ class SeaControlNode(Node):
         # A reference applies from its stamp on (zero stamp: at once), so a run can be
         # scripted ahead of sim time and still be repeatable.
         bisect.insort(self._references, (_stamp_key(msg.header.stamp),) + values)
+        if len(self._references) > MAX_PENDING_REFERENCES:
+            # The one due last goes: a flood stamped far ahead never keeps out one due now.
+            dropped = self._references.pop()
+            self._invalid_references += 1
+            self._warn_once('reference_full', f'more than {MAX_PENDING_REFERENCES} impedance '
+                            f'references pending: dropped the one due last {dropped[1:]}')
 
     def _try_tick(self) -> None:
         joint, torque = self._joint, self._torque
