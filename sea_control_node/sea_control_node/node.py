@@ -5,10 +5,13 @@ state and the spring torque of one sample by their stamp, runs one controller ti
 and publishes the motor current command (stamped with the sample's stamp, which is what lets
 the simulator's lockstep mode match command to step) and the per-tick controller state.
 
-Safety: a NaN or infinite measurement is never used (the tick holds the last valid value and
-counts it); no valid measurement for longer than ``sensor_timeout`` sends zero current and
-reports it, and control resumes on its own, primed without a kick, when valid samples return.
-The current command never exceeds ``current_limit``.
+Safety: a measurement that is not finite or not what the actuator can be (outside the joint
+limits, faster than ``velocity_limit``, beyond ``torque_sensor_range``) is never used (the tick
+holds the last valid value and counts it); such a reference is dropped. No valid measurement
+for longer than ``sensor_timeout`` sends zero current and reports it, and control resumes on
+its own, primed without a kick, when valid samples return. The current command is always
+finite and never exceeds ``current_limit``; a parameter set is refused, never a crash, when the
+stability check cannot reach a verdict.
 """
 
 from __future__ import annotations
