@@ -512,6 +512,9 @@ def test_realtime_mode_tracks_and_ctrl_c_ends_with_zero_current(tmp_path):
             reports = sim_reports(quiet)
             controller_rates = [float(values['loop_rate_hz']) for rx, _, _, values in
                                 statuses(tn, diagnostics, '/sea_control_node') if rx > quiet]
+            reactions = [[float(values[f'reaction_time_{p}_us']) for p in
+                          ('p50', 'p99', 'p999', 'max')] for rx, _, _, values in
+                         statuses(tn, diagnostics, '/sea_control_node') if rx > quiet]
             # The commands, from a subscription that has got some (so the controller has
             # matched it), then Ctrl-C in the terminal that runs both: SIGINT to each at once.
             commands = record(tn, MotorCurrentCommand, io.MOTOR_CURRENT_COMMAND)
@@ -542,6 +545,8 @@ def test_realtime_mode_tracks_and_ctrl_c_ends_with_zero_current(tmp_path):
     # The controller ticks once per step it gets: it kept up (the EventsExecutor once starved
     # its subscriptions here until it stopped ticking altogether).
     assert controller_rates and float(np.median(controller_rates)) > 0.5 * rate, controller_rates
+    # ...and reports its reaction time (sample taken -> command published) per report.
+    assert all(0.0 < r[0] <= r[1] <= r[2] <= r[3] for r in reactions), reactions
 
 
 # -- 5. a dead controller in lockstep ------------------------------------------------------------

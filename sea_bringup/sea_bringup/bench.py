@@ -27,7 +27,7 @@
   restart.
 
 ``--sections`` picks some of them; the durations and counts are options; ``--json`` writes
-the numbers of the fuzz and faults sections.
+the numbers (realtime late fractions, the controller's reaction time at 1 kHz, fuzz, faults).
 """
 
 from __future__ import annotations
@@ -117,15 +117,21 @@ def lockstep_rate(params_file: str, log_dir: str, executor: str, duration: float
             f'({count} steps in {last - first:.1f} s)')
 
 
-def realtime_late(params_file: str, log_dir: str, rate_hz: float, duration: float) -> str:
-    """Share of late commands of a realtime run, from the simulator's final diagnostics."""
+def realtime_late(params_file: str, log_dir: str, rate_hz: float,
+                  duration: float) -> tuple[str, dict]:
+    """Share of late commands of a realtime run, from the simulator's final diagnostics, and
+    the controller's reaction times (its last report before the end)."""
     from .client import client_node
-    final = {}
+    final, last_report = {}, {}
     with client_node() as client:
         def on_diagnostics(msg):
             for status in msg.status:
                 if 'sea_plant_sim_node' in status.name:
                     final.update({kv.key: kv.value for kv in status.values})
+                elif 'sea_control_node' in status.name:
+                    values = {kv.key: kv.value for kv in status.values}
+                    if values.get('reaction_time_p50_us', '-') != '-':
+                        last_report.update(values)
         client.node.create_subscription(DiagnosticArray, io.DIAGNOSTICS, on_diagnostics, 50)
         args = ['--params-file', params_file]
         with NodeProcess('sea_control_node', 'sea_control_node', args, log_dir,
@@ -140,8 +146,13 @@ def realtime_late(params_file: str, log_dir: str, rate_hz: float, duration: floa
             controller.stop()
     steps = int(final['steps'])
     late = int(final['late_commands'])
+    reaction = {name: float(last_report[f'reaction_time_{name}_us'])
+                for name in ('p50', 'p99', 'p999', 'max')} if last_report else None
+    text = ('' if reaction is None else '; controller reaction (last report) ' +
+            ', '.join(f'{name} {value:.0f} us' for name, value in reaction.items()))
     return (f'realtime {rate_hz:5.0f} Hz, {duration:g} s: {late:6d} late of {steps} steps '
-            f'({100.0 * late / steps:.2f} %)')
+            f'({100.0 * late / steps:.2f} %){text}',
+            {'late_fraction': late / steps, 'reaction_time_us': reaction})
 
 
 # -- the analyser's speed over a synthesized bag ---------------------------------------------
@@ -711,7 +722,8 @@ def main(argv=None) -> int:
                         help='kill -9 rounds of the fault campaign, alternating the nodes '
                              '(default: %(default)s)')
     parser.add_argument('--json', metavar='PATH',
-                        help='also write the numbers of the fuzz and faults sections as JSON')
+                        help='also write the numbers as JSON (keys realtime_late_fraction, '
+                             'reaction_time_us, fuzz, faults: those of the sections run)')
     parser.add_argument('--sections', default=','.join(SECTIONS),
                         help='comma-separated sections to run, of ' + ', '.join(SECTIONS) +
                              ' (default: all)')
@@ -751,9 +763,14 @@ def main(argv=None) -> int:
                 print(lockstep_rate(args.params_file, log_dir, executor, args.lockstep_seconds),
                       flush=True)
         if 'realtime' in sections:
+            numbers['realtime_late_fraction'] = {}
             for rate in (1000.0, 5000.0):
-                print(realtime_late(args.params_file, log_dir, rate, args.realtime_seconds),
-                      flush=True)
+                line, run = realtime_late(args.params_file, log_dir, rate,
+                                          args.realtime_seconds)
+                print(line, flush=True)
+                numbers['realtime_late_fraction'][f'{rate:g}'] = run['late_fraction']
+                if rate == 1000.0:
+                    numbers['reaction_time_us'] = run['reaction_time_us']
         if 'analysis' in sections:
             with tempfile.TemporaryDirectory(prefix='sea_bench_bag_') as bag_dir:
                 for line in analysis_speed(args.params_file, bag_dir, args.analysis_seconds):

@@ -67,6 +67,9 @@ NODE_TABLE = (
     EXECUTOR_SPEC,
 )
 
+#: Reaction times kept per /diagnostics report (the newest, when more ticks come).
+REACTION_WINDOW = 1 << 16
+
 #: Pending (future-stamped) references kept at most; beyond it the one due last is dropped
 #: and counted.
 MAX_PENDING_REFERENCES = 1000
@@ -197,6 +200,9 @@ class SeaControlNode(Node):
         self._timeouts = 0
         self._invalid_references = 0
         self._output_faults = 0
+        self._received_ns = 0
+        self._reaction_ns = np.zeros(REACTION_WINDOW, dtype=np.int64)
+        self._reactions = 0             # since the last report
 
         self._command_pub = self.create_publisher(MotorCurrentCommand, io.MOTOR_CURRENT_COMMAND,
                                                   io.LOOP_QOS)
@@ -265,6 +271,7 @@ class SeaControlNode(Node):
             self.get_logger().warning(text + ' (reported once; counted in /diagnostics)')
 
     def _on_joint_state(self, msg: JointState) -> None:
+        self._received_ns = time.perf_counter_ns()
         try:
             index = msg.name.index(self._joint_name) if msg.name else 0
             position = msg.position[index]
@@ -298,6 +305,7 @@ class SeaControlNode(Node):
         self._try_tick()
 
     def _on_spring_torque(self, msg: SpringTorque) -> None:
+        self._received_ns = time.perf_counter_ns()
         key = _stamp_key(msg.header.stamp)
         torque = msg.torque
         valid = _finite(torque) and abs(torque) <= self._torque_range
@@ -353,6 +361,11 @@ class SeaControlNode(Node):
                 self._pending_since = None
                 self._tick(joint[0], joint[1], joint[2], joint[3], torque[2],
                            joint[4] and torque[3])
+                # Reaction time: the sample's second half taken from DDS -> its command
+                # published (the executor's delivery before the callback is not in it).
+                self._reaction_ns[self._reactions % REACTION_WINDOW] = \
+                    time.perf_counter_ns() - self._received_ns
+                self._reactions += 1
                 return
             # Two different samples: the older one's partner will not come.
             self._flush_older()
@@ -514,10 +527,23 @@ class SeaControlNode(Node):
             'watchdog': 'tripped' if self._fault else 'ok',
             'dob_enabled': str(self._config.dob_enabled).lower(),
             'Kpi': f'{self._config.Kpi:g}', 'Kdi': f'{self._config.Kdi:g}',
+            **self._reaction_report(),
         }
         self._diagnostics_pub.publish(diagnostics.status_array(
             self.get_clock().now().to_msg(), f'{self.get_fully_qualified_name()}: '
             f'{self._joint_name}', self._joint_name, level, message, values))
+
+    def _reaction_report(self) -> dict:
+        """Percentiles [us] of the reaction times since the last report, then a new window."""
+        count = min(self._reactions, REACTION_WINDOW)
+        self._reactions = 0
+        if count == 0:
+            return {f'reaction_time_{name}_us': '-' for name in ('p50', 'p99', 'p999', 'max')}
+        window = self._reaction_ns[:count] / 1000.0
+        p50, p99, p999 = np.percentile(window, (50.0, 99.0, 99.9))
+        return {'reaction_time_p50_us': f'{p50:.1f}', 'reaction_time_p99_us': f'{p99:.1f}',
+                'reaction_time_p999_us': f'{p999:.1f}',
+                'reaction_time_max_us': f'{window.max():.1f}'}
 
     def stop(self) -> None:
         """Last words: zero current, and wait (briefly) until the subscribers have it."""
