@@ -24,17 +24,14 @@ from sea_core.model import ClosedLoopModel, scaled_roots
 from sea_core.params import (CONTROLLER_TABLE, PLANT_TABLE, ControllerConfig,
                              SeaParameterError, controller_from_mapping, load_parameter_file)
 from sea_msgs.msg import ControllerState, ImpedanceReference, SpringTorque
+from sea_plant_sim_node.node import NODE_TABLE as SIM_NODE_TABLE
 from sea_ros_common import interfaces as io
 
 CURRENT_LIMIT = 30.0       # [A] config/valkyrie_hip.yaml
-WATCHDOG = 0.05            # [s] the simulator's command_watchdog default
+WATCHDOG = next(s.default for s in SIM_NODE_TABLE if s.name == 'command_watchdog')   # [s]
 # Scheduling allowance on top of a watchdog or timeout, on a 2-core machine that runs the
 # test's own processes (and maybe another test run): a step or a timer that comes late.
 SCHEDULING = 0.1
-
-
-def alive(process):
-    return lambda: process.process.poll() is None
 
 
 # -- the stability check, in-process -------------------------------------------------------------
@@ -111,9 +108,9 @@ def test_parameter_fuzz_never_stops_a_node(tmp_path, node, batches):
     with client_node() as tn, NodeProcess(node, node, ['--params-file', CONFIG], tmp_path,
                                           tag=node) as process:
         params = Parameters(tn, f'/{node}')
-        stats = fuzz.parameter_fuzz(params, alive(process), random.Random(2026),
+        stats = fuzz.parameter_fuzz(params, process.is_running, random.Random(2026),
                                     batches=batches)
-        assert alive(process)(), process.output()
+        assert process.is_running(), process.output()
     assert stats['violations'] == [], '\n'.join(stats['violations'][:10])
     assert stats['sets'] > 1000 and stats['accepted'] > 20 and stats['refused'] > 500, stats
     assert 'Traceback' not in process.output(), process.output()
@@ -132,14 +129,14 @@ def test_named_edge_cases_of_the_issue_are_refused_with_a_reason(tmp_path):
         result = params.set_raw([Parameter('Kpi', Parameter.Type.NOT_SET)])[0]
         assert not result.successful
         assert params.get('Kpi', 'wq', 'position_min') == [100.0, 188.5, -math.pi]
-        assert alive(process)()
+        assert process.is_running()
 
 
 # -- messages with ros2 topic pub's default QoS --------------------------------------------------
 
 def test_odd_messages_never_give_a_bad_command(tmp_path):
     with client_node() as tn, controller_process(tmp_path, 'controller') as process:
-        stats = fuzz.controller_message_campaign(tn, alive(process), random.Random(7),
+        stats = fuzz.controller_message_campaign(tn, process.is_running, random.Random(7),
                                                  pairs=1500, references=400,
                                                  current_limit=CURRENT_LIMIT)
     assert stats['alive'] and stats['answered_after'], stats
@@ -157,7 +154,7 @@ def test_odd_commands_fault_the_amplifier_and_its_watchdog_zeroes_the_current(tm
     with client_node() as tn, sim_process(
             tmp_path, 'sim', '-p', 'time_mode:=realtime', '-p', 'rate_hz:=500.0',
             '-p', f'nonideal.amplifier_current_limit:={limit}') as process:
-        stats = fuzz.simulator_command_campaign(tn, alive(process), random.Random(9), 1500,
+        stats = fuzz.simulator_command_campaign(tn, process.is_running, random.Random(9), 1500,
                                                 limit, WATCHDOG)
     assert stats['alive'], process.output()
     assert stats['nonfinite_applied'] == 0 and stats['applied_over_limit'] == 0, stats

@@ -57,13 +57,16 @@ from sea_core.params import (CONTROLLER_TABLE, ControllerConfig, PlantParameters
 from sea_msgs.msg import ControllerState, ImpedanceReference, MotorCurrentCommand
 from sea_ros_common import interfaces as io
 
-from sea_plant_sim_node.node import step_messages
+from sea_plant_sim_node.node import NODE_TABLE as SIM_NODE_TABLE, step_messages
 
 from .client import wait_for
 from .processes import NodeProcess
 from .session import LockstepSession, wait_recorder_subscribed
 
 __all__ = ['main']
+
+#: [s] The simulator's amplifier watchdog, its default.
+COMMAND_WATCHDOG = next(s.default for s in SIM_NODE_TABLE if s.name == 'command_watchdog')
 
 
 def _percentiles(samples_ns) -> str:
@@ -584,22 +587,17 @@ def fuzz_campaign(params_file: str, log_dir: str, parameter_sets: int,
     for node, share in (('sea_control_node', 0.9), ('sea_plant_sim_node', 0.1)):
         with client_node() as client, NodeProcess(node, node, args, log_dir,
                                                   tag=f'fuzz_{node}') as process:
-            params = Parameters(client, f'/{node}')
-            singles = fuzz.parameter_fuzz(params, lambda: process.process.poll() is None,
-                                          random.Random(1), batches=0)
-            stats = fuzz.parameter_fuzz(
-                params, lambda: process.process.poll() is None, random.Random(2),
-                batches=max(int(share * parameter_sets) - singles['sets'], 0), max_singles=0)
-            died = process.process.poll() is not None
-        sets = singles['sets'] + stats['sets']
-        violations = singles['violations'] + stats['violations']
-        numbers['parameter_sets'] += sets
+            stats = fuzz.parameter_fuzz(Parameters(client, f'/{node}'), process.is_running,
+                                        random.Random(1),
+                                        sets_at_least=int(share * parameter_sets))
+            died = not process.is_running()
+        violations = stats['violations']
+        numbers['parameter_sets'] += stats['sets']
         numbers['parameter_violations'] += len(violations)
         numbers['node_deaths'] += died
-        lines.append(f'fuzz: {node:18s} {sets:6d} parameter sets '
-                     f'({singles["accepted"] + stats["accepted"]} accepted) in '
-                     f'{singles["seconds"] + stats["seconds"]:.0f} s: {len(violations)} '
-                     f'violations, {"died" if died else "alive"}')
+        lines.append(f'fuzz: {node:18s} {stats["sets"]:6d} parameter sets '
+                     f'({stats["accepted"]} accepted) in {stats["seconds"]:.0f} s: '
+                     f'{len(violations)} violations, {"died" if died else "alive"}')
         lines += [f'  violation: {v}' for v in violations[:5]]
     # Each odd pair costs 2 messages, a valid pair after every tenth 0.2 more, plus the
     # references (a fifth of the pairs): 2.4 messages a pair toward the controller; a tenth
@@ -608,7 +606,7 @@ def fuzz_campaign(params_file: str, log_dir: str, parameter_sets: int,
     with client_node() as client, NodeProcess('sea_control_node', 'sea_control_node', args,
                                               log_dir, tag='fuzz_messages') as process:
         stats = fuzz.controller_message_campaign(
-            client, lambda: process.process.poll() is None, random.Random(3), pairs,
+            client, process.is_running, random.Random(3), pairs,
             pairs // 5, current_limit=controller_from_mapping(
                 load_parameter_file(params_file, 'sea_control_node')).current_limit)
     bad = stats['nonfinite_commands'] + stats['commands_over_limit']
@@ -626,8 +624,8 @@ def fuzz_campaign(params_file: str, log_dir: str, parameter_sets: int,
                     '-p', f'nonideal.amplifier_current_limit:={limit}'],
             log_dir, tag='fuzz_commands') as process:
         stats = fuzz.simulator_command_campaign(
-            client, lambda: process.process.poll() is None, random.Random(4),
-            max(messages - numbers['messages'], 1000), limit, 0.05)
+            client, process.is_running, random.Random(4),
+            max(messages - numbers['messages'], 1000), limit, COMMAND_WATCHDOG)
     bad = stats['nonfinite_applied'] + stats['applied_over_limit']
     numbers['messages'] += stats['messages']
     numbers['bad_commands'] += bad
@@ -638,7 +636,7 @@ def fuzz_campaign(params_file: str, log_dir: str, parameter_sets: int,
     lines.append(f'fuzz: sea_plant_sim_node {stats["messages"]:6d} odd commands: '
                  f'{stats["steps"]} steps, {bad} applied currents not finite or over the '
                  f'limit, {"alive" if stats["alive"] else "died"}; zero current {zero} '
-                 '(command_watchdog 50 ms)')
+                 f'(command_watchdog {1e3 * COMMAND_WATCHDOG:.0f} ms)')
     return lines, numbers
 
 
@@ -651,7 +649,7 @@ def fault_campaign(params_file: str, log_dir: str, rounds: int) -> tuple[list[st
     from . import fuzz
     from .client import client_node
 
-    sensor_timeout, watchdog = 0.1, 0.05
+    sensor_timeout, watchdog = 0.1, COMMAND_WATCHDOG
     args = ['--params-file', params_file]
     count = {'controller': 0, 'simulator': 0}
 

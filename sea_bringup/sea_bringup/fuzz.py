@@ -88,8 +88,9 @@ def parameter_cases(name: str, descriptor) -> list[Parameter]:
     return cases
 
 
-def _plausible(rng: random.Random, name: str, descriptor) -> Parameter:
-    """A value a user might really give: within the range, log-uniform where it can be."""
+def _plausible(rng: random.Random, name: str, descriptor, cases: list) -> Parameter:
+    """A value a user might really give: within the range, log-uniform where it can be
+    (else one of ``cases``, the parameter's edge cases)."""
     for bounds in descriptor.floating_point_range:
         low, high = bounds.from_value, bounds.to_value
         if low > 0.0:
@@ -106,7 +107,7 @@ def _plausible(rng: random.Random, name: str, descriptor) -> Parameter:
         return _typed(name, rng.randint(bounds.from_value, bounds.to_value))
     if descriptor.type == Parameter.Type.BOOL.value:
         return _typed(name, rng.random() < 0.5)
-    return rng.choice(parameter_cases(name, descriptor))
+    return rng.choice(cases)
 
 
 def _expected(parameter: Parameter, before):
@@ -120,7 +121,7 @@ def _expected(parameter: Parameter, before):
 
 
 def parameter_fuzz(params, alive, rng: random.Random, batches: int = 0,
-                   max_singles: int | None = None, plausible_share: float = 0.5) -> dict:
+                   sets_at_least: int = 0, plausible_share: float = 0.5) -> dict:
     """Fuzz one node's parameters through its parameter services.
 
     Parameters
@@ -132,9 +133,10 @@ def parameter_fuzz(params, alive, rng: random.Random, batches: int = 0,
     rng : random.Random
         Seeded source of the batches and of the order.
     batches : int
-        Atomic batches of 2 to 5 parameters to send after the single sets.
-    max_singles : int, optional
-        Send at most this many single sets (all of every parameter's edge cases otherwise).
+        Atomic batches of 2 to 5 parameters to send after the single sets (every edge case
+        of every parameter, one by one).
+    sets_at_least : int
+        Send more batches if needed for this many sets in all.
     plausible_share : float
         Share of the values in a batch drawn within the range instead of from the edges.
 
@@ -175,10 +177,10 @@ def parameter_fuzz(params, alive, rng: random.Random, batches: int = 0,
         before = after
         return True
 
-    singles = [case for name in names for case in parameter_cases(name, descriptors[name])]
+    cases = {name: parameter_cases(name, descriptors[name]) for name in names}
+    singles = [case for name in names for case in cases[name]]
     rng.shuffle(singles)
-    if max_singles is not None:
-        singles = singles[:max_singles]
+    batches = max(batches, sets_at_least - len(singles))
     for case in singles:
         result = params.set_raw([case])[0]
         if not check([case], result.successful, result.reason):
@@ -187,8 +189,9 @@ def parameter_fuzz(params, alive, rng: random.Random, batches: int = 0,
         dynamic = [n for n in names if not descriptors[n].read_only] or names
         for _ in range(batches):
             chosen = rng.sample(dynamic, min(len(dynamic), rng.randint(2, 5)))
-            batch = [_plausible(rng, n, descriptors[n]) if rng.random() < plausible_share
-                     else rng.choice(parameter_cases(n, descriptors[n])) for n in chosen]
+            batch = [_plausible(rng, n, descriptors[n], cases[n])
+                     if rng.random() < plausible_share else rng.choice(cases[n])
+                     for n in chosen]
             result = params.set_atomically_raw(batch)
             if not check(batch, result.successful, result.reason):
                 break

@@ -83,6 +83,10 @@ class NodeProcess:
         self.send(signal.SIGKILL)
         self.process.wait()
 
+    def is_running(self) -> bool:
+        """True while the process has not ended."""
+        return self.process is not None and self.process.poll() is None
+
     def wait(self, timeout: float) -> int:
         return self.process.wait(timeout)
 

@@ -141,7 +141,7 @@ class SeaPlantSimNode(Node):
         self._amplifier_faults = 0
         self._watchdog_trips = 0
         self._watchdog_tripped = False
-        self._warned = set()
+        self._fault_warned = False
         self._steps = 0
         self._steps_at_report = 0
         self._report_time = time.monotonic()
@@ -208,11 +208,6 @@ class SeaPlantSimNode(Node):
             return
         self._publish_step()
 
-    def _controller_present(self) -> bool:
-        return (self._command_sub.get_publisher_count() > 0
-                and self._joint_pub.get_subscription_count() >= self._wait_for_subscribers
-                and self._torque_pub.get_subscription_count() > 0)
-
     # -- the amplifier --------------------------------------------------------------------------
 
     def _command_value(self, msg: MotorCurrentCommand) -> float:
@@ -226,8 +221,8 @@ class SeaPlantSimNode(Node):
                 self.get_logger().info('valid commands again: the amplifier follows them')
             return current
         self._amplifier_faults += 1
-        if 'fault' not in self._warned:
-            self._warned.add('fault')
+        if not self._fault_warned:
+            self._fault_warned = True
             self.get_logger().warning(
                 f'amplifier fault: current command {current} A is not finite or beyond '
                 f'nonideal.amplifier_current_limit = {self._amplifier_limit:g} A: zero current '
@@ -248,6 +243,11 @@ class SeaPlantSimNode(Node):
             self._current = 0.0
 
     # -- lockstep -----------------------------------------------------------------------------
+
+    def _controller_present(self) -> bool:
+        return (self._command_sub.get_publisher_count() > 0
+                and self._joint_pub.get_subscription_count() >= self._wait_for_subscribers
+                and self._torque_pub.get_subscription_count() > 0)
 
     def _on_command(self, msg: MotorCurrentCommand) -> None:
         key = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
