@@ -21,6 +21,7 @@ setup(
             'sea_study = sea_bringup.study:main',
             'sea_bench = sea_bringup.bench:main',
             'sea_experiment = sea_bringup.experiment:main',
+            'sea_pingpong = sea_bringup.pingpong:main',
         ],
     },
 )

@@ -1,10 +1,20 @@
 """sea_bench: the stack's speed on this machine, as numbers (a benchmark, not a test).
 
+- the yardstick (``pingpong``, run first): round trips per second of the bare rclpy
+  ping-pong, two processes with one ``std_msgs/Float64`` each way (``sea_pingpong``, the
+  loop topics' QoS, ``SingleThreadedExecutor``), median and p99 round trip;
 - the controller's compute time per tick (sea_core, median and p99) and the simulated
   actuator's per step;
-- closed-loop steps per second in lockstep at 5 kHz between the two processes, with each
-  executor the nodes can spin on;
-- the share of late commands in realtime mode at 1 kHz and at 5 kHz over 30 s;
+- closed-loop steps per second in lockstep at 5 kHz between the two processes: every topic
+  every step, the monitoring topics every 10th step (``monitor_decimation``,
+  ``state_decimation``), and every step with ``sea_record`` beside the nodes (as
+  sea_experiment starts it); each rate also as a share of the ping-pong's;
+- the share of late commands in realtime mode at 1, 2 and 5 kHz over 60 s, each without and
+  with ``sea_record`` beside the nodes, and the controller's reaction time at 1 kHz;
+- for each lockstep and realtime run the CPU time per step of each node process (user +
+  system of ``/proc/<pid>/stat``, over the run's steps: from its first joint state in
+  lockstep, from the simulator's first ``/diagnostics`` in realtime, so that the processes'
+  start-up, some 1.5 s of CPU for the controller, is not counted);
 - the analyser's speed: messages per second of ``sea_analysis.analyze.analyse`` (the reading
   part alone, and the whole analysis) over a bag of 60 s of sim time at 5 kHz. The bag is
   synthesized offline, not recorded (a recorded run that long takes some 15 min in lockstep):
@@ -13,11 +23,15 @@
   and the recorder's own writer (``sea_bag.writer.BagWriter``) writes the bag, with the
   schemas, the channels' QoS metadata and the times ``sea_record`` gives them;
 - the recorder's lost messages (goal: none), ``sea_record`` beside the nodes: in lockstep at
-  5 kHz over 10 s of sim time, the distinct per-step stamps of each topic in the bag against
-  the steps the simulator took; in realtime at 1 kHz over 30 s, the stamps in the bag against
-  the simulator's own step counts (window by window between its ``/diagnostics`` reports)
-  and the controller's tick count; with the recorder's own received / written / lost in
-  transport counts from its final report.
+  5 kHz, the distinct per-step stamps of each topic in the bag against the steps the
+  simulator took; in realtime at 1 kHz, the stamps in the bag against the simulator's own
+  step counts (window by window between its ``/diagnostics`` reports) and the controller's
+  tick count; with the recorder's own received / written / lost in transport counts from its
+  final report. These are the bags of the recorded lockstep run and of the recorded 1 kHz
+  realtime run when those sections run (nothing is run twice), else runs of their own
+  (``--recorder-lockstep-seconds``, ``--recorder-realtime-seconds``);
+- ``soak``: 10 min realtime at 1 kHz with the recorder: the resident memory of the three
+  processes every 10 s, the late commands minute by minute, and whether the bag is complete.
 
 - no input stops the loop (``fuzz``): >= 10,000 parameter sets through the parameter
   services of both nodes and >= 100,000 odd messages at them (sea_bringup.fuzz, the
@@ -27,7 +41,7 @@
   restart.
 
 ``--sections`` picks some of them; the durations and counts are options; ``--json`` writes
-the numbers (realtime late fractions, the controller's reaction time at 1 kHz, fuzz, faults).
+the numbers of the sections run (see its help for the keys).
 """
 
 from __future__ import annotations
@@ -37,6 +51,7 @@ import json
 import os
 import platform
 import re
+import shutil
 import signal
 import struct
 import sys
@@ -102,61 +117,264 @@ def compute_times(ticks: int = 50000) -> list[str]:
     return lines
 
 
-def lockstep_rate(params_file: str, log_dir: str, executor: str, duration: float) -> str:
-    """Steps per second of a lockstep run, as a third subscriber of joint_states sees it."""
-    with LockstepSession(params_file, duration, log_dir, tag=f'lockstep_{executor}',
-                         controller_args=['-p', f'executor:={executor}'],
-                         sim_args=['-p', f'executor:={executor}']) as run:
-        run.publish_reference(0.1, 0.05)
-        run.start_simulator()
-        run.wait_until(0.0, timeout=120.0)
-        first = time.monotonic()
-        codes = run.wait_done()
-        last = time.monotonic()
-        count = len(run.states)
-    if codes != {'sim': 0, 'controller': 0}:
-        raise RuntimeError(f'exit codes {codes}')
-    return (f'lockstep 5 kHz, {executor:15s} {count / (last - first):7.0f} steps/s '
-            f'({count} steps in {last - first:.1f} s)')
+# -- the ping-pong yardstick -----------------------------------------------------------------
+
+def pingpong_rate(log_dir: str, seconds: float) -> tuple[str, dict]:
+    """Round trips per second of the bare rclpy ping-pong (``sea_pingpong``, two processes).
+
+    Returns the printed line and ping's JSON line (``round_trips_per_s``, ``median_us``,
+    ``p99_us``, ``round_trips``, ``seconds``).
+    """
+    with NodeProcess('sea_bringup', 'sea_pingpong', [], log_dir, tag='pingpong_pong',
+                     arguments=['--role', 'pong']) as pong, \
+            NodeProcess('sea_bringup', 'sea_pingpong', [], log_dir, tag='pingpong_ping',
+                        arguments=['--role', 'ping', '--seconds', f'{seconds:g}']) as ping:
+        code = ping.wait(timeout=seconds + 120.0)
+        pong_code = pong.stop()
+    lines = ping.output().splitlines()
+    if code != 0 or not lines or not lines[-1].startswith('{'):
+        raise RuntimeError(f'sea_pingpong --role ping: exit code {code}: '
+                           + ' | '.join(lines[-3:]))
+    if pong_code != 0:
+        raise RuntimeError(f'sea_pingpong --role pong: exit code {pong_code}: '
+                           + ' | '.join(pong.output().splitlines()[-3:]))
+    result = json.loads(lines[-1])
+    return (f'ping-pong (two processes, Float64 each way): {result["round_trips_per_s"]:.0f} '
+            f'round trips/s, median {result["median_us"]:.0f} us, p99 {result["p99_us"]:.0f} us',
+            result)
 
 
-def realtime_late(params_file: str, log_dir: str, rate_hz: float,
-                  duration: float) -> tuple[str, dict]:
-    """Share of late commands of a realtime run, from the simulator's final diagnostics, and
-    the controller's reaction times (its last report before the end)."""
+# -- CPU time of the node processes ------------------------------------------------------------
+
+def _cpu_seconds(processes: dict) -> dict:
+    """``{name: CPU time so far [s]}`` of each (running or ended, unreaped) process."""
+    return {name: process.cpu_seconds() for name, process in processes.items()}
+
+
+def _cpu_per_step(before: dict, after: dict, steps: int) -> dict:
+    """``{name: CPU time per step [us]}`` over a window of ``steps`` steps."""
+    return {name: 1e6 * (after[name] - before[name]) / max(steps, 1) for name in after}
+
+
+def _cpu_line(per_step: dict) -> str:
+    return '  CPU per step: ' + ', '.join(f'{name} {value:.0f} us'
+                                          for name, value in per_step.items())
+
+
+# -- lockstep and realtime runs, with or without the recorder -------------------------------
+
+def _sim_rate(params_file: str) -> float:
+    """The simulator's step rate in the params file [Hz] (its default 5 kHz)."""
+    return float(load_parameter_file(params_file, 'sea_plant_sim_node').get('rate_hz', 5000.0))
+
+
+def lockstep_run(params_file: str, log_dir: str, duration: float, record: bool = False,
+                 tag: str | None = None, decimation: int = 1) -> dict:
+    """A lockstep run of ``duration`` s of sim time, optionally with ``sea_record`` beside the
+    nodes (as sea_experiment starts it: sim time, the simulator waiting for 3 readers).
+
+    Steps per second: the simulator's steps over the wall time from the first joint state
+    (seen by the session's client) to the simulator's end. CPU per step of each process: its
+    CPU time over the same window (read at the first joint state, and at the end: the
+    simulator's once it ended, the others' just before they are stopped) over the steps.
+
+    Returns ``steps``, ``wall`` [s], ``steps_per_s``, ``codes``, ``cpu_per_step_us``,
+    ``rate`` [Hz]; with ``record`` also ``bag`` (folder) and ``recorder_output``.
+    ``decimation`` > 1 publishes the monitoring topics (ground truth, external torque, /clock,
+    controller_state) every that many steps.
+    """
+    rate = _sim_rate(params_file)
+    steps = int(round(duration * rate))
+    tag = tag or f'lockstep{"_recorded" if record else ""}'
+    bag = os.path.join(log_dir, f'{tag}_bag') if record else None
+    recorder = NodeProcess('sea_bag', 'sea_record',
+                           ['-p', f'output:={bag}', '-p', 'use_sim_time:=true'], log_dir,
+                           tag=f'{tag}_recorder') if record else None
+    # The recorder is a third joint_states reader that must see step 0 (sea_experiment's
+    # setting; rcl takes the last -p of a name).
+    sim_args = ((['-p', 'wait_for_subscribers:=3'] if record else [])
+                + ['-p', f'monitor_decimation:={decimation}'])
+    codes, after = {}, {}
+    with LockstepSession(params_file, duration, log_dir, tag=tag, controller_args=[
+                             '-p', f'state_decimation:={decimation}'],
+                         sim_args=sim_args) as run:
+        processes = {'sim': run.sim, 'controller': run.controller}
+        try:
+            run.publish_reference(0.1, 0.05)
+            if recorder is not None:
+                processes['recorder'] = recorder.start()
+                wait_recorder_subscribed(run.client.node, [f'/{io.MOTOR_CURRENT_COMMAND}',
+                                                       f'/{io.CONTROLLER_STATE}',
+                                                       f'/{io.IMPEDANCE_REFERENCE}'])
+            run.start_simulator()
+            run.wait_until(0.0, timeout=120.0)
+            first = time.monotonic()
+            before = _cpu_seconds(processes)
+            if not run.sim.wait_ended(timeout=steps / 50.0 + 300.0):
+                raise RuntimeError(f'{tag}: the simulator did not end')
+            wall = time.monotonic() - first
+            after['sim'] = run.sim.cpu_seconds()
+            codes['sim'] = run.sim.wait(10.0)
+            if recorder is None:
+                # Every joint state reached the client (the recorder's are counted apart).
+                wait_for(lambda: run.received() >= steps, 30.0, f'{steps} joint states')
+            after['controller'] = run.controller.cpu_seconds()
+            codes['controller'] = run.controller.stop()
+            if recorder is not None:
+                after['recorder'] = recorder.cpu_seconds()
+        finally:
+            if recorder is not None:
+                codes['recorder'] = recorder.stop(signal.SIGTERM)
+    result = {'steps': steps, 'wall': wall, 'steps_per_s': steps / wall, 'codes': codes,
+              'cpu_per_step_us': _cpu_per_step(before, after, steps), 'rate': rate}
+    if recorder is not None:
+        result.update(bag=bag, recorder_output=recorder.output())
+    return result
+
+
+def lockstep_line(run: dict, label: str, pingpong: float | None = None) -> str:
+    """``lockstep 5 kHz, <label> <steps/s> ...`` (and its ratio to the ping-pong's rate)."""
+    ratio = '' if pingpong is None else f'; {run["steps_per_s"] / pingpong:.2f} of ping-pong'
+    return (f'lockstep {run["rate"] / 1e3:g} kHz, {label:28s} {run["steps_per_s"]:7.0f} '
+            f'steps/s ({run["steps"]} steps in {run["wall"]:.1f} s){ratio}{_failed(run)}')
+
+
+def _failed(run: dict) -> str:
+    """``; exit codes {...}`` when a process of ``run`` did not exit 0, else nothing."""
+    return f'; exit codes {run["codes"]}' if any(run['codes'].values()) else ''
+
+
+def realtime_run(params_file: str, log_dir: str, rate_hz: float, duration: float,
+                 record: bool = False, tag: str | None = None,
+                 rss_period: float | None = None) -> dict:
+    """A realtime run (no sim time) of ``duration`` s at ``rate_hz``, optionally with
+    ``sea_record`` beside the nodes; read from the ``/diagnostics`` of both nodes.
+
+    Late commands and steps: the simulator's final report; reaction times: the controller's
+    last report before the end. CPU per step: each process's CPU time from the simulator's
+    first report (and its step count there) to the end (the simulator's once it ended, the
+    others' just before they are stopped), over the steps between. With the recorder, it is
+    subscribed to the controller's topics before the simulator starts, and the run waits for
+    two more controller reports after the end (its tick count no longer moves).
+
+    Parameters
+    ----------
+    rss_period : float, optional
+        Also sample the resident memory of each process every ``rss_period`` s, from the
+        simulator's first report on (``rss_mib``: ``{name: [MiB, ...]}``).
+
+    Returns
+    -------
+    dict
+        ``steps``, ``late``, ``late_fraction``, ``reaction_time_us`` (p50, p99, p999, max, or
+        None), ``codes``, ``cpu_per_step_us``, ``sim_reports`` (``[(steps, late commands)]``
+        of every simulator report), ``rss_mib``; with ``record`` also ``bag``,
+        ``recorder_output``, ``sim_final`` (the simulator's final report) and ``ticks`` (the
+        controller's tick counts of its last two reports).
+    """
     from .client import client_node
-    final, last_report = {}, {}
+    steps = int(round(duration * rate_hz))
+    tag = tag or f'realtime_{rate_hz:g}{"_recorded" if record else ""}'
+    bag = os.path.join(log_dir, f'{tag}_bag') if record else None
+    sim_final, sim_reports, ctrl_reports = {}, [], []
+    processes, start, codes, after = {}, {}, {}, {}
+    args = ['--params-file', params_file]
+    controller = NodeProcess('sea_control_node', 'sea_control_node', args, log_dir,
+                             tag=f'{tag}_controller')
+    sim = NodeProcess('sea_plant_sim_node', 'sea_plant_sim_node',
+                      args + ['-p', 'time_mode:=realtime', '-p', f'rate_hz:={rate_hz}',
+                              '-p', f'duration:={duration}'], log_dir, tag=f'{tag}_sim')
+    recorder = NodeProcess('sea_bag', 'sea_record', ['-p', f'output:={bag}'], log_dir,
+                           tag=f'{tag}_recorder') if record else None
     with client_node() as client:
         def on_diagnostics(msg):
             for status in msg.status:
+                values = {kv.key: kv.value for kv in status.values}
                 if 'sea_plant_sim_node' in status.name:
-                    final.update({kv.key: kv.value for kv in status.values})
+                    with client.lock:
+                        sim_final.update(values)
+                        sim_reports.append((int(values['steps']), int(values['late_commands'])))
+                        if not start and sim_reports[-1][0] >= 1:
+                            # The CPU window starts here, with the simulator's own count.
+                            start.update(steps=sim_reports[-1][0],
+                                         cpu=_cpu_seconds(processes))
                 elif 'sea_control_node' in status.name:
-                    values = {kv.key: kv.value for kv in status.values}
-                    if values.get('reaction_time_p50_us', '-') != '-':
-                        last_report.update(values)
+                    with client.lock:
+                        ctrl_reports.append(values)
         client.node.create_subscription(DiagnosticArray, io.DIAGNOSTICS, on_diagnostics, 50)
-        args = ['--params-file', params_file]
-        with NodeProcess('sea_control_node', 'sea_control_node', args, log_dir,
-                         tag=f'realtime_{rate_hz:g}_controller') as controller, \
-                NodeProcess('sea_plant_sim_node', 'sea_plant_sim_node',
-                            args + ['-p', 'time_mode:=realtime', '-p', f'rate_hz:={rate_hz}',
-                                    '-p', f'duration:={duration}'], log_dir,
-                            tag=f'realtime_{rate_hz:g}_sim') as sim:
-            sim.wait(timeout=duration + 120.0)
-            wait_for(lambda: final.get('steps') == str(int(round(duration * rate_hz))), 10.0,
+        try:
+            processes['controller'] = controller.start()
+            if recorder is not None:
+                processes['recorder'] = recorder.start()
+                wait_recorder_subscribed(client.node, [f'/{io.MOTOR_CURRENT_COMMAND}',
+                                                   f'/{io.CONTROLLER_STATE}', io.DIAGNOSTICS])
+            with client.lock:
+                processes['sim'] = sim.start()
+            wait_for(lambda: bool(start), 60.0, 'the simulator\'s first diagnostics')
+            rss = ({name: [] for name in ('sim', 'controller', 'recorder') if name in processes}
+                   if rss_period else None)
+            deadline = time.monotonic() + duration + 120.0
+            next_sample = time.monotonic()
+            while True:
+                if rss is not None and time.monotonic() >= next_sample:
+                    try:
+                        sample = {name: processes[name].rss_bytes() / 2 ** 20 for name in rss}
+                    except (ProcessLookupError, FileNotFoundError):    # one is ending
+                        sample = {}
+                    for name, value in sample.items():
+                        rss[name].append(value)
+                    next_sample += rss_period
+                wait = (next_sample if rss is not None else deadline) - time.monotonic()
+                if sim.wait_ended(timeout=max(min(wait, deadline - time.monotonic()), 0.0)):
+                    break
+                if time.monotonic() >= deadline:
+                    raise RuntimeError(f'{tag}: the simulator did not end')
+            after['sim'] = sim.cpu_seconds()
+            codes['sim'] = sim.wait(10.0)
+            wait_for(lambda: sim_final.get('steps') == str(steps), 10.0,
                      'the simulator\'s final diagnostics')
+            if recorder is not None:
+                # Two reports of the controller after the end: its tick count no longer moves.
+                seen = len(ctrl_reports)
+                wait_for(lambda: len(ctrl_reports) >= seen + 2, 10.0,
+                         'two controller diagnostics after the run')
+            after['controller'] = controller.cpu_seconds()
+            codes['controller'] = controller.stop()
+            if recorder is not None:
+                after['recorder'] = recorder.cpu_seconds()
+        finally:
+            sim.stop()
             controller.stop()
-    steps = int(final['steps'])
-    late = int(final['late_commands'])
-    reaction = {name: float(last_report[f'reaction_time_{name}_us'])
-                for name in ('p50', 'p99', 'p999', 'max')} if last_report else None
+            if recorder is not None:
+                codes['recorder'] = recorder.stop(signal.SIGTERM)
+        with client.lock:
+            reports = [r for r in ctrl_reports if r.get('reaction_time_p50_us', '-') != '-']
+            ticks = [int(r['ticks']) for r in ctrl_reports[-2:]]
+            sim_reports = list(sim_reports)
+    late = int(sim_final['late_commands'])
+    reaction = {name: float(reports[-1][f'reaction_time_{name}_us'])
+                for name in ('p50', 'p99', 'p999', 'max')} if reports else None
+    cpu = {name: after[name] - start['cpu'][name] for name in ('sim', 'controller', 'recorder')
+           if name in after}
+    result = {'steps': steps, 'late': late, 'late_fraction': late / steps,
+              'reaction_time_us': reaction, 'codes': codes,
+              'cpu_per_step_us': {name: 1e6 * value / max(steps - start['steps'], 1)
+                                  for name, value in cpu.items()},
+              'sim_reports': sim_reports, 'rss_mib': rss, 'rate': rate_hz, 'duration': duration}
+    if recorder is not None:
+        result.update(bag=bag, recorder_output=recorder.output(), sim_final=dict(sim_final),
+                      ticks=ticks)
+    return result
+
+
+def realtime_line(run: dict) -> str:
+    """``realtime <rate> Hz[ + sea_record], <s> s: <late> late of <steps> steps ...``."""
+    reaction = run['reaction_time_us']
     text = ('' if reaction is None else '; controller reaction (last report) ' +
             ', '.join(f'{name} {value:.0f} us' for name, value in reaction.items()))
-    return (f'realtime {rate_hz:5.0f} Hz, {duration:g} s: {late:6d} late of {steps} steps '
-            f'({100.0 * late / steps:.2f} %){text}',
-            {'late_fraction': late / steps, 'reaction_time_us': reaction})
-
+    label = f'{run["rate"]:5.0f} Hz{" + sea_record" if "bag" in run else ""}'
+    return (f'realtime {label}, {run["duration"]:g} s: {run["late"]:6d} late of {run["steps"]} '
+            f'steps ({100.0 * run["late_fraction"]:.2f} %){text}{_failed(run)}')
 
 # -- the analyser's speed over a synthesized bag ---------------------------------------------
 
@@ -401,42 +619,17 @@ def _recorder_columns(counts: dict, topic: str) -> str:
 _RECORDER_HEADER = 'recorder: received  written  not-w  lost-in-transport'
 
 
-def recorder_lockstep(params_file: str, log_dir: str, duration: float) -> list[str]:
-    """Lost messages of sea_record beside a lockstep run (as sea_experiment starts it)."""
-    rate = float(load_parameter_file(params_file, 'sea_plant_sim_node').get('rate_hz', 5000.0))
+def recorder_lockstep(run: dict) -> list[str]:
+    """Lost messages of sea_record beside a lockstep run: ``run`` from
+    ``lockstep_run(..., record=True)``, its bag read back."""
+    rate, steps, wall, codes = run['rate'], run['steps'], run['wall'], run['codes']
     period = 1.0 / rate
-    steps = int(round(duration * rate))
-    bag = os.path.join(log_dir, 'recorder_lockstep_bag')
-    recorder = NodeProcess('sea_bag', 'sea_record',
-                           ['-p', f'output:={bag}', '-p', 'use_sim_time:=true'], log_dir,
-                           tag='recorder_lockstep_recorder')
-    codes = {}
-    # The recorder is a third joint_states reader that must see step 0 (sea_experiment's
-    # setting; rcl takes the last -p of a name).
-    with LockstepSession(params_file, duration, log_dir, tag='recorder_lockstep',
-                         sim_args=['-p', 'wait_for_subscribers:=3']) as run:
-        try:
-            run.publish_reference(0.1, 0.05)
-            recorder.start()
-            wait_recorder_subscribed(run.client.node, [f'/{io.MOTOR_CURRENT_COMMAND}',
-                                                   f'/{io.CONTROLLER_STATE}',
-                                                   f'/{io.IMPEDANCE_REFERENCE}'])
-            run.start_simulator()
-            run.wait_until(0.0, timeout=120.0)
-            first = time.monotonic()
-            # Not run.wait_done(): that waits for the session's own client to have every
-            # joint state; the recorder is what is measured here.
-            codes['sim'] = run.sim.wait(timeout=steps / 50.0 + 300.0)
-            wall = time.monotonic() - first
-            codes['controller'] = run.controller.stop()
-        finally:
-            codes['recorder'] = recorder.stop(signal.SIGTERM)
-    counts, bag_line = _recorder_report(recorder.output())
-    stamps, _ = _read_stamps(bag, STEP_TOPICS)
+    counts, bag_line = _recorder_report(run['recorder_output'])
+    stamps, _ = _read_stamps(run['bag'], STEP_TOPICS)
     expected = {round(k * period * 1e9) for k in range(steps)}
-    lines = [f'recorder, lockstep {rate:g} Hz, {duration:g} s ({steps} steps) with sea_record '
-             f'beside the nodes: {wall:.1f} s wall, {steps / wall:.0f} steps/s; exit codes '
-             f'{codes}; bag {bag_line or "?"}',
+    lines = [f'recorder, lockstep {rate:g} Hz, {steps * period:g} s ({steps} steps) with '
+             f'sea_record beside the nodes: {wall:.1f} s wall, {steps / wall:.0f} steps/s; '
+             f'exit codes {codes}; bag {bag_line or "?"}',
              '  expected per topic: one message with each step\'s stamp, steps 0..'
              f'{steps - 1}; lost = steps - distinct step stamps in the bag (read with '
              'mcap.reader.make_reader)',
@@ -458,55 +651,20 @@ def recorder_lockstep(params_file: str, log_dir: str, duration: float) -> list[s
     return lines
 
 
-def recorder_realtime(params_file: str, log_dir: str, rate_hz: float,
-                      duration: float) -> list[str]:
-    """Lost messages of sea_record beside a realtime run (no sim time)."""
-    from .client import client_node
-    steps = int(round(duration * rate_hz))
-    tag = f'recorder_realtime_{rate_hz:g}'
-    bag = os.path.join(log_dir, f'{tag}_bag')
-    sim_final, ctrl_reports = {}, []
-    codes = {}
-    with client_node() as client:
-        def on_diagnostics(msg):
-            for status in msg.status:
-                values = {kv.key: kv.value for kv in status.values}
-                if 'sea_plant_sim_node' in status.name:
-                    sim_final.update(values)
-                elif 'sea_control_node' in status.name:
-                    with client.lock:
-                        ctrl_reports.append(values)
-        client.node.create_subscription(DiagnosticArray, io.DIAGNOSTICS, on_diagnostics, 50)
-        args = ['--params-file', params_file]
-        controller = NodeProcess('sea_control_node', 'sea_control_node', args, log_dir,
-                                 tag=f'{tag}_controller')
-        recorder = NodeProcess('sea_bag', 'sea_record', ['-p', f'output:={bag}'], log_dir,
-                               tag=f'{tag}_recorder')
-        sim = NodeProcess('sea_plant_sim_node', 'sea_plant_sim_node',
-                          args + ['-p', 'time_mode:=realtime', '-p', f'rate_hz:={rate_hz}',
-                                  '-p', f'duration:={duration}'], log_dir, tag=f'{tag}_sim')
-        try:
-            controller.start()
-            recorder.start()
-            wait_recorder_subscribed(client.node, [f'/{io.MOTOR_CURRENT_COMMAND}',
-                                               f'/{io.CONTROLLER_STATE}', io.DIAGNOSTICS])
-            sim.start()
-            codes['sim'] = sim.wait(timeout=duration + 120.0)
-            wait_for(lambda: sim_final.get('steps') == str(steps), 10.0,
-                     'the simulator\'s final diagnostics')
-            # Two reports of the controller after the end: its tick count no longer moves.
-            seen = len(ctrl_reports)
-            wait_for(lambda: len(ctrl_reports) >= seen + 2, 10.0,
-                     'two controller diagnostics after the run')
-        finally:
-            sim.stop()
-            codes['controller'] = controller.stop()
-            codes['recorder'] = recorder.stop(signal.SIGTERM)
-        with client.lock:
-            ticks = [int(r['ticks']) for r in ctrl_reports[-2:]]
-    counts, bag_line = _recorder_report(recorder.output())
+def recorder_realtime(run: dict) -> tuple[list[str], bool]:
+    """Lost messages of sea_record beside a realtime run: ``run`` from
+    ``realtime_run(..., record=True)``, its bag read back.
+
+    Returns the lines and whether the bag is complete: on each of the simulator's topics
+    every step it published between its first and its last ``/diagnostics`` in the bag
+    (what came before the recorder subscribed is startup, not a loss), and a
+    ``controller_state`` message for each of the controller's ticks.
+    """
+    rate_hz, steps, codes = run['rate'], run['steps'], run['codes']
+    sim_final, ticks = run['sim_final'], run['ticks']
+    counts, bag_line = _recorder_report(run['recorder_output'])
     topics = SIM_TOPICS + (f'/{io.CONTROLLER_STATE}', f'/{io.MOTOR_CURRENT_COMMAND}')
-    stamps, diagnostics = _read_stamps(bag, topics)
+    stamps, diagnostics = _read_stamps(run['bag'], topics)
 
     def published(reported: int) -> int:
         """joint_states published by the time the simulator reported ``reported`` steps:
@@ -516,15 +674,15 @@ def recorder_realtime(params_file: str, log_dir: str, rate_hz: float,
     reports = sorted((stamp, int(v.value)) for stamp, msg in diagnostics for status in msg.status
                      if 'sea_plant_sim_node' in status.name
                      for v in status.values if v.key == 'steps' and int(v.value) >= 1)
-    lines = [f'recorder, realtime {rate_hz:g} Hz, {duration:g} s with sea_record beside the '
-             f'nodes: the simulator took {steps} steps, one message a step on each of its '
+    lines = [f'recorder, realtime {rate_hz:g} Hz, {run["duration"]:g} s with sea_record beside '
+             f'the nodes: the simulator took {steps} steps, one message a step on each of its '
              f'topics (its final /diagnostics: {sim_final.get("steps")} steps, '
              f'{sim_final.get("late_commands")} late commands); '
              f'exit codes {codes}; bag {bag_line or "?"}']
     if len(reports) < 2:
         lines.append(f'  only {len(reports)} simulator /diagnostics in the bag: no window to '
                      'compare over')
-        return lines
+        return lines, False
     (t_first, x_first), (t_last, x_last) = reports[0], reports[-1]
     window = published(x_last) - published(x_first)
     lines += [
@@ -565,7 +723,69 @@ def recorder_realtime(params_file: str, log_dir: str, rate_hz: float,
               f'  {"/" + io.MOTOR_CURRENT_COMMAND:34s} {expected:8d} {answers:7d} '
               f'{expected - answers:5d} {"":15s}   '
               f'{_recorder_columns(counts, "/" + io.MOTOR_CURRENT_COMMAND)}']
-    return lines
+    # Complete: no step lost on the simulator's topics, a controller_state for every tick
+    # (counted as messages: ticks on the same sample share its stamp).
+    return lines, total <= 0 and len(stamps[f'/{io.CONTROLLER_STATE}']) >= expected
+
+
+# -- soak: a long realtime run with the recorder ---------------------------------------------
+
+#: [s] Period of the soak's resident-memory samples.
+SOAK_SAMPLE_PERIOD = 10.0
+
+
+def late_per_minute(reports, steps: int, rate_hz: float) -> list[float]:
+    """Share of late commands in each minute of a realtime run, from the simulator's
+    cumulative ``(steps, late commands)`` reports (once a second): minute ``m`` spans steps
+    ``[60 m rate, 60 (m + 1) rate)``, its ends taken at the reports next to them (the last
+    minute may be shorter)."""
+    points = sorted({(0, 0), *reports})
+    per_minute = int(round(60.0 * rate_hz))
+    shares = []
+    for low in range(0, steps, per_minute):
+        high = min(low + per_minute, steps)
+        a = max((p for p in points if p[0] <= low), default=points[0])
+        b = min((p for p in points if p[0] >= high), default=points[-1])
+        shares.append((b[1] - a[1]) / (b[0] - a[0]) if b[0] > a[0] else 0.0)
+    return shares
+
+
+def soak(params_file: str, log_dir: str, seconds: float) -> tuple[list[str], dict, dict]:
+    """Realtime at 1 kHz for ``seconds`` with sea_record beside the nodes: the resident memory
+    of each process every ``SOAK_SAMPLE_PERIOD`` s, the late commands minute by minute, and
+    whether the bag is complete (:func:`recorder_realtime`).
+
+    Returns the lines, the numbers (bench JSON key ``soak``: ``rss_mib`` ``{process:
+    [MiB, ...]}``, ``late_fraction_per_minute``, ``bag_complete``, ``seconds``,
+    ``rss_period_s``) and the CPU per step [us] of each process.
+    """
+    rate = 1000.0
+    run = realtime_run(params_file, log_dir, rate, seconds, record=True, tag='soak',
+                       rss_period=SOAK_SAMPLE_PERIOD)
+    loss_lines, complete = recorder_realtime(run)
+    shutil.rmtree(run['bag'], ignore_errors=True)
+    late = late_per_minute(run['sim_reports'], run['steps'], rate)
+    rss = run['rss_mib']
+    lines = [f'soak: realtime {rate:g} Hz + sea_record, {seconds:g} s: {run["late"]} late of '
+             f'{run["steps"]} steps ({100.0 * run["late_fraction"]:.3f} %); exit codes '
+             f'{run["codes"]}',
+             f'  resident memory (VmRSS every {SOAK_SAMPLE_PERIOD:g} s, '
+             f'{len(rss["sim"])} samples):']
+    for name, samples in rss.items():
+        if samples:
+            lines.append(f'    {name:10s} first {samples[0]:6.1f} MiB, last {samples[-1]:6.1f} '
+                         f'MiB, max {max(samples):6.1f} MiB: growth '
+                         f'{samples[-1] - samples[0]:+.1f} MiB')
+    lines.append(f'  late commands per minute: first {100.0 * late[0]:.3f} %, last '
+                 f'{100.0 * late[-1]:.3f} % ({len(late)} minute{"s" if len(late) > 1 else ""}: '
+                 + ' '.join(f'{100.0 * x:.3f}' for x in late) + ' %)')
+    lines.append(f'  bag complete: {"yes" if complete else "NO"} (every step between the '
+                 'simulator\'s first and last /diagnostics in the bag on each of its topics, '
+                 'a controller_state for every controller tick)')
+    lines += loss_lines[1:]
+    return lines, {'seconds': seconds, 'rss_period_s': SOAK_SAMPLE_PERIOD, 'rss_mib': rss,
+                   'late_fraction_per_minute': late, 'bag_complete': complete}, \
+        run['cpu_per_step_us']
 
 
 # -- no input stops the loop: the long fuzz and fault campaigns --------------------------------
@@ -690,7 +910,10 @@ def fault_campaign(params_file: str, log_dir: str, rounds: int) -> tuple[list[st
     return lines, results
 
 
-SECTIONS = ('compute', 'lockstep', 'realtime', 'analysis', 'recorder', 'fuzz', 'faults')
+SECTIONS = ('pingpong', 'compute', 'lockstep', 'realtime', 'analysis', 'recorder', 'soak',
+            'fuzz', 'faults')
+#: [Hz] The realtime section's rates.
+REALTIME_RATES = (1000.0, 2000.0, 5000.0)
 
 
 def main(argv=None) -> int:
@@ -698,19 +921,29 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog='sea_bench', description=__doc__.splitlines()[0])
     parser.add_argument('--params-file', required=True,
                         help='parameter file for both nodes (e.g. config/valkyrie_hip.yaml)')
-    parser.add_argument('--realtime-seconds', type=float, default=30.0,
-                        help='length of each realtime run (default: %(default)s s)')
+    parser.add_argument('--pingpong-seconds', type=float, default=10.0,
+                        help='length of the ping-pong measurement (default: %(default)s s)')
+    parser.add_argument('--realtime-seconds', type=float, default=60.0,
+                        help='length of each realtime run, %s Hz, each without and with the '
+                             'recorder (default: %%(default)s s)'
+                             % ', '.join(f'{r:g}' for r in REALTIME_RATES))
     parser.add_argument('--lockstep-seconds', type=float, default=4.0,
                         help='simulated time of each lockstep run (default: %(default)s s)')
     parser.add_argument('--analysis-seconds', type=float, default=60.0,
                         help='simulated time of the synthesized bag the analyser reads '
                              '(default: %(default)s s)')
     parser.add_argument('--recorder-lockstep-seconds', type=float, default=10.0,
-                        help='simulated time of the recorded lockstep run (default: '
-                             '%(default)s s)')
+                        help='simulated time of the recorded lockstep run of the recorder '
+                             'section when the lockstep section does not run (it shows the '
+                             'bag of that section\'s recorded run) (default: %(default)s s)')
     parser.add_argument('--recorder-realtime-seconds', type=float, default=30.0,
-                        help='length of the recorded realtime run at 1 kHz (default: '
+                        help='length of the recorded realtime run at 1 kHz of the recorder '
+                             'section when the realtime section does not run (it shows the '
+                             'bag of that section\'s recorded 1 kHz run) (default: '
                              '%(default)s s)')
+    parser.add_argument('--soak-seconds', type=float, default=600.0,
+                        help='length of the soak run, realtime at 1 kHz with the recorder '
+                             '(default: %(default)s s)')
     parser.add_argument('--fuzz-parameter-sets', type=int, default=10000,
                         help='parameter sets of the fuzz campaign, both nodes (default: '
                              '%(default)s)')
@@ -720,11 +953,18 @@ def main(argv=None) -> int:
                         help='kill -9 rounds of the fault campaign, alternating the nodes '
                              '(default: %(default)s)')
     parser.add_argument('--json', metavar='PATH',
-                        help='also write the numbers as JSON (keys realtime_late_fraction, '
-                             'reaction_time_us, fuzz, faults: those of the sections run)')
+                        help='also write the numbers as JSON, those of the sections run: '
+                             'pingpong_round_trips_per_s (pingpong); lockstep_steps_per_s, '
+                             'lockstep_recorded_steps_per_s (lockstep); realtime_late_fraction, '
+                             'realtime_recorded_late_fraction (by rate in Hz, "1000"), '
+                             'reaction_time_us (1 kHz, no recorder) (realtime); '
+                             'cpu_per_step_us (by run: lockstep, lockstep_recorded, '
+                             'realtime_1000, realtime_1000_recorded, ..., soak) (lockstep, '
+                             'realtime, recorder, soak); soak; fuzz; faults')
     parser.add_argument('--sections', default=','.join(SECTIONS),
                         help='comma-separated sections to run, of ' + ', '.join(SECTIONS) +
-                             ' (default: all)')
+                             ' (default: all; they run in this order whatever the order given; '
+                             'pingpong first, as the yardstick of the lockstep rates)')
     args = parser.parse_args(argv)
     if not os.path.isfile(args.params_file):
         print(f'sea_bench: error: parameter file {args.params_file!r} does not exist',
@@ -737,8 +977,8 @@ def main(argv=None) -> int:
               f'{", ".join(unknown) or "none given"}; choose from {", ".join(SECTIONS)}',
               file=sys.stderr)
         return 2
-    for name in ('realtime_seconds', 'lockstep_seconds', 'analysis_seconds',
-                 'recorder_lockstep_seconds', 'recorder_realtime_seconds',
+    for name in ('pingpong_seconds', 'realtime_seconds', 'lockstep_seconds', 'analysis_seconds',
+                 'recorder_lockstep_seconds', 'recorder_realtime_seconds', 'soak_seconds',
                  'fuzz_parameter_sets', 'fuzz_messages', 'fault_rounds'):
         if not getattr(args, name) > 0:
             print(f'sea_bench: error: --{name.replace("_", "-")} must be > 0', file=sys.stderr)
@@ -748,38 +988,101 @@ def main(argv=None) -> int:
               file=sys.stderr)
         return 2
     numbers = {}
+    cpu = {}    # bench JSON cpu_per_step_us: {run: {process: us}}
+
+    def show_cpu(run_name, per_step):
+        cpu[run_name] = per_step
+        print(_cpu_line(per_step), flush=True)
     started = time.monotonic()
     print(f'sea_bench on {platform.node()}: {os.cpu_count()} cores, '
           f'{platform.processor() or platform.machine()}, Python {platform.python_version()}; '
           'load average ' + ' '.join(f'{v:.2f}' for v in os.getloadavg()), flush=True)
-    if 'compute' in sections:
-        for line in compute_times():
-            print(line, flush=True)
     with tempfile.TemporaryDirectory(prefix='sea_bench_') as log_dir:
+        pingpong = None
+        if 'pingpong' in sections:
+            line, result = pingpong_rate(log_dir, args.pingpong_seconds)
+            print(line, flush=True)
+            pingpong = numbers['pingpong_round_trips_per_s'] = float(
+                result['round_trips_per_s'])
+        if 'compute' in sections:
+            for line in compute_times():
+                print(line, flush=True)
+        recorded = {}   # the recorded runs the recorder section shows: 'lockstep', 'realtime'
         if 'lockstep' in sections:
-            for executor in ('events', 'single_threaded'):
-                print(lockstep_rate(args.params_file, log_dir, executor, args.lockstep_seconds),
-                      flush=True)
+            runs = {}
+            for name, record, decimation, label in (
+                    ('lockstep', False, 1, 'every topic every step'),
+                    ('lockstep_decimated', False, 10, 'monitoring every 10th step'),
+                    ('lockstep_recorded', True, 1, 'every step + sea_record')):
+                run = runs[name] = lockstep_run(args.params_file, log_dir, args.lockstep_seconds,
+                                                record, decimation=decimation)
+                if not record and run['codes'] != {'sim': 0, 'controller': 0}:
+                    raise RuntimeError(f'{name}: exit codes {run["codes"]}')
+                print(lockstep_line(run, label, pingpong), flush=True)
+                show_cpu(name, run['cpu_per_step_us'])
+            plain, with_recorder = runs['lockstep'], runs['lockstep_recorded']
+            recorded['lockstep'] = with_recorder
+            numbers['lockstep_steps_per_s'] = plain['steps_per_s']
+            numbers['lockstep_recorded_steps_per_s'] = with_recorder['steps_per_s']
+            ratios = ('' if pingpong is None else
+                      f'; of ping-pong {plain["steps_per_s"] / pingpong:.2f} and '
+                      f'{with_recorder["steps_per_s"] / pingpong:.2f}')
+            print(f'lockstep: {plain["steps_per_s"]:.0f} steps/s without the '
+                  f'recorder, {with_recorder["steps_per_s"]:.0f} with it '
+                  f'({with_recorder["steps_per_s"] / plain["steps_per_s"]:.2f}){ratios}',
+                  flush=True)
         if 'realtime' in sections:
             numbers['realtime_late_fraction'] = {}
-            for rate in (1000.0, 5000.0):
-                line, run = realtime_late(args.params_file, log_dir, rate,
-                                          args.realtime_seconds)
-                print(line, flush=True)
-                numbers['realtime_late_fraction'][f'{rate:g}'] = run['late_fraction']
-                if rate == 1000.0:
-                    numbers['reaction_time_us'] = run['reaction_time_us']
+            numbers['realtime_recorded_late_fraction'] = {}
+            for rate in REALTIME_RATES:
+                for record in (False, True):
+                    run = realtime_run(args.params_file, log_dir, rate, args.realtime_seconds,
+                                       record=record)
+                    print(realtime_line(run), flush=True)
+                    show_cpu(f'realtime_{rate:g}{"_recorded" if record else ""}',
+                             run['cpu_per_step_us'])
+                    key = 'realtime_recorded_late_fraction' if record else \
+                        'realtime_late_fraction'
+                    numbers[key][f'{rate:g}'] = run['late_fraction']
+                    if rate == 1000.0 and not record:
+                        numbers['reaction_time_us'] = run['reaction_time_us']
+                    if record and rate == 1000.0:
+                        recorded['realtime'] = run
+                    elif record:
+                        shutil.rmtree(run['bag'], ignore_errors=True)
         if 'analysis' in sections:
             with tempfile.TemporaryDirectory(prefix='sea_bench_bag_') as bag_dir:
                 for line in analysis_speed(args.params_file, bag_dir, args.analysis_seconds):
                     print(line, flush=True)
         if 'recorder' in sections:
-            for line in recorder_lockstep(args.params_file, log_dir,
-                                          args.recorder_lockstep_seconds):
+            if 'lockstep' not in recorded:
+                run = recorded['lockstep'] = lockstep_run(
+                    args.params_file, log_dir, args.recorder_lockstep_seconds, record=True,
+                    tag='recorder_lockstep')
+            else:
+                print('recorder, lockstep: the lockstep section\'s recorded run', flush=True)
+            for line in recorder_lockstep(recorded['lockstep']):
                 print(line, flush=True)
-            for line in recorder_realtime(args.params_file, log_dir, 1000.0,
-                                          args.recorder_realtime_seconds):
-                print(line, flush=True)
+            if 'lockstep' not in sections:
+                show_cpu('recorder_lockstep', run['cpu_per_step_us'])
+            if 'realtime' not in recorded:
+                run = recorded['realtime'] = realtime_run(
+                    args.params_file, log_dir, 1000.0, args.recorder_realtime_seconds,
+                    record=True, tag='recorder_realtime_1000')
+            else:
+                print('recorder, realtime: the realtime section\'s recorded 1 kHz run',
+                      flush=True)
+            lines, _ = recorder_realtime(recorded['realtime'])
+            print('\n'.join(lines), flush=True)
+            if 'realtime' not in sections:
+                show_cpu('recorder_realtime_1000', run['cpu_per_step_us'])
+        for run in recorded.values():
+            shutil.rmtree(run['bag'], ignore_errors=True)
+        if 'soak' in sections:
+            lines, numbers['soak'], per_step = soak(args.params_file, log_dir,
+                                                    args.soak_seconds)
+            print('\n'.join(lines), flush=True)
+            show_cpu('soak', per_step)
         if 'fuzz' in sections:
             lines, numbers['fuzz'] = fuzz_campaign(args.params_file, log_dir,
                                                    args.fuzz_parameter_sets, args.fuzz_messages)
@@ -788,6 +1091,8 @@ def main(argv=None) -> int:
             lines, numbers['faults'] = fault_campaign(args.params_file, log_dir,
                                                       args.fault_rounds)
             print('\n'.join(lines), flush=True)
+    if cpu:
+        numbers['cpu_per_step_us'] = cpu
     if args.json:
         with open(args.json, 'w', encoding='utf-8') as stream:
             json.dump(numbers, stream, indent=2)

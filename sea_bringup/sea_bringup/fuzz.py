@@ -111,10 +111,14 @@ def _plausible(rng: random.Random, name: str, descriptor, cases: list) -> Parame
 
 
 def _expected(parameter: Parameter, before):
-    """What an accepted set reads back: the value, an integer as float for a float one."""
+    """What an accepted set reads back: the value, an integer as float for a float one and
+    a whole float as integer for an integer one."""
     value = parameter.value
     if isinstance(before, float) and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
+    if (isinstance(before, int) and not isinstance(before, bool) and isinstance(value, float)
+            and value.is_integer()):
+        return int(value)
     if isinstance(value, (list, tuple)) or hasattr(value, 'tolist'):
         return list(value)
     return value

@@ -7,6 +7,11 @@ its own process group and the signal goes to that group, as a terminal's Ctrl-C 
 ``ros2 run`` and the node under it alike. The group stays in this program's session (not
 ``start_new_session``): a group in a session of its own is orphaned, and the recorder test
 that stops and continues a node (SIGSTOP, SIGCONT) then hung in 1 of 4 runs.
+
+A process's CPU time and resident memory are read from ``/proc/<pid>`` (the pid is the
+node's own: the executable is a script the kernel runs directly, no shell between);
+:meth:`NodeProcess.wait_ended` waits for its end without reaping it, so that its CPU time
+can still be read.
 """
 
 from __future__ import annotations
@@ -14,6 +19,7 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
+import time
 
 from ament_index_python.packages import get_package_prefix
 
@@ -39,10 +45,15 @@ class NodeProcess:
         Arguments after ``--ros-args`` (``--params-file``, ``-p``, ``-r``).
     log_dir : path-like
         Folder for the process's stdout/stderr.
+    tag : str, optional
+        Name of the log files (default: ``name``).
+    arguments : list of str
+        The program's own arguments, before ``--ros-args``.
     """
 
-    def __init__(self, package: str, name: str, ros_args=(), log_dir='.', tag=None):
-        self.command = [executable(package, name), '--ros-args', *ros_args]
+    def __init__(self, package: str, name: str, ros_args=(), log_dir='.', tag=None,
+                 arguments=()):
+        self.command = [executable(package, name), *arguments, '--ros-args', *ros_args]
         tag = tag or name
         self.stdout_path = os.path.join(log_dir, f'{tag}.stdout')
         self.stderr_path = os.path.join(log_dir, f'{tag}.stderr')
@@ -89,6 +100,42 @@ class NodeProcess:
 
     def wait(self, timeout: float) -> int:
         return self.process.wait(timeout)
+
+    def wait_ended(self, timeout: float, period: float = 0.005) -> bool:
+        """Wait until the process has ended, without reaping it; True if it has.
+
+        Its ``/proc`` entry, and :meth:`cpu_seconds` with it, stays readable until
+        :meth:`wait`, :meth:`stop` or :meth:`is_running` reaps it.
+        """
+        deadline = time.monotonic() + timeout
+        while True:
+            try:
+                if os.waitid(os.P_PID, self.process.pid,
+                             os.WEXITED | os.WNOHANG | os.WNOWAIT) is not None:
+                    return True
+            except ChildProcessError:   # reaped already
+                return True
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(period)
+
+    def cpu_seconds(self) -> float:
+        """CPU time of the process so far, user + system, all its threads [s]
+        (``utime + stime`` of ``/proc/<pid>/stat``, in clock ticks of ``SC_CLK_TCK``)."""
+        with open(f'/proc/{self.process.pid}/stat', encoding='utf-8', errors='replace') as stat:
+            text = stat.read()
+        # Fields after the command name "(...)": state is field 3, utime 14, stime 15.
+        fields = text[text.rindex(')') + 2:].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+    def rss_bytes(self) -> int:
+        """Resident memory of the process [B] (``VmRSS`` of ``/proc/<pid>/status``)."""
+        with open(f'/proc/{self.process.pid}/status', encoding='utf-8',
+                  errors='replace') as status:
+            for line in status:
+                if line.startswith('VmRSS:'):
+                    return int(line.split()[1]) * 1024
+        raise ProcessLookupError(f'no VmRSS for pid {self.process.pid} (ended?)')
 
     def output(self) -> str:
         with open(self.stdout_path, 'rb') as out, open(self.stderr_path, 'rb') as err:

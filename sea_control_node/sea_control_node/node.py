@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import bisect
 import math
+import threading
 import time
 import warnings
 
@@ -35,8 +36,10 @@ from sea_core.params import (CONTROLLER_TABLE, PLANT_TABLE, ParameterSpec, SeaPa
                              TextSpec, controller_from_mapping)
 from sea_msgs.msg import ControllerState, ImpedanceReference, MotorCurrentCommand, SpringTorque
 from sea_ros_common import diagnostics, interfaces as io
+from sea_ros_common.hotpath import HotPath, executor_subscriptions
 from sea_ros_common.parameters import ParameterBinding, table_specs
-from sea_ros_common.runner import EXECUTOR_SPEC, run_node
+from sea_ros_common.realtime import REALTIME_TABLE, configure_thread
+from sea_ros_common.runner import run_node
 
 __all__ = ['SeaControlNode', 'NODE_TABLE', 'main']
 
@@ -52,6 +55,10 @@ NODE_TABLE = (
                   'sample arriving first ends the wait at once'),
     ParameterSpec('diagnostics_period', float, 1.0, 's', 0.05, 60.0, True,
                   'period of the /diagnostics status'),
+    ParameterSpec('state_decimation', int, 1, '-', 1, 100000, False,
+                  'publish controller_state every this many ticks (1: every tick, as '
+                  'experiments record); the command goes every tick'),
+    *REALTIME_TABLE,
     # What the actuator can be: a finite measurement outside is a sensor fault, treated like
     # a NaN (counted, warned once, never used), and a reference outside is dropped.
     ParameterSpec('position_min', float, -math.pi, 'rad', -1.0e4, 1.0e4, False,
@@ -64,7 +71,6 @@ NODE_TABLE = (
     ParameterSpec('torque_sensor_range', float, 1000.0, 'N*m', 1e-3, 1.0e6, False,
                   'range of the spring torque sensor: a larger measured magnitude, or a '
                   'larger feed-forward torque, is not used'),
-    EXECUTOR_SPEC,
 )
 
 #: Reaction times kept per /diagnostics report (the newest, when more ticks come).
@@ -172,6 +178,7 @@ class SeaControlNode(Node):
         self._joint_name = values['joint_name']
         self._sensor_timeout = values['sensor_timeout']
         self._pair_timeout = values['pair_timeout']
+        self._state_decimation = values['state_decimation']
         self._set_limits(values)
         self._controller = DobImpedanceController(self._config)
         self._needs_prime = True
@@ -209,12 +216,16 @@ class SeaControlNode(Node):
         self._state_pub = self.create_publisher(ControllerState, io.CONTROLLER_STATE,
                                                 io.LOOP_QOS)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, io.DIAGNOSTICS, 10)
-        self._joint_sub = self.create_subscription(JointState, io.JOINT_STATES,
-                                                   self._on_joint_state, io.LOOP_QOS)
-        self._torque_sub = self.create_subscription(SpringTorque, io.SPRING_TORQUE,
-                                                    self._on_spring_torque, io.LOOP_QOS)
+        # The two measurements are taken by the control thread (a HotPath), not the executor;
+        # the executor's callbacks share the controller's state with it under this lock.
+        self._hot = HotPath(self)
+        self._lock = self._hot.lock
+        self._joint_sub = self._hot.subscribe(JointState, io.JOINT_STATES,
+                                              self._on_joint_state, io.LOOP_QOS)
+        self._torque_sub = self._hot.subscribe(SpringTorque, io.SPRING_TORQUE,
+                                               self._on_spring_torque, io.LOOP_QOS)
         self._reference_sub = self.create_subscription(
-            ImpedanceReference, io.IMPEDANCE_REFERENCE, self._on_reference,
+            ImpedanceReference, io.IMPEDANCE_REFERENCE, self._locked(self._on_reference),
             io.REFERENCE_SUBSCRIPTION_QOS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         # Health timers run on the steady clock: they must fire when sim time stands still.
@@ -226,21 +237,48 @@ class SeaControlNode(Node):
         # waits between pair_timeout and pair_timeout + the check period.
         self._pending_since = None  # steady time [s] a half sample has waited since
         self._pair_timer = self.create_timer(_pair_check_period(self._pair_timeout),
-                                             self._on_pair_timeout, clock=steady)
+                                             self._locked(self._on_pair_timeout), clock=steady)
         self._stale_seen = False
-        self._watchdog = self.create_timer(self._sensor_timeout / 5.0, self._on_watchdog,
-                                           clock=steady)
-        self._diagnostics_timer = self.create_timer(values['diagnostics_period'],
-                                                    self._publish_diagnostics, clock=steady)
+        self._watchdog = self.create_timer(self._sensor_timeout / 5.0,
+                                           self._locked(self._on_watchdog), clock=steady)
+        self._diagnostics_timer = self.create_timer(
+            values['diagnostics_period'], self._locked(self._publish_diagnostics), clock=steady)
         self._warned = set()
+        self._stopping = False
+        self._thread = threading.Thread(target=self._run_thread, name='sea_control_loop',
+                                        args=((values['realtime_priority'],
+                                               values['cpu_core']),), daemon=True)
+        self._thread.start()
         self.get_logger().info(
             f'controlling joint {self._joint_name!r} at {self._config.control_rate_hz:g} Hz, '
             f'Kpi = {self._config.Kpi:g} N*m/rad, Kdi = {self._config.Kdi:g} N*m*s/rad, '
             f'DOB {"on" if self._config.dob_enabled else "off"}')
 
+    @property
+    def subscriptions(self):
+        """What the executor serves: all but the measurements, which the control thread
+        takes."""
+        return executor_subscriptions(self, getattr(self, '_hot', None))
+
+    def _locked(self, callback):
+        def locked(*args):
+            with self._lock:
+                return callback(*args)
+        return locked
+
+    def _run_thread(self, settings: tuple[int, int]) -> None:
+        for warning in configure_thread(*settings):
+            self.get_logger().warning(warning)
+        while not self._stopping:
+            self._hot.spin_once(100_000_000)    # handlers run under the lock
+
     # -- parameters ---------------------------------------------------------------------------
 
     def _apply_parameters(self, values: dict) -> None:
+        with self._lock:
+            self._apply_locked(values)
+
+    def _apply_locked(self, values: dict) -> None:
         config = controller_from_mapping(
             {k: v for k, v in values.items() if k in _CONTROLLER_NAMES})
         if config != self._config:
@@ -253,6 +291,7 @@ class SeaControlNode(Node):
             self._watchdog.timer_period_ns = int(self._sensor_timeout / 5.0 * 1e9)
             self._watchdog.reset()
         self._set_limits(values)
+        self._state_decimation = values['state_decimation']
         if values['pair_timeout'] != self._pair_timeout:
             self._pair_timeout = values['pair_timeout']
             self._pair_timer.timer_period_ns = int(_pair_check_period(self._pair_timeout) * 1e9)
@@ -470,6 +509,8 @@ class SeaControlNode(Node):
         self._saturated_ticks += out.saturated
         self._publish_current(out.current, stamp)
         self._last_command = out.current
+        if self._ticks % self._state_decimation:
+            return
         cfg = self._config
         self._state_pub.publish(ControllerState(
             header=_header(stamp, self._joint_name), time_step=cfg.period,
@@ -546,9 +587,22 @@ class SeaControlNode(Node):
                 'reaction_time_max_us': f'{window.max():.1f}'}
 
     def stop(self) -> None:
-        """Last words: zero current, and wait (briefly) until the subscribers have it."""
+        """Last words: the control thread ends, zero current, and wait (briefly) until the
+        subscribers have it."""
+        self._stopping = True
+        self._hot.wake()
+        if self._thread.is_alive() and self._thread is not threading.current_thread():
+            self._thread.join(timeout=2.0)
         self._publish_current(0.0)
         self._command_pub.wait_for_all_acked(Duration(seconds=0.5))
+
+    def destroy_node(self):
+        self._stopping = True
+        self._hot.wake()
+        if self._thread.is_alive() and self._thread is not threading.current_thread():
+            self._thread.join(timeout=2.0)
+        self._hot.destroy()
+        return super().destroy_node()
 
     @property
     def counters(self) -> dict:

@@ -13,8 +13,14 @@ Two time modes:
   busy machine as on an idle one. Until a first command comes it re-sends step 0 (waiting for
   a controller); afterwards a command that does not come within ``command_timeout`` lets the
   step proceed with the last command, counted, so a dead controller never hangs it.
-- ``realtime``: steps on the wall clock at ``rate_hz``; a command that has not answered the
-  previous step when the next one is due is counted late and the last one is kept.
+  ``real_time_factor`` > 0 keeps sim time from running ahead of that multiple of wall time.
+- ``realtime``: steps on the wall clock at ``rate_hz``, on absolute deadlines in a thread of
+  its own (optionally pinned and SCHED_FIFO); a command that has not answered the previous
+  step when the next one is due is counted late and the last one is kept.
+
+Only joint_states and spring_torque close the loop; external_torque and the ground truth
+(and /clock) are monitoring and go every ``monitor_decimation`` steps (1: every step, what an
+experiment records).
 
 The amplifier fails safe, as a motor drive does: a command that is not finite or beyond
 ``nonideal.amplifier_current_limit`` is an amplifier fault (counted, zero current for it), and
@@ -25,6 +31,7 @@ zero current until a valid one comes, in both modes; both are reported in ``/dia
 from __future__ import annotations
 
 import math
+import threading
 import time
 
 from builtin_interfaces.msg import Time
@@ -43,7 +50,9 @@ from sea_core.params import (PLANT_TABLE, ChoiceSpec, ParameterSpec, TextSpec,
 from sea_msgs.msg import MotorCurrentCommand, PlantGroundTruth, SpringTorque
 from sea_ros_common import diagnostics, interfaces as io
 from sea_ros_common.parameters import ParameterBinding, table_specs
-from sea_ros_common.runner import EXECUTOR_SPEC, run_node
+from sea_ros_common.hotpath import HotPath, executor_subscriptions
+from sea_ros_common.realtime import REALTIME_TABLE, configure_thread
+from sea_ros_common.runner import run_node
 
 __all__ = ['SeaPlantSimNode', 'NODE_TABLE', 'step_messages', 'main']
 
@@ -71,17 +80,30 @@ NODE_TABLE = (
                   'amplifier watchdog: no valid command for this long (wall clock) and the '
                   'amplifier applies zero current until the next one, in both time modes '
                   '(0: off)'),
+    ParameterSpec('real_time_factor', float, 0.0, '-', 0.0, 1000.0, False,
+                  'lockstep: 0 steps as fast as the controller answers; r > 0 never lets sim '
+                  'time run ahead of r times the wall time (1: as Gazebo does)'),
+    ParameterSpec('monitor_decimation', int, 1, '-', 1, 100000, False,
+                  'publish external_torque, ground_truth and /clock every this many steps '
+                  '(1: every step, as experiments record; joint_states and spring_torque '
+                  'always go every step)'),
+    *REALTIME_TABLE,
     ParameterSpec('duration', float, 0.0, 's', 0.0, 1.0e6, True,
                   'simulated time after which the node ends by itself; 0 runs until stopped'),
     ParameterSpec('diagnostics_period', float, 1.0, 's', 0.05, 60.0, True,
                   'period of the /diagnostics status'),
-    EXECUTOR_SPEC,
 )
 
 
 
-def step_messages(actuator: SimulatedActuator, header: Header, joint_name: str) -> tuple:
+def step_messages(actuator: SimulatedActuator, header: Header, joint_name: str,
+                  monitor: bool = True) -> tuple:
     """The messages of one step: what the sensors read and what really happened.
+
+    Parameters
+    ----------
+    monitor : bool
+        False: only the two messages that close the loop (the others are None).
 
     Returns
     -------
@@ -92,12 +114,15 @@ def step_messages(actuator: SimulatedActuator, header: Header, joint_name: str) 
         ground truth.
     """
     sample = actuator.measurement()
+    loop = (JointState(header=header, name=[joint_name], position=[sample.position],
+                       velocity=[sample.velocity], effort=[sample.spring_torque]),
+            SpringTorque(header=header, torque=sample.spring_torque))
+    if not monitor:
+        return loop + (None, None)
     truth = actuator.ground_truth()
     external = WrenchStamped(header=header)
     external.wrench.torque.z = truth.external_torque
-    return (JointState(header=header, name=[joint_name], position=[sample.position],
-                       velocity=[sample.velocity], effort=[sample.spring_torque]),
-            SpringTorque(header=header, torque=sample.spring_torque),
+    return (*loop,
             external,
             PlantGroundTruth(
                 header=header, motor_position=truth.motor_position,
@@ -125,7 +150,11 @@ class SeaPlantSimNode(Node):
         self._command_timeout = values['command_timeout']
         self._command_watchdog = values['command_watchdog']
         self._wait_for_subscribers = values['wait_for_subscribers']
+        self._start_retry = values['start_retry']
         self._amplifier_limit = values['nonideal.amplifier_current_limit']
+        self._real_time_factor = values['real_time_factor']
+        self._monitor_decimation = values['monitor_decimation']
+        self._thread_settings = (values['realtime_priority'], values['cpu_core'])
         self._actuator = SimulatedActuator(
             plant_from_mapping(values), self._period, values['substeps'],
             nonideal=nonidealities_from_mapping(values),
@@ -133,7 +162,7 @@ class SeaPlantSimNode(Node):
         self.finished = False
         self._current = 0.0
         self._awaiting = None          # stamp key of the published step awaiting its command
-        self._answered = False         # lockstep: some command ever answered
+        self._answered = False         # some step answered: from then on one can be late
         self._deadline = None          # lockstep: steady time [s] the awaited step times out
         self._started = False          # realtime: step 0 published
         self._late = 0
@@ -142,6 +171,15 @@ class SeaPlantSimNode(Node):
         self._watchdog_trips = 0
         self._watchdog_tripped = False
         self._fault_warned = False
+        self._overruns = 0             # realtime: deadlines skipped, the loop a step behind
+        self._pace_origin = None       # lockstep, real_time_factor > 0: wall time of sim t = 0
+        self._held = None              # lockstep: wall time [s] a held step may be taken
+        self._stopping = False
+        self._thread = None
+        # The command is taken by the stepping thread (a HotPath), not the executor; the
+        # executor's callbacks share the actuator and counters with it under this lock.
+        self._hot = HotPath(self)
+        self._lock = self._hot.lock
         self._steps = 0
         self._steps_at_report = 0
         self._report_time = time.monotonic()
@@ -152,27 +190,44 @@ class SeaPlantSimNode(Node):
                                                    io.LOOP_QOS)
         self._truth_pub = self.create_publisher(PlantGroundTruth, io.GROUND_TRUTH, io.LOOP_QOS)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, io.DIAGNOSTICS, 10)
-        self._command_sub = self.create_subscription(
+        self._command_sub = self._hot.subscribe(
             MotorCurrentCommand, io.MOTOR_CURRENT_COMMAND, self._on_command, io.LOOP_QOS)
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self._lockstep:
             self._clock_pub = self.create_publisher(ClockMsg, io.CLOCK, io.CLOCK_QOS)
-            self._timeout_timer = self.create_timer(values['start_retry'], self._on_timeout,
-                                                    clock=steady)
-        else:
-            self._step_timer = self.create_timer(self._period, self._on_realtime_step,
-                                                 clock=steady)
-        self.create_timer(values['diagnostics_period'], self._publish_diagnostics, clock=steady)
+        self.create_timer(values['diagnostics_period'], self._locked(self._publish_diagnostics),
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        # Every step is taken by this thread, on absolute deadlines (realtime) or on the
+        # awaited command (lockstep): a drifting executor timer lost steps, and an executor
+        # round per command cost more than the step.
+        self._thread = threading.Thread(target=self._run_thread, name='sea_sim_steps',
+                                        daemon=True)
+        self._thread.start()
         self.get_logger().info(
             f'simulating joint {self._joint_name!r} at {values["rate_hz"]:g} Hz, '
             f'{values["time_mode"]}, {values["substeps"]} sub-steps, seed {values["seed"]}')
 
+    @property
+    def subscriptions(self):
+        """What the executor serves: all but the command, which the stepping thread takes."""
+        return executor_subscriptions(self, getattr(self, '_hot', None))
+
+    def _locked(self, callback):
+        def locked(*args):
+            with self._lock:
+                return callback(*args)
+        return locked
+
     def _apply_parameters(self, values: dict) -> None:
-        self._command_timeout = values['command_timeout']
-        self._command_watchdog = values['command_watchdog']
-        if self._lockstep and self._answered:
-            self._timeout_timer.timer_period_ns = int(
-                _timeout_check_period(self._command_timeout) * 1e9)
+        with self._lock:
+            self._command_timeout = values['command_timeout']
+            self._command_watchdog = values['command_watchdog']
+            self._monitor_decimation = values['monitor_decimation']
+            if values['real_time_factor'] != self._real_time_factor:
+                self._real_time_factor = values['real_time_factor']
+                self._pace_origin = None     # paced from the present step on, no catch-up
+                if self._held is not None:
+                    self._held = self._paced_time() or time.monotonic()
+        self._hot.wake()                     # the thread's wait ends on the new values
 
     # -- publishing a step --------------------------------------------------------------------
 
@@ -187,14 +242,19 @@ class SeaPlantSimNode(Node):
         nanoseconds = self._stamp()
         stamp = _time_msg(nanoseconds)
         header = Header(stamp=stamp, frame_id=self._joint_name)
-        if self._lockstep:
+        # Awaited before it is out: the answer may come (on the executor's thread) at once.
+        self._awaiting = nanoseconds
+        monitor = self._actuator.step_index % self._monitor_decimation == 0
+        if monitor and self._lockstep:
             self._clock_pub.publish(ClockMsg(clock=stamp))
-        joint, torque, external, truth = step_messages(self._actuator, header, self._joint_name)
+        joint, torque, external, truth = step_messages(self._actuator, header, self._joint_name,
+                                                       monitor)
         self._joint_pub.publish(joint)
         self._torque_pub.publish(torque)
-        self._external_pub.publish(external)
-        self._truth_pub.publish(truth)
-        self._awaiting = nanoseconds
+        if monitor:
+            # After the loop's two: the controller works while these go out.
+            self._external_pub.publish(external)
+            self._truth_pub.publish(truth)
 
     def _advance(self) -> None:
         self._actuator.step(self._current)   # finite and within the limit (_command_value)
@@ -250,61 +310,109 @@ class SeaPlantSimNode(Node):
                 and self._torque_pub.get_subscription_count() > 0)
 
     def _on_command(self, msg: MotorCurrentCommand) -> None:
+        # On the stepping thread, under the lock (HotPath.spin_once).
         key = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        if self._lockstep:
-            if self.finished or key != self._awaiting:
-                return      # an answer to a step already taken (after a timeout)
-            self._current = self._command_value(msg)
-            if not self._answered:
-                self._answered = True
-                # From now on the timer checks the awaited step's deadline (_on_timeout).
-                self._timeout_timer.timer_period_ns = int(
-                    _timeout_check_period(self._command_timeout) * 1e9)
-            self._advance()
-            self._deadline = time.monotonic() + self._command_timeout
-        else:
+        if not self._lockstep:
             self._current = self._command_value(msg)
             if key == self._awaiting:
                 self._awaiting = None      # answered in time
-
-    def _on_timeout(self) -> None:
-        if self.finished:
-            self._timeout_timer.cancel()
+                self._answered = True
             return
+        if self.finished or key != self._awaiting:
+            return      # an answer to a step already taken (after a timeout)
+        self._current = self._command_value(msg)
+        self._answered = True
+        due = self._paced_time()
+        if due is not None and due > time.monotonic():
+            # Ahead of real_time_factor x wall time: the loop takes the step when due.
+            self._awaiting = None
+            self._held = due
+            return
+        self._advance()
+        self._deadline = time.monotonic() + self._command_timeout
+
+    def _paced_time(self) -> float | None:
+        """Monotonic time [s] the next lockstep step is due by ``real_time_factor`` (None: 0,
+        as fast as it goes). Paced from the first step taken under the present factor."""
+        if self._real_time_factor <= 0.0:
+            return None
+        step_time = self._period / self._real_time_factor
+        if self._pace_origin is None:
+            self._pace_origin = time.monotonic() - self._actuator.step_index * step_time
+        return self._pace_origin + (self._actuator.step_index + 1) * step_time
+
+    def _lockstep_due(self, now: float) -> float:
+        """Take what is due at ``now`` (under the lock); return when to look again [s]."""
         if not self._answered:
             # Waiting for a controller: (re-)send step 0 once one is there.
-            if self._controller_present():
-                self._publish_step()
-            return
-        # A periodic check of the awaited step's deadline, not a one-shot timer reset per
-        # step: rclpy's EventsExecutor (Jazzy) dispatches every timer that is due again each
-        # time any timer of the node is reset, so a reset per step made the diagnostics timer
-        # fire twice in a row (the second report with a rate over ~1 ms: 0 steps/s), and a
-        # timeout due just as its command came would have taken a second step without
-        # waiting. A step goes on between command_timeout and command_timeout + the check
-        # period after it was published; the next deadline counts from this one (not from
-        # now, which is late by up to a check period), so with a dead controller the steps
-        # come at 1/command_timeout on average; after a stall at most twice as fast.
-        now = time.monotonic()
+            if now >= self._retry_at:
+                self._retry_at = now + self._start_retry
+                if self._controller_present():
+                    self._publish_step()
+            return self._retry_at
+        if self._held is not None:
+            if now < self._held:
+                return self._held
+            self._held = None
+            self._advance()
+            self._deadline = now + self._command_timeout
+            return self._deadline
         if now < self._deadline:
-            return
+            return self._deadline
+        # No command within command_timeout: go on with the last one, counted. The next
+        # deadline counts from this one, so with a dead controller the steps come at
+        # 1/command_timeout on average; after a stall at most twice as fast.
         self._deadline = max(self._deadline + self._command_timeout,
                              now + 0.5 * self._command_timeout)
         self._late += 1
         self._check_watchdog()
         self._advance()
+        return self._deadline
+
+    def _run_lockstep(self) -> None:
+        self._retry_at = 0.0
+        while True:
+            with self._lock:
+                if self._stopping or self.finished:
+                    return
+                wake_at = self._lockstep_due(time.monotonic())
+            self._hot.spin_once(max(0, int((wake_at - time.monotonic()) * 1e9)))
 
     # -- realtime -----------------------------------------------------------------------------
 
-    def _on_realtime_step(self) -> None:
-        if self.finished:
-            self._step_timer.cancel()
+    def _run_thread(self) -> None:
+        if self._lockstep:
+            self._run_lockstep()
             return
+        for warning in configure_thread(*self._thread_settings):
+            self.get_logger().warning(warning)
+        period_ns = round(self._period * 1e9)
+        deadline = time.monotonic_ns()
+        while True:
+            # Commands until the step is due; then the step, on the absolute deadline.
+            remaining = deadline - time.monotonic_ns()
+            while remaining > 0 and not self._stopping:
+                self._hot.spin_once(remaining)
+                remaining = deadline - time.monotonic_ns()
+            with self._lock:
+                if self._stopping or self.finished:
+                    return
+                self._realtime_step()
+            deadline += period_ns
+            behind = time.monotonic_ns() - deadline
+            if behind > period_ns:
+                # More than a step behind (a stall): skip the missed deadlines, counted,
+                # rather than step in a burst.
+                skipped = behind // period_ns
+                self._overruns += skipped
+                deadline += skipped * period_ns
+
+    def _realtime_step(self) -> None:
         if not self._started:
             self._started = True
             self._publish_step()
             return
-        if self._awaiting is not None:
+        if self._awaiting is not None and self._answered:
             self._late += 1                # the previous step was not answered in time
         self._check_watchdog()
         self._advance()
@@ -332,7 +440,21 @@ class SeaPlantSimNode(Node):
              'amplifier_faults': self._amplifier_faults,
              'watchdog_trips': self._watchdog_trips,
              'watchdog': 'tripped' if self._watchdog_tripped else 'ok',
+             'overruns': self._overruns,
+             'real_time_factor': f'{self._real_time_factor:g}',
              'time_mode': 'lockstep' if self._lockstep else 'realtime'}))
+
+    def stop(self) -> None:
+        """End the stepping thread (before the node goes)."""
+        self._stopping = True
+        self._hot.wake()
+        if self._thread is not None and self._thread is not threading.current_thread():
+            self._thread.join(timeout=2.0)
+
+    def destroy_node(self):
+        self.stop()
+        self._hot.destroy()
+        return super().destroy_node()
 
     @property
     def counters(self) -> dict:
@@ -340,12 +462,6 @@ class SeaPlantSimNode(Node):
         return {'steps': self._steps, 'late_commands': self._late,
                 'sim_time': self._actuator.time, 'amplifier_faults': self._amplifier_faults,
                 'watchdog_trips': self._watchdog_trips}
-
-
-def _timeout_check_period(command_timeout: float) -> float:
-    """Period [s] of the lockstep command-timeout check: a quarter of the timeout, not below
-    1 ms (a Python timer cannot do better, and a faster one would only burn CPU)."""
-    return max(command_timeout / 4.0, 1e-3)
 
 
 def _time_msg(nanoseconds: int) -> Time:

@@ -8,6 +8,7 @@ handlers, which only ask the spin loop to end; the node's ``stop()`` then still 
 
 from __future__ import annotations
 
+import gc
 import signal
 import sys
 from typing import Callable
@@ -21,7 +22,10 @@ from sea_core.params import ChoiceSpec, SeaParameterError
 
 __all__ = ['run_node', 'EXECUTOR_SPEC']
 
-#: Table row both nodes declare: which rclpy executor spins them.
+#: Table row of a node without a control thread (the recorder): which rclpy executor spins
+#: it. The two control nodes always take the EventsExecutor: their loop runs in a HotPath
+#: thread, and rclpy's Python SingleThreadedExecutor beside such a thread slowed the lockstep
+#: loop from about 1,800 to 36 steps/s here.
 EXECUTOR_SPEC = ChoiceSpec(
     'executor', str, 'events', '-', read_only=True,
     description='rclpy executor: events (rclpy.experimental.EventsExecutor, about twice the '
@@ -31,7 +35,7 @@ EXECUTOR_SPEC = ChoiceSpec(
 
 def _executor(node: Node):
     kind = (node.get_parameter(EXECUTOR_SPEC.name).value
-            if node.has_parameter(EXECUTOR_SPEC.name) else 'single_threaded')
+            if node.has_parameter(EXECUTOR_SPEC.name) else 'events')
     if kind == 'events':
         from rclpy.experimental import EventsExecutor
         return EventsExecutor()
@@ -76,6 +80,11 @@ def run_node(factory: Callable[[], Node], program: str, args=None,
             return 2
         executor = _executor(node)
         executor.add_node(node)
+        # What startup built (rclpy, numpy, scipy: ~125,000 objects) lives as long as the
+        # process: out of the collector's sight, so a full collection in the loop walks only
+        # what the loop made (34 ms -> well under 1 ms here).
+        gc.collect()
+        gc.freeze()
         # A node may end by itself (the simulator after its duration): ``node.finished``.
         while not stop['signals'] and rclpy.ok() and not getattr(node, 'finished', False):
             # Short timeout so a signal is seen promptly even when nothing arrives.

@@ -1,0 +1,113 @@
+"""The control loop's subscriptions, served by a thread of their own instead of the executor.
+
+An executor round (wake-up, readiness scan, a task per message) cost more than the control
+law itself (issue 8). A :class:`HotPath` waits on the loop's few subscriptions with an rcl
+wait set and takes each message straight from its handle, the way rclpy's own
+``wait_for_message`` does; the node's executor keeps everything else (parameter services,
+timers, the reference topic). A node that owns a hot path must hide its subscriptions from the
+executor: :func:`executor_subscriptions` is what its ``subscriptions`` property returns.
+
+The wait set is rclpy's ``_rclpy.WaitSet``, the internal API ``wait_for_message`` uses (the
+rclpy version is pinned in constraints.txt). ``WaitSet.wait`` releases the GIL, so the executor
+runs while the loop waits.
+"""
+
+from __future__ import annotations
+
+import threading
+from typing import Callable, Iterable
+
+from rclpy.guard_condition import GuardCondition
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.node import Node
+from rclpy.subscription import Subscription
+
+__all__ = ['HotPath', 'executor_subscriptions']
+
+
+class HotPath:
+    """Subscriptions waited on and dispatched by the calling thread.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        Owner of the subscriptions (they show in the graph as the node's, and go with it).
+    """
+
+    def __init__(self, node: Node):
+        self._node = node
+        self._subscriptions: list[Subscription] = []
+        # Wakes a waiting loop at once (a stop, a new setting); not the node's, so no
+        # executor ever calls it.
+        self._guard = GuardCondition(None, None, context=node.context)
+        self._wait_set = None
+        self.lock = threading.Lock()
+        """Held while a message is handled: the executor's callbacks take it too."""
+
+    def subscribe(self, msg_type, topic: str, handler: Callable, qos) -> Subscription:
+        """A subscription of the node whose messages go to ``handler`` on the loop's thread."""
+        subscription = self._node.create_subscription(msg_type, topic, handler, qos)
+        self._subscriptions.append(subscription)
+        self._wait_set = None
+        return subscription
+
+    @property
+    def subscriptions(self) -> tuple[Subscription, ...]:
+        """The hot path's subscriptions."""
+        return tuple(self._subscriptions)
+
+    def wake(self) -> None:
+        """End the present :meth:`spin_once` wait at once."""
+        self._guard.trigger()
+
+    def spin_once(self, timeout_ns: int) -> int:
+        """Wait up to ``timeout_ns`` (-1: forever) for messages, then hand every message
+        waiting to its handler, under :attr:`lock`.
+
+        Returns
+        -------
+        int
+            Messages handled (0: timed out or woken).
+        """
+        if self._wait_set is None:
+            self._wait_set = _rclpy.WaitSet(len(self._subscriptions), 1, 0, 0, 0, 0,
+                                            self._node.context.handle)
+        wait_set = self._wait_set
+        wait_set.clear_entities()
+        for subscription in self._subscriptions:
+            wait_set.add_subscription(subscription.handle)
+        wait_set.add_guard_condition(self._guard.handle)
+        wait_set.wait(timeout_ns)
+        ready = wait_set.get_ready_entities('subscription')
+        handled = 0
+        if not ready:
+            return 0
+        for subscription in self._subscriptions:
+            if subscription.handle.pointer not in ready:
+                continue
+            with subscription.handle:
+                # All that waits: a burst after a stall is taken in one round.
+                while True:
+                    taken = subscription.handle.take_message(subscription.msg_type,
+                                                             subscription.raw)
+                    if taken is None:
+                        break
+                    with self.lock:
+                        subscription.callback(taken[0])
+                    handled += 1
+        return handled
+
+    def destroy(self) -> None:
+        """Release the wait set and the guard condition (the node destroys the
+        subscriptions)."""
+        self._wait_set = None
+        self._guard.destroy()
+
+
+def executor_subscriptions(node: Node, hot: HotPath | None) -> Iterable[Subscription]:
+    """The node's subscriptions but the hot path's: what an executor may wait on."""
+    everything = Node.subscriptions.fget(node)
+    if hot is None:
+        return everything
+    mine = {id(subscription) for subscription in hot.subscriptions}
+    return (subscription for subscription in everything if id(subscription) not in mine)

@@ -1,0 +1,103 @@
+"""The loop's pacing and its monitoring load (issue 8): real_time_factor, the decimated
+monitoring topics, the control thread's OS settings. Rates themselves are measured in
+``make bench``, never asserted here: only bounds that hold on a loaded machine."""
+
+import os
+import time
+
+from geometry_msgs.msg import WrenchStamped
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from ros_harness import controller_process, sim_process
+from sea_bringup.client import client_node, wait_for
+from sea_msgs.msg import ControllerState, PlantGroundTruth
+from sea_ros_common import interfaces as io, realtime
+from test_nodes_lockstep import KEEP_ALL, PERIOD
+
+GROUND_TRUTH = '/sea_plant_sim_node/' + io.GROUND_TRUTH[2:]
+
+
+def _steps(messages, stamp=lambda m: m.header.stamp):
+    """Distinct step indices of ``messages`` (step 0 may come more than once)."""
+    return sorted({round((stamp(m).sec + stamp(m).nanosec * 1e-9) / PERIOD) for m in messages})
+
+
+def _run(tmp_path, tag, duration, sim_args=(), controller_args=(), extra_topics=()):
+    """A lockstep run; returns the messages of each topic and the wall time from the first
+    joint state to the last [s]. The simulator starts once the controller and this client's
+    two joint_states readers are there."""
+    with client_node() as tn:
+        received = {JointState: tn.collect(JointState, io.JOINT_STATES, KEEP_ALL)}
+        times = []
+        tn.node.create_subscription(JointState, io.JOINT_STATES,
+                                    lambda m: times.append(time.monotonic()), KEEP_ALL)
+        for msg_type, topic in extra_topics:
+            received[msg_type] = tn.collect(msg_type, topic, KEEP_ALL)
+        with controller_process(tmp_path, f'{tag}_controller', *controller_args) as controller, \
+                sim_process(tmp_path, f'{tag}_sim', '-p', f'duration:={duration}',
+                            '-p', 'wait_for_subscribers:=3',
+                            *sim_args) as sim:
+            assert sim.wait(timeout=600.0) == 0, sim.output()
+            steps = int(round(duration / PERIOD))
+            wait_for(lambda: len(_steps(received[JointState])) >= steps, 10.0,
+                     f'{steps} joint states')
+            assert controller.stop() == 0, controller.output()
+        assert 'Traceback' not in controller.output() + sim.output()
+        with tn.lock:
+            return {k: list(v) for k, v in received.items()}, times[-1] - times[0]
+
+
+def test_real_time_factor_keeps_sim_time_behind_wall_time(tmp_path):
+    """real_time_factor 0.5: 0.2 s of sim time take at least 0.4 s of wall time, every step
+    there, in order."""
+    duration, factor = 0.2, 0.5
+    received, wall = _run(tmp_path, 'rtf', duration, sim_args=['-p',
+                                                               f'real_time_factor:={factor}'])
+    steps = int(round(duration / PERIOD))
+    assert _steps(received[JointState]) == list(range(steps))
+    # Step k is published no earlier than k * PERIOD / factor after step 0's answer.
+    assert wall >= (steps - 2) * PERIOD / factor, wall
+
+
+def test_monitoring_topics_follow_their_decimation(tmp_path):
+    """monitor_decimation 10 and state_decimation 4: ground truth, external torque and /clock
+    every 10th step, controller_state every 4th tick, joint_states every step."""
+    duration = 0.1
+    steps = int(round(duration / PERIOD))
+    received, _ = _run(
+        tmp_path, 'decimation', duration, sim_args=['-p', 'monitor_decimation:=10'],
+        controller_args=['-p', 'state_decimation:=4'],
+        extra_topics=[(PlantGroundTruth, GROUND_TRUTH), (WrenchStamped, io.EXTERNAL_TORQUE),
+                      (Clock, io.CLOCK), (ControllerState, io.CONTROLLER_STATE)])
+    assert _steps(received[JointState]) == list(range(steps))
+    every_tenth = list(range(0, steps, 10))
+    assert _steps(received[PlantGroundTruth]) == every_tenth
+    assert _steps(received[WrenchStamped]) == every_tenth
+    assert _steps(received[Clock], stamp=lambda m: m.clock) == every_tenth
+    # The controller ticks steps 0..steps-1: its 4th, 8th, ... tick is step 3, 7, ...
+    assert _steps(received[ControllerState]) == list(range(3, steps, 4))
+
+
+def test_thread_settings_never_fail_a_node(tmp_path):
+    """A core that does not exist: a one-line warning, and the realtime loop runs."""
+    with controller_process(tmp_path, 'core_controller', '-p', 'cpu_core:=1023') as controller, \
+            sim_process(tmp_path, 'core_sim', '-p', 'time_mode:=realtime', '-p', 'rate_hz:=200.0',
+                        '-p', 'duration:=1.0', '-p', 'cpu_core:=1023',
+                        '-p', 'realtime_priority:=10') as sim:
+        assert sim.wait(timeout=120.0) == 0, sim.output()
+        assert controller.stop() == 0, controller.output()
+    for output in (sim.output(), controller.output()):
+        assert 'cpu_core = 1023: cannot pin the control thread' in output, output
+        assert 'Traceback' not in output
+    assert '200 steps' in sim.output()
+
+
+def test_configure_thread_warns_where_the_process_may_not(monkeypatch):
+    def refuse(*args):
+        raise PermissionError(1, 'Operation not permitted')
+    monkeypatch.setattr(os, 'sched_setscheduler', refuse)
+    warnings = realtime.configure_thread(50, -1)
+    assert len(warnings) == 1 and '\n' not in warnings[0]
+    assert warnings[0].startswith('realtime_priority = 50: SCHED_FIFO not permitted')
+    assert realtime.configure_thread(0, -1) == []
