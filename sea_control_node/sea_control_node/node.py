@@ -242,7 +242,7 @@ class SeaControlNode(Node):
         self._watchdog = self.create_timer(self._sensor_timeout / 5.0,
                                            self._locked(self._on_watchdog), clock=steady)
         self._diagnostics_timer = self.create_timer(
-            values['diagnostics_period'], self._locked(self._publish_diagnostics), clock=steady)
+            values['diagnostics_period'], self._publish_diagnostics, clock=steady)
         self._warned = set()
         self._stopping = False
         self._thread = threading.Thread(target=self._run_thread, name='sea_control_loop',
@@ -550,6 +550,16 @@ class SeaControlNode(Node):
     # -- diagnostics and stop -----------------------------------------------------------------
 
     def _publish_diagnostics(self) -> None:
+        # The snapshot under the lock; the percentiles and the message outside it, so the
+        # report never holds up a tick.
+        with self._lock:
+            values, level, message, window = self._diagnostics_snapshot()
+        values.update(_reaction_report(window))
+        self._diagnostics_pub.publish(diagnostics.status_array(
+            self.get_clock().now().to_msg(), f'{self.get_fully_qualified_name()}: '
+            f'{self._joint_name}', self._joint_name, level, message, values))
+
+    def _diagnostics_snapshot(self) -> tuple:
         now = time.monotonic()
         rate = (self._ticks - self._ticks_at_report) / max(now - self._report_time, 1e-9)
         self._ticks_at_report, self._report_time = self._ticks, now
@@ -568,23 +578,11 @@ class SeaControlNode(Node):
             'watchdog': 'tripped' if self._fault else 'ok',
             'dob_enabled': str(self._config.dob_enabled).lower(),
             'Kpi': f'{self._config.Kpi:g}', 'Kdi': f'{self._config.Kdi:g}',
-            **self._reaction_report(),
         }
-        self._diagnostics_pub.publish(diagnostics.status_array(
-            self.get_clock().now().to_msg(), f'{self.get_fully_qualified_name()}: '
-            f'{self._joint_name}', self._joint_name, level, message, values))
-
-    def _reaction_report(self) -> dict:
-        """Percentiles [us] of the reaction times since the last report, then a new window."""
-        count = min(self._reactions, REACTION_WINDOW)
+        # The reaction times since the last report [us], then a new window.
+        window = self._reaction_ns[:min(self._reactions, REACTION_WINDOW)] / 1000.0
         self._reactions = 0
-        if count == 0:
-            return {f'reaction_time_{name}_us': '-' for name in ('p50', 'p99', 'p999', 'max')}
-        window = self._reaction_ns[:count] / 1000.0
-        p50, p99, p999 = np.percentile(window, (50.0, 99.0, 99.9))
-        return {'reaction_time_p50_us': f'{p50:.1f}', 'reaction_time_p99_us': f'{p99:.1f}',
-                'reaction_time_p999_us': f'{p999:.1f}',
-                'reaction_time_max_us': f'{window.max():.1f}'}
+        return values, level, message, window
 
     def stop(self) -> None:
         """Last words: the control thread ends, zero current, and wait (briefly) until the
@@ -611,6 +609,15 @@ class SeaControlNode(Node):
                 'invalid_samples': self._invalid_samples, 'sensor_timeouts': self._timeouts,
                 'invalid_references': self._invalid_references,
                 'output_faults': self._output_faults}
+
+
+def _reaction_report(window) -> dict:
+    """Percentiles [us] of a window of reaction times [us] ('-' for an empty one)."""
+    if len(window) == 0:
+        return {f'reaction_time_{name}_us': '-' for name in ('p50', 'p99', 'p999', 'max')}
+    p50, p99, p999 = np.percentile(window, (50.0, 99.0, 99.9))
+    return {'reaction_time_p50_us': f'{p50:.1f}', 'reaction_time_p99_us': f'{p99:.1f}',
+            'reaction_time_p999_us': f'{p999:.1f}', 'reaction_time_max_us': f'{window.max():.1f}'}
 
 
 def _header(stamp, frame_id: str) -> Header:
