@@ -8,8 +8,8 @@ session's own ``wait_for_subscribers:=2`` (controller + its client) is overridde
 
 The bag is read back with ``mcap.reader.make_reader`` and ``mcap_ros2.decoder.DecoderFactory``
 (every message against the schema stored in the file), the schema texts against the installed
-.msg files, metadata.yaml with ``yaml.safe_load`` against rosbag2's Jazzy layout (see
-/work/shared/notes/rosbag2-mcap-format.md). A file cut short (``kill -9``) is read with
+.msg files, metadata.yaml with ``yaml.safe_load`` against rosbag2's Jazzy layout (ros2/rosbag2,
+branch jazzy, ``rosbag2_storage``). A file cut short (``kill -9``) is read with
 mcap's ``StreamReader`` record by record, chunk CRCs checked, since ``make_reader`` needs
 the footer.
 

@@ -1,7 +1,7 @@
 """rosbag2 (Jazzy, metadata version 9) bag metadata: QoS profiles, metadata.yaml, its YAML text.
 
 Field names, order and value forms are those rosbag2_storage writes on Jazzy
-(``rosbag2_storage/yaml.hpp``, ``qos.cpp``; see /work/shared/notes/rosbag2-mcap-format.md):
+(ros2/rosbag2, branch jazzy: ``rosbag2_storage/include/rosbag2_storage/yaml.hpp``, ``qos.cpp``):
 
 - a QoS profile is a map ``history, depth, reliability, durability, deadline{sec, nsec},
   lifespan{sec, nsec}, liveliness, liveliness_lease_duration{sec, nsec},
