@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import bisect
 import math
-import threading
 import time
 import warnings
 
@@ -36,7 +35,7 @@ from sea_core.params import (CONTROLLER_TABLE, PLANT_TABLE, ParameterSpec, SeaPa
                              TextSpec, controller_from_mapping)
 from sea_msgs.msg import ControllerState, ImpedanceReference, MotorCurrentCommand, SpringTorque
 from sea_ros_common import diagnostics, interfaces as io
-from sea_ros_common.hotpath import HotPath, executor_subscriptions
+from sea_ros_common.hotpath import HotPath, HotPathOwner
 from sea_ros_common.parameters import ParameterBinding, table_specs
 from sea_ros_common.realtime import REALTIME_TABLE, configure_thread
 from sea_ros_common.runner import run_node
@@ -161,7 +160,7 @@ def _check_stability(config, gains: str) -> None:
 _CONTROLLER_NAMES = set(table_specs(CONTROLLER_TABLE)) | set(table_specs(PLANT_TABLE, 'nominal.'))
 
 
-class SeaControlNode(Node):
+class SeaControlNode(HotPathOwner, Node):
     """The controller node; see the module docstring."""
 
     def __init__(self, **kwargs):
@@ -225,7 +224,7 @@ class SeaControlNode(Node):
         self._torque_sub = self._hot.subscribe(SpringTorque, io.SPRING_TORQUE,
                                                self._on_spring_torque, io.LOOP_QOS)
         self._reference_sub = self.create_subscription(
-            ImpedanceReference, io.IMPEDANCE_REFERENCE, self._locked(self._on_reference),
+            ImpedanceReference, io.IMPEDANCE_REFERENCE, self._hot.locked(self._on_reference),
             io.REFERENCE_SUBSCRIPTION_QOS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         # Health timers run on the steady clock: they must fire when sim time stands still.
@@ -237,39 +236,24 @@ class SeaControlNode(Node):
         # waits between pair_timeout and pair_timeout + the check period.
         self._pending_since = None  # steady time [s] a half sample has waited since
         self._pair_timer = self.create_timer(_pair_check_period(self._pair_timeout),
-                                             self._locked(self._on_pair_timeout), clock=steady)
+                                             self._hot.locked(self._on_pair_timeout), clock=steady)
         self._stale_seen = False
         self._watchdog = self.create_timer(self._sensor_timeout / 5.0,
-                                           self._locked(self._on_watchdog), clock=steady)
+                                           self._hot.locked(self._on_watchdog), clock=steady)
         self._diagnostics_timer = self.create_timer(
             values['diagnostics_period'], self._publish_diagnostics, clock=steady)
         self._warned = set()
-        self._stopping = False
-        self._thread = threading.Thread(target=self._run_thread, name='sea_control_loop',
-                                        args=((values['realtime_priority'],
-                                               values['cpu_core']),), daemon=True)
-        self._thread.start()
+        settings = (values['realtime_priority'], values['cpu_core'])
+        self._hot.start(lambda: self._run_thread(settings), 'sea_control_loop')
         self.get_logger().info(
             f'controlling joint {self._joint_name!r} at {self._config.control_rate_hz:g} Hz, '
             f'Kpi = {self._config.Kpi:g} N*m/rad, Kdi = {self._config.Kdi:g} N*m*s/rad, '
             f'DOB {"on" if self._config.dob_enabled else "off"}')
 
-    @property
-    def subscriptions(self):
-        """What the executor serves: all but the measurements, which the control thread
-        takes."""
-        return executor_subscriptions(self, getattr(self, '_hot', None))
-
-    def _locked(self, callback):
-        def locked(*args):
-            with self._lock:
-                return callback(*args)
-        return locked
-
     def _run_thread(self, settings: tuple[int, int]) -> None:
         for warning in configure_thread(*settings):
             self.get_logger().warning(warning)
-        while not self._stopping:
+        while not self._hot.stopping:
             self._hot.spin_once(100_000_000)    # handlers run under the lock
 
     # -- parameters ---------------------------------------------------------------------------
@@ -587,18 +571,12 @@ class SeaControlNode(Node):
     def stop(self) -> None:
         """Last words: the control thread ends, zero current, and wait (briefly) until the
         subscribers have it."""
-        self._stopping = True
-        self._hot.wake()
-        if self._thread.is_alive() and self._thread is not threading.current_thread():
-            self._thread.join(timeout=2.0)
+        self._hot.stop()
         self._publish_current(0.0)
         self._command_pub.wait_for_all_acked(Duration(seconds=0.5))
 
     def destroy_node(self):
-        self._stopping = True
-        self._hot.wake()
-        if self._thread.is_alive() and self._thread is not threading.current_thread():
-            self._thread.join(timeout=2.0)
+        self._hot.stop()
         self._hot.destroy()
         return super().destroy_node()
 

@@ -31,7 +31,6 @@ zero current until a valid one comes, in both modes; both are reported in ``/dia
 from __future__ import annotations
 
 import math
-import threading
 import time
 
 from builtin_interfaces.msg import Time
@@ -50,7 +49,7 @@ from sea_core.params import (PLANT_TABLE, ChoiceSpec, ParameterSpec, TextSpec,
 from sea_msgs.msg import MotorCurrentCommand, PlantGroundTruth, SpringTorque
 from sea_ros_common import diagnostics, interfaces as io
 from sea_ros_common.parameters import ParameterBinding, table_specs
-from sea_ros_common.hotpath import HotPath, executor_subscriptions
+from sea_ros_common.hotpath import HotPath, HotPathOwner
 from sea_ros_common.realtime import REALTIME_TABLE, configure_thread
 from sea_ros_common.runner import run_node
 
@@ -133,7 +132,7 @@ def step_messages(actuator: SimulatedActuator, header: Header, joint_name: str,
                 output_friction_torque=truth.output_friction_torque,
                 applied_current=truth.applied_current))
 
-class SeaPlantSimNode(Node):
+class SeaPlantSimNode(HotPathOwner, Node):
     """The simulator node; see the module docstring."""
 
     def __init__(self, **kwargs):
@@ -174,8 +173,6 @@ class SeaPlantSimNode(Node):
         self._overruns = 0             # realtime: deadlines skipped, the loop a step behind
         self._pace_origin = None       # lockstep, real_time_factor > 0: wall time of sim t = 0
         self._held = None              # lockstep: wall time [s] a held step may be taken
-        self._stopping = False
-        self._thread = None
         # The command is taken by the stepping thread (a HotPath), not the executor; the
         # executor's callbacks share the actuator and counters with it under this lock.
         self._hot = HotPath(self)
@@ -194,28 +191,15 @@ class SeaPlantSimNode(Node):
             MotorCurrentCommand, io.MOTOR_CURRENT_COMMAND, self._on_command, io.LOOP_QOS)
         if self._lockstep:
             self._clock_pub = self.create_publisher(ClockMsg, io.CLOCK, io.CLOCK_QOS)
-        self.create_timer(values['diagnostics_period'], self._locked(self._publish_diagnostics),
+        self.create_timer(values['diagnostics_period'], self._hot.locked(self._publish_diagnostics),
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         # Every step is taken by this thread, on absolute deadlines (realtime) or on the
         # awaited command (lockstep): a drifting executor timer lost steps, and an executor
         # round per command cost more than the step.
-        self._thread = threading.Thread(target=self._run_thread, name='sea_sim_steps',
-                                        daemon=True)
-        self._thread.start()
+        self._hot.start(self._run_thread, 'sea_sim_steps')
         self.get_logger().info(
             f'simulating joint {self._joint_name!r} at {values["rate_hz"]:g} Hz, '
             f'{values["time_mode"]}, {values["substeps"]} sub-steps, seed {values["seed"]}')
-
-    @property
-    def subscriptions(self):
-        """What the executor serves: all but the command, which the stepping thread takes."""
-        return executor_subscriptions(self, getattr(self, '_hot', None))
-
-    def _locked(self, callback):
-        def locked(*args):
-            with self._lock:
-                return callback(*args)
-        return locked
 
     def _apply_parameters(self, values: dict) -> None:
         with self._lock:
@@ -373,7 +357,7 @@ class SeaPlantSimNode(Node):
         self._retry_at = 0.0
         while True:
             with self._lock:
-                if self._stopping or self.finished:
+                if self._hot.stopping or self.finished:
                     return
                 wake_at = self._lockstep_due(time.monotonic())
             self._hot.spin_once(max(0, int((wake_at - time.monotonic()) * 1e9)))
@@ -391,11 +375,11 @@ class SeaPlantSimNode(Node):
         while True:
             # Commands until the step is due; then the step, on the absolute deadline.
             remaining = deadline - time.monotonic_ns()
-            while remaining > 0 and not self._stopping:
+            while remaining > 0 and not self._hot.stopping:
                 self._hot.spin_once(remaining)
                 remaining = deadline - time.monotonic_ns()
             with self._lock:
-                if self._stopping or self.finished:
+                if self._hot.stopping or self.finished:
                     return
                 self._realtime_step()
             deadline += period_ns
@@ -446,10 +430,7 @@ class SeaPlantSimNode(Node):
 
     def stop(self) -> None:
         """End the stepping thread (before the node goes)."""
-        self._stopping = True
-        self._hot.wake()
-        if self._thread is not None and self._thread is not threading.current_thread():
-            self._thread.join(timeout=2.0)
+        self._hot.stop()
 
     def destroy_node(self):
         self.stop()

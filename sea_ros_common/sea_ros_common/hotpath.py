@@ -4,8 +4,8 @@ An executor round (wake-up, readiness scan, a task per message) cost more than t
 law itself (issue 8). A :class:`HotPath` waits on the loop's few subscriptions with an rcl
 wait set and takes each message straight from its handle, the way rclpy's own
 ``wait_for_message`` does; the node's executor keeps everything else (parameter services,
-timers, the reference topic). A node that owns a hot path must hide its subscriptions from the
-executor: :func:`executor_subscriptions` is what its ``subscriptions`` property returns.
+timers, the reference topic). A node that owns a hot path (as ``self._hot``) derives from
+:class:`HotPathOwner` first, which hides the hot path's subscriptions from the executor.
 
 The wait set is rclpy's ``_rclpy.WaitSet``, the internal API ``wait_for_message`` uses (the
 rclpy version is pinned in constraints.txt). ``WaitSet.wait`` releases the GIL, so the executor
@@ -22,7 +22,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.subscription import Subscription
 
-__all__ = ['HotPath', 'executor_subscriptions']
+__all__ = ['HotPath', 'HotPathOwner']
 
 
 class HotPath:
@@ -41,8 +41,30 @@ class HotPath:
         # executor ever calls it.
         self._guard = GuardCondition(None, None, context=node.context)
         self._wait_set = None
+        self._thread = None
+        self.stopping = False
+        """True once :meth:`stop` was called: the loop's thread ends."""
         self.lock = threading.Lock()
         """Held while a message is handled: the executor's callbacks take it too."""
+
+    def start(self, loop: Callable[[], None], name: str) -> None:
+        """Run ``loop`` (which calls :meth:`spin_once` until :attr:`stopping`) in a thread."""
+        self._thread = threading.Thread(target=loop, name=name, daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        """End the loop's thread: wake it and wait (briefly) for it."""
+        self.stopping = True
+        self.wake()
+        if self._thread is not None and self._thread is not threading.current_thread():
+            self._thread.join(timeout=2.0)
+
+    def locked(self, callback: Callable) -> Callable:
+        """``callback`` run under :attr:`lock` (for the executor's callbacks)."""
+        def run_locked(*args):
+            with self.lock:
+                return callback(*args)
+        return run_locked
 
     def subscribe(self, msg_type, topic: str, handler: Callable, qos) -> Subscription:
         """A subscription of the node whose messages go to ``handler`` on the loop's thread."""
@@ -104,10 +126,16 @@ class HotPath:
         self._guard.destroy()
 
 
-def executor_subscriptions(node: Node, hot: HotPath | None) -> Iterable[Subscription]:
-    """The node's subscriptions but the hot path's: what an executor may wait on."""
-    everything = Node.subscriptions.fget(node)
-    if hot is None:
-        return everything
-    mine = {id(subscription) for subscription in hot.subscriptions}
-    return (subscription for subscription in everything if id(subscription) not in mine)
+class HotPathOwner:
+    """Mixin of a node with a :class:`HotPath` as ``self._hot``: its ``subscriptions``, which
+    rclpy's executors (the EventsExecutor too) wait on, leave out the hot path's."""
+
+    @property
+    def subscriptions(self) -> Iterable[Subscription]:
+        """The node's subscriptions but the hot path's."""
+        everything = Node.subscriptions.fget(self)
+        hot = getattr(self, '_hot', None)
+        if hot is None:
+            return everything
+        mine = {id(subscription) for subscription in hot.subscriptions}
+        return (subscription for subscription in everything if id(subscription) not in mine)
