@@ -2,7 +2,9 @@
 #
 #   make venv       .venv with the pinned wheels (requirements.txt + constraints.txt)
 #   make build      colcon build of the workspace's packages into install/
-#   make test       venv + build, then pytest over test/
+#   make test       venv + build, then pytest over test/ (both halves)
+#   make test-fast  venv + build, then the fast half only: tests not marked `process` (no
+#                   processes, no DDS; conftest fails a test that starts either unmarked)
 #   make demo       venv + build, then sea_fig5 (the model) and sea_study (every experiment of
 #                   config/experiments recorded, analysed, compared with the paper) into bags/
 #   make bench      venv + build, then sea_bench (speed numbers; a benchmark, not a test)
@@ -55,7 +57,7 @@ VENV_ENV := export VIRTUAL_ENV='$(VENV)' PATH='$(VENV)/bin':"$$PATH" \
 WS_ENV := $(VENV_ENV); set +u; source '$(ROOT)/install/local_setup.bash'; set -u; \
 	export LD_LIBRARY_PATH="$${LD_LIBRARY_PATH%:}"
 
-.PHONY: venv build test demo bench calibrate clean distclean FORCE
+.PHONY: venv build test test-fast demo bench calibrate clean distclean FORCE
 
 venv: $(VENV_STAMP)
 
@@ -84,6 +86,9 @@ test: $(BUILD_STAMP)
 	cd '$(ROOT)' && $(WS_ENV) && rc=0 && '$(VENV)/bin/pytest' $(PYTEST_ARGS) || rc=$$?; \
 	if [ "$$rc" -eq 5 ]; then echo 'make test: error: pytest collected no tests' >&2; fi; \
 	exit "$$rc"
+
+test-fast: $(BUILD_STAMP)
+	cd '$(ROOT)' && $(WS_ENV) && '$(VENV)/bin/pytest' -m 'not process' $(PYTEST_ARGS)
 
 demo: $(BUILD_STAMP)
 	cd '$(ROOT)' && $(WS_ENV) && mkdir -p bags && \

@@ -13,6 +13,7 @@ these variables when a context is created (and child processes inherit them):
   use, is never picked.
 """
 
+import atexit
 import fcntl
 import os
 import tempfile
@@ -39,6 +40,7 @@ def _locked_domain_id():
             handle.close()
             continue
         _LOCK = handle
+        atexit.register(handle.close)
         return domain_id
     raise RuntimeError(f'every ROS domain id {DOMAIN_ID_MIN}..{DOMAIN_ID_MAX} is held by '
                        'another test run (lock files sea_test_domain_*.lock in '
@@ -66,3 +68,62 @@ os.environ['ROS_DOMAIN_ID'] = str(_pick_domain_id())
 def pytest_report_header(config):
     return (f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} "
             f"ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE']}")
+
+
+# -- the two halves: fast tests (no processes, no DDS) and process tests ----------------------
+
+import subprocess  # noqa: E402
+
+import pytest  # noqa: E402
+
+PROCESS_MARK = 'process'
+
+
+def pytest_configure(config):
+    config.addinivalue_line(
+        'markers', f'{PROCESS_MARK}: starts a process or a DDS participant '
+        '(left out of `make test-fast`, which runs -m "not process")')
+    _guard_rclpy_init()
+
+
+_FAST_TEST = None   # node id of the fast test now running (fixtures included), else None
+_REAL_EXECUTE_CHILD = subprocess.Popen._execute_child
+
+
+def _refuse_in_fast_test(what):
+    raise RuntimeError(f'{_FAST_TEST} {what} but is not marked @pytest.mark.{PROCESS_MARK}')
+
+
+def _guarded_execute_child(self, *args, **kwargs):
+    if _FAST_TEST is not None:
+        _refuse_in_fast_test('starts a process')
+    return _REAL_EXECUTE_CHILD(self, *args, **kwargs)
+
+
+subprocess.Popen._execute_child = _guarded_execute_child
+
+
+def _guard_rclpy_init():
+    import rclpy
+    real_init = rclpy.init
+
+    def init(*args, **kwargs):
+        if _FAST_TEST is not None:
+            _refuse_in_fast_test('initialises rclpy (a DDS participant)')
+        return real_init(*args, **kwargs)
+    rclpy.init = init
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_runtest_setup(item):
+    """Make the split hold: from before its fixtures (session-scoped ones too) to after its
+    teardown, a test not marked ``process`` fails if it starts a process or initialises
+    rclpy (a DDS participant), so ``make test-fast`` stays fast and DDS-free."""
+    global _FAST_TEST
+    _FAST_TEST = None if item.get_closest_marker(PROCESS_MARK) else item.nodeid
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_runtest_teardown(item, nextitem):
+    global _FAST_TEST
+    _FAST_TEST = None

@@ -767,6 +767,7 @@ def test_wrong_configuration_types_are_refused():
         SimulatedActuator(PLANT, PERIOD, seed=-1)
 
 
+@pytest.mark.process
 def test_sea_core_actuator_imports_no_ros():
     code = ('import sys, sea_core.actuator; '
             'bad = [m for m in sys.modules if m.split(".")[0] in ("rclpy", "sea_msgs", '

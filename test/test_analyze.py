@@ -114,6 +114,7 @@ def _segment(metrics, label):
     return found[0]
 
 
+@pytest.mark.process
 def test_fig5_segments_are_found_with_their_parameters(fig5_analysis):
     _, metrics = fig5_analysis
     assert metrics['experiment'] == 'fig5'
@@ -136,6 +137,7 @@ def test_fig5_segments_are_found_with_their_parameters(fig5_analysis):
     assert all(s['saturated_ticks'] == 0 for s in metrics['segments'])
 
 
+@pytest.mark.process
 @pytest.mark.parametrize('label', FIG5_LABELS)
 def test_fig5_measured_rise_time_matches_the_paper(fig5_analysis, label):
     segment = _segment(fig5_analysis[1], label)
@@ -144,6 +146,7 @@ def test_fig5_measured_rise_time_matches_the_paper(fig5_analysis, label):
     assert segment['rise_time_s'] == pytest.approx(paper, rel=PAPER_TOLERANCE[label])
 
 
+@pytest.mark.process
 @pytest.mark.parametrize('label', FIG5_LABELS)
 def test_fig5_model_prediction_beside_the_measurement(fig5_analysis, label):
     segment = _segment(fig5_analysis[1], label)
@@ -156,6 +159,7 @@ def test_fig5_model_prediction_beside_the_measurement(fig5_analysis, label):
     assert segment['model_rms_error_rad'] < 0.01 * abs(segment['reference_step_rad'])
 
 
+@pytest.mark.process
 def test_fig5_desired_rise_time_comes_from_eq_13(fig5_analysis):
     for segment in fig5_analysis[1]['segments']:
         assert segment['desired_rise_time_s'] == pytest.approx(PAPER_RISE_TIMES['desired'],
@@ -163,6 +167,7 @@ def test_fig5_desired_rise_time_comes_from_eq_13(fig5_analysis):
         assert segment['paper_desired_rise_time_s'] == PAPER_RISE_TIMES['desired']
 
 
+@pytest.mark.process
 def test_fig5_outputs_are_written_and_the_table_printed(fig5_run, fig5_analysis):
     done, metrics = fig5_analysis
     report = (fig5_run / 'report.md').read_text(encoding='utf-8')
@@ -185,6 +190,7 @@ def test_fig5_outputs_are_written_and_the_table_printed(fig5_run, fig5_analysis)
     assert metrics['cut_short'] is False
 
 
+@pytest.mark.process
 def test_fig5_a_file_cut_at_60_percent_gives_the_first_segments(fig5_run, fig5_analysis,
                                                                 tmp_path):
     # What kill -9 of the recorder leaves: no metadata.yaml, the .mcap without its end.
@@ -217,6 +223,7 @@ def test_fig5_a_file_cut_at_60_percent_gives_the_first_segments(fig5_run, fig5_a
     assert (tmp_path / 'out' / 'report.md').is_file()
 
 
+@pytest.mark.process
 def test_reading_speed_over_the_whole_bag(fig5_run, capsys):
     """Messages per second over the recorded bag, printed (a speed is not asserted)."""
     from sea_analysis.analyze import analyse
@@ -393,6 +400,7 @@ def test_synthetic_run_labels_and_start_parameters_from_experiment_yaml(syntheti
     assert summary['plant_source'] == 'experiment.yaml'
 
 
+@pytest.mark.process
 def test_synthetic_bag_plot_and_report_for_any_bag(synthetic, tmp_path):
     done = _analyze(synthetic, '--output-dir', tmp_path)
     assert done.returncode == 0, done.stderr
@@ -432,6 +440,7 @@ def _only(tmp_path, topic):
     return _synthetic_bag(tmp_path / 'only' / 'bag', topics=[topic], duration=0.1)
 
 
+@pytest.mark.process
 @pytest.mark.parametrize('case', ['missing folder', 'folder without a bag', 'empty file',
                                   'not MCAP', 'metadata lists a missing file',
                                   'no controller_state', 'no joint_states'])
@@ -465,6 +474,7 @@ def test_bad_bag_is_one_line_error_exit_2(tmp_path, case):
     assert 'Traceback' not in done.stderr and done.stdout == ''
 
 
+@pytest.mark.process
 def test_bad_output_dir_is_one_line_error_exit_2(synthetic, tmp_path):
     blocker = tmp_path / 'file'
     blocker.write_text('')

@@ -97,6 +97,7 @@ def test_ros_arguments_are_typed_as_rcl_reads_them():
         '-p', 'Kpi:=100.0', '-p', 'dob_enabled:=false', '-p', 'seed:=3', '-p', 'x:=1.0e-05']
 
 
+@pytest.mark.process
 @pytest.mark.parametrize('args, match', [
     (['nope.yaml'], "experiment file 'nope.yaml' does not exist"),
     ([os.path.join(ROOT, 'config', 'experiments', 'fig5.yaml')] * 2, 'experiment names repeat'),

@@ -100,6 +100,7 @@ def test_paper_operating_points_keep_their_verdicts():
 
 # -- parameters through the services ---------------------------------------------------------------
 
+@pytest.mark.process
 @pytest.mark.parametrize('node, batches', [('sea_control_node', 300),
                                            ('sea_plant_sim_node', 60)])
 def test_parameter_fuzz_never_stops_a_node(tmp_path, node, batches):
@@ -116,6 +117,7 @@ def test_parameter_fuzz_never_stops_a_node(tmp_path, node, batches):
     assert 'Traceback' not in process.output(), process.output()
 
 
+@pytest.mark.process
 def test_named_edge_cases_of_the_issue_are_refused_with_a_reason(tmp_path):
     with client_node() as tn, controller_process(tmp_path, 'controller') as process:
         params = Parameters(tn, '/sea_control_node')
@@ -134,6 +136,7 @@ def test_named_edge_cases_of_the_issue_are_refused_with_a_reason(tmp_path):
 
 # -- messages with ros2 topic pub's default QoS --------------------------------------------------
 
+@pytest.mark.process
 def test_odd_messages_never_give_a_bad_command(tmp_path):
     with client_node() as tn, controller_process(tmp_path, 'controller') as process:
         stats = fuzz.controller_message_campaign(tn, process.is_running, random.Random(7),
@@ -149,6 +152,7 @@ def test_odd_messages_never_give_a_bad_command(tmp_path):
         assert warning in output, (warning, output)
 
 
+@pytest.mark.process
 def test_odd_commands_fault_the_amplifier_and_its_watchdog_zeroes_the_current(tmp_path):
     limit = 30.0
     with client_node() as tn, sim_process(
@@ -165,6 +169,7 @@ def test_odd_commands_fault_the_amplifier_and_its_watchdog_zeroes_the_current(tm
     assert 'Traceback' not in output, output
 
 
+@pytest.mark.process
 def test_reference_published_as_ros2_topic_pub_does_is_applied(tmp_path):
     """The README's `ros2 topic pub --once /impedance_reference ... "{position: 0.05}"`: it
     waits for one matching subscription (with its default QoS), publishes once, and the
@@ -211,6 +216,7 @@ def test_reference_published_as_ros2_topic_pub_does_is_applied(tmp_path):
 
 # -- kill -9 ----------------------------------------------------------------------------------------
 
+@pytest.mark.process
 def test_kill_either_node_in_realtime_zeroes_the_current_and_a_restart_resumes(tmp_path):
     sensor_timeout = 0.1
     starts = {'controller': 0, 'sim': 0}

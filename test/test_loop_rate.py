@@ -5,6 +5,8 @@ monitoring topics, the control thread's OS settings. Rates themselves are measur
 import os
 import time
 
+import pytest
+
 from geometry_msgs.msg import WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -48,6 +50,7 @@ def _run(tmp_path, tag, duration, sim_args=(), controller_args=(), extra_topics=
             return {k: list(v) for k, v in received.items()}, times[-1] - times[0]
 
 
+@pytest.mark.process
 def test_real_time_factor_keeps_sim_time_behind_wall_time(tmp_path):
     """real_time_factor 0.5: 0.2 s of sim time take at least 0.4 s of wall time, every step
     there, in order."""
@@ -60,6 +63,7 @@ def test_real_time_factor_keeps_sim_time_behind_wall_time(tmp_path):
     assert wall >= (steps - 2) * PERIOD / factor, wall
 
 
+@pytest.mark.process
 def test_monitoring_topics_follow_their_decimation(tmp_path):
     """monitor_decimation 10 and state_decimation 4: ground truth, external torque and /clock
     every 10th step, controller_state every 4th tick, joint_states every step."""
@@ -79,6 +83,7 @@ def test_monitoring_topics_follow_their_decimation(tmp_path):
     assert _steps(received[ControllerState]) == list(range(3, steps, 4))
 
 
+@pytest.mark.process
 def test_thread_settings_never_fail_a_node(tmp_path):
     """A core that does not exist: a one-line warning, and the realtime loop runs."""
     with controller_process(tmp_path, 'core_controller', '-p', 'cpu_core:=1023') as controller, \

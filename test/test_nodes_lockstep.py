@@ -22,6 +22,8 @@ from sea_core.params import ControllerConfig, PlantParameters
 from sea_msgs.msg import ImpedanceReference, MotorCurrentCommand, SpringTorque
 from sea_ros_common import interfaces as io
 
+pytestmark = pytest.mark.process  # every test here starts ROS nodes (not in make test-fast)
+
 STEP = 0.05          # [rad]
 STEP_TIME = 0.1      # [s] sim time of the reference step
 PERIOD = 1.0 / 5000.0

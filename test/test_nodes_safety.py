@@ -25,6 +25,8 @@ from sea_core.params import controller_from_mapping, load_parameter_file
 from sea_msgs.msg import ControllerState, ImpedanceReference, MotorCurrentCommand, SpringTorque
 from sea_ros_common import interfaces as io
 
+pytestmark = pytest.mark.process  # every test here starts ROS nodes (not in make test-fast)
+
 KEEP_ALL = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
 PERIOD = 1.0 / 5000.0      # [s] lockstep step of config/valkyrie_hip.yaml
 CURRENT_LIMIT = 30.0       # [A] config/valkyrie_hip.yaml

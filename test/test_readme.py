@@ -4,6 +4,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..')
 
 
@@ -20,6 +22,7 @@ def test_two_commands_come_first():
     assert text.index('```bash') < text.index('## Layout')
 
 
+@pytest.mark.process
 def test_parameter_tables_are_generated_from_the_code():
     out = subprocess.run([sys.executable, os.path.join(ROOT, 'tools', 'param_table.py')],
                          check=True, capture_output=True, text=True).stdout

@@ -301,6 +301,7 @@ def _record_lockstep(tmp) -> Recorded:
     return Recorded(_read_bag(folder), recorder.output(), codes, recorder_code, hashes)
 
 
+@pytest.mark.process
 def test_lockstep_run_and_recorder_end_cleanly(lockstep):
     assert lockstep.codes == {'sim': 0, 'controller': 0}
     assert lockstep.recorder_code == 0, lockstep.output
@@ -309,6 +310,7 @@ def test_lockstep_run_and_recorder_end_cleanly(lockstep):
     assert sorted(os.listdir(lockstep.bag.folder)) == sorted([f'{name}_0.mcap', 'metadata.yaml'])
 
 
+@pytest.mark.process
 def test_start_parameters_of_each_node_are_in_the_bag(lockstep):
     # What no topic carries (the values given at start), read back with the mcap reader.
     name = os.path.basename(lockstep.bag.folder)
@@ -326,6 +328,7 @@ def test_start_parameters_of_each_node_are_in_the_bag(lockstep):
     assert 'parameters of /sea_control_node: ' in lockstep.output
 
 
+@pytest.mark.process
 def test_bag_has_ros2_profile_one_schema_per_type_and_a_summary(lockstep):
     bag = lockstep.bag
     assert bag.header.profile == 'ros2'
@@ -347,6 +350,7 @@ def test_bag_has_ros2_profile_one_schema_per_type_and_a_summary(lockstep):
     assert types['/sea_plant_sim_node/ground_truth'] == 'sea_msgs/msg/PlantGroundTruth'
 
 
+@pytest.mark.process
 def test_schemas_hold_every_nested_definition_as_rosbag2_appends_them(lockstep):
     for schema in lockstep.bag.summary.schemas.values():
         sections = _schema_sections(schema)
@@ -371,6 +375,7 @@ def test_schemas_hold_every_nested_definition_as_rosbag2_appends_them(lockstep):
         'builtin_interfaces/Time', 'rcl_interfaces/Parameter', 'rcl_interfaces/ParameterValue']
 
 
+@pytest.mark.process
 def test_every_message_decodes_with_the_stored_schema(lockstep):
     bag = lockstep.bag
     assert len(bag.messages) > 6 * STEPS
@@ -396,6 +401,7 @@ def _missing_steps(bag, topic) -> int:
     return STEPS - len({_leading_stamp(d) for _, d in bag.by_topic(topic)})
 
 
+@pytest.mark.process
 def test_no_message_of_the_lockstep_run_is_missing(lockstep):
     # A run repeated because DDS lost messages: exactly those the recorder reported lost.
     for run in lockstep.earlier:
@@ -423,6 +429,7 @@ def test_no_message_of_the_lockstep_run_is_missing(lockstep):
     assert len(clock) == STEPS or counts['/clock'][4] > 0
 
 
+@pytest.mark.process
 def test_counts_match_the_recorder_statistics_and_metadata(lockstep):
     bag = lockstep.bag
     counts = _recorder_counts(lockstep.output)
@@ -441,6 +448,7 @@ def test_counts_match_the_recorder_statistics_and_metadata(lockstep):
     assert counts['/joint_states'][2] >= STEPS      # (step 0 may come again: _every_step)
 
 
+@pytest.mark.process
 def test_channel_metadata_has_offered_qos_and_type_hash(lockstep):
     bag = lockstep.bag
     topics = {t['topic_metadata']['name']: t['topic_metadata'] for t in
@@ -478,6 +486,7 @@ def test_channel_metadata_has_offered_qos_and_type_hash(lockstep):
                for p in qos['/rosout'])
 
 
+@pytest.mark.process
 def test_log_times_are_sim_time(lockstep):
     bag = lockstep.bag
     clock = {_stamp_ns(d.clock) for _, d in bag.by_topic('/clock')}
@@ -496,6 +505,7 @@ def test_log_times_are_sim_time(lockstep):
     assert bag.summary.statistics.message_end_time == (STEPS - 1) * PERIOD_NS
 
 
+@pytest.mark.process
 def test_metadata_yaml_is_rosbag2_jazzy_version_9(lockstep):
     bag = lockstep.bag
     assert list(bag.metadata) == ['rosbag2_bagfile_information']
@@ -537,6 +547,7 @@ def test_metadata_yaml_is_rosbag2_jazzy_version_9(lockstep):
 
 # -- stopping: SIGINT, kill -9 ----------------------------------------------------------------
 
+@pytest.mark.process
 def test_sigint_mid_run_gives_a_complete_bag_of_the_chosen_topics(tmp_path):
     folder = tmp_path / 'sigint'
     chosen = ['/clock', '/joint_states', '/motor_current_command']
@@ -570,6 +581,7 @@ def test_sigint_mid_run_gives_a_complete_bag_of_the_chosen_topics(tmp_path):
     assert set(stamps[:-10]) <= commands
 
 
+@pytest.mark.process
 def test_a_stalled_recorder_reports_exactly_what_dds_lost(tmp_path):
     """The recorder stopped (SIGSTOP) for 2500 steps: DDS keeps 1000 per publisher (the
     history depth of sea_ros_common.interfaces) and drops the rest; the recorder, continued,
@@ -607,6 +619,7 @@ def test_a_stalled_recorder_reports_exactly_what_dds_lost(tmp_path):
     assert info['message_count'] == len(bag.messages)
 
 
+@pytest.mark.process
 def test_kill_9_leaves_every_complete_chunk_readable(tmp_path):
     folder = tmp_path / 'killed'
     with LockstepSession(CONFIG, 60.0, str(tmp_path), tag='kill',
@@ -722,6 +735,7 @@ def _recorder_node(ros_context, folder, namespace='/', **parameters):
     return node
 
 
+@pytest.mark.process
 def test_default_topics_resolve_in_the_recorder_namespace(tmp_path, ros_context):
     node = _recorder_node(ros_context, tmp_path / 'ns', namespace='/left_hip')
     assert node.wanted_topics == [
@@ -735,6 +749,7 @@ def test_default_topics_resolve_in_the_recorder_namespace(tmp_path, ros_context)
                                     '/left_hip/sea_recorder/own']
 
 
+@pytest.mark.process
 def test_messages_that_cannot_be_written_are_counted_and_reported(tmp_path, ros_context,
                                                                  capfd, monkeypatch):
     import time
@@ -789,6 +804,7 @@ def test_messages_that_cannot_be_written_are_counted_and_reported(tmp_path, ros_
 
 # -- bad input ----------------------------------------------------------------------------------
 
+@pytest.mark.process
 @pytest.mark.parametrize('case', ['exists', 'no parent', 'chunk_size'])
 def test_bad_output_or_parameter_is_one_line_error_exit_2(tmp_path, case):
     folder = tmp_path / 'bag'

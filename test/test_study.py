@@ -27,6 +27,8 @@ import pytest
 from ros_harness import ROOT
 from sea_bringup.processes import executable
 
+pytestmark = pytest.mark.process  # every test here starts ROS nodes (not in make test-fast)
+
 EXPERIMENTS = [os.path.join(ROOT, 'config', 'experiments', f'fig{n}.yaml') for n in (6, 7, 8, 9)]
 
 
