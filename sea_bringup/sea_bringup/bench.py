@@ -72,7 +72,8 @@ from sea_core.params import (CONTROLLER_TABLE, ControllerConfig, PlantParameters
 from sea_msgs.msg import ControllerState, ImpedanceReference, MotorCurrentCommand
 from sea_ros_common import interfaces as io
 
-from sea_plant_sim_node.node import NODE_TABLE as SIM_NODE_TABLE, step_messages
+from sea_plant_sim_node.messages import step_messages
+from sea_plant_sim_node.node import NODE_TABLE as SIM_NODE_TABLE
 
 from .client import wait_for
 from .processes import NodeProcess
