@@ -91,8 +91,8 @@ def analyse(path: str, namespace: str = '', joint: str | None = None) -> dict:
     from sea_core.params import CONTROLLER_TABLE, SeaParameterError
 
     from .report import PAPER_HEADER, paper_rows, table_rows
-    from .segments import (CONTROLLER_NODE, SIMULATOR_NODE, find_segments, find_steps,
-                           plant_for, segment_metrics)
+    from .runconfig import CONTROLLER_NODE, SIMULATOR_NODE, plant_for
+    from .segments import find_segments, find_steps, segment_metrics
     from .windows import find_windows, hand_for, window_metrics
     # Start parameters: experiment.yaml's, else the recorder's snapshot in the bag.
     controller, simulator, source = info.controller, info.simulator, 'experiment.yaml'

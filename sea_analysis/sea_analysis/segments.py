@@ -49,21 +49,13 @@ import numpy as np
 from sea_core.fig5 import KDI as FIG5_KDI, KPI as FIG5_KPI, PAPER_RISE_TIMES
 from sea_core.model import ClosedLoopModel, desired_external_torque_response, \
     desired_reference_response
-from sea_core.params import CONTROLLER_TABLE, PLANT_TABLE, PlantParameters, \
-    SeaParameterError, controller_from_mapping, plant_from_mapping
+from sea_core.params import PlantParameters, SeaParameterError, controller_from_mapping
 
 from .bag import RecordedRun
+from .runconfig import (CONTROLLER_NODE, MODEL_PARAMETERS, controller_changes, controller_defaults,
+                        parameter_change_times, parameters_at, sample_period, start_parameters)
 
-__all__ = ['Step', 'Segment', 'controller_defaults', 'find_steps', 'find_segments',
-           'segment_metrics', 'label_for', 'plant_for', 'simulator_values', 'CONTROLLER_NODE',
-           'SIMULATOR_NODE']
-
-CONTROLLER_NODE = 'sea_control_node'
-SIMULATOR_NODE = 'sea_plant_sim_node'
-
-_MODEL_PARAMETERS = {spec.name for spec in CONTROLLER_TABLE} | \
-    {f'nominal.{spec.name}' for spec in PLANT_TABLE}
-
+__all__ = ['Step', 'Segment', 'find_steps', 'find_segments', 'segment_metrics', 'label_for']
 
 @dataclass(frozen=True)
 class Step:
@@ -131,18 +123,6 @@ class Segment:
     notes: list[str] = field(default_factory=list)
 
 
-def controller_defaults() -> dict[str, Any]:
-    """Flat defaults of the controller's model parameters (sea_core.params, Table I)."""
-    values = {spec.name: spec.default for spec in CONTROLLER_TABLE}
-    values.update({f'nominal.{spec.name}': spec.default for spec in PLANT_TABLE})
-    return values
-
-
-def _period(times: np.ndarray) -> float:
-    """Median sample period [s] (1 ms when there are not two samples)."""
-    return float(np.median(np.diff(times))) if times.size > 1 else 1e-3
-
-
 def _hold(times: np.ndarray, values: np.ndarray, at: np.ndarray, initial: float,
           eps: float) -> np.ndarray:
     """Zero-order hold: the last value at or before each of ``at`` (``initial`` before any)."""
@@ -206,22 +186,6 @@ def find_steps(run: RecordedRun, min_hold: float = 0.02,
     return sorted(steps, key=lambda step: step.time)
 
 
-def _controller_changes(run: RecordedRun):
-    return [change for change in run.parameter_changes
-            if change.node.rstrip('/').endswith(CONTROLLER_NODE)]
-
-
-def _parameter_change_times(run: RecordedRun, after: float) -> np.ndarray:
-    """Times [s] at which a controller parameter changed (events, or the state's gains)."""
-    times = [change.time for change in _controller_changes(run)
-             if not change.declared and change.time > after]
-    cs = run.controller_state
-    for name in ('kpi', 'kdi', 'dob_enabled'):
-        values = cs[name]
-        times += list(cs['time'][np.nonzero(values[1:] != values[:-1])[0] + 1])
-    return np.unique(np.asarray(times, dtype=float))
-
-
 def label_for(parameters: Mapping[str, Any]) -> str:
     """Name of a segment from its torque-loop settings: what Fig. 5's cases vary.
 
@@ -234,38 +198,6 @@ def label_for(parameters: Mapping[str, Any]) -> str:
     if not math.isclose(float(parameters.get('Kpt', kpt_default)), kpt_default):
         label += f', Kpt = {float(parameters["Kpt"]):g}'
     return label
-
-
-def _parameters_at(run: RecordedRun, at: float, start_values: Mapping[str, Any],
-                   start_sources: Mapping[str, str], changes, eps: float):
-    """Controller parameters in force at ``at`` [s] and where each came from."""
-    cs = run.controller_state
-    values, sources = dict(start_values), dict(start_sources)
-    for change in changes:
-        if change.time > at + eps:
-            break
-        for name, value in change.values.items():
-            if name in _MODEL_PARAMETERS:
-                values[name] = value
-                sources[name] = '/parameter_events' + (' (declared)' if change.declared
-                                                       else '')
-    tick = min(int(np.searchsorted(cs['time'], at - eps)), cs['time'].size - 1)
-    for name, state_name in (('Kpi', 'kpi'), ('Kdi', 'kdi'), ('dob_enabled', 'dob_enabled')):
-        value = cs[state_name][tick]
-        values[name] = bool(value) if name == 'dob_enabled' else float(value)
-        sources[name] = 'controller_state'
-    return values, sources
-
-
-def _start_parameters(resolved: Mapping[str, Any] | None,
-                      source: str = 'experiment.yaml') -> tuple[dict, dict]:
-    values = controller_defaults()
-    sources = {name: 'default (sea_core.params)' for name in values}
-    for name, value in (resolved or {}).items():
-        if name in _MODEL_PARAMETERS:
-            values[name] = value
-            sources[name] = source
-    return values, sources
 
 
 def find_segments(run: RecordedRun, resolved: Mapping[str, Any] | None = None,
@@ -292,14 +224,14 @@ def find_segments(run: RecordedRun, resolved: Mapping[str, Any] | None = None,
         Steps after the end of the data (a cut file) are left out.
     """
     cs = run.controller_state
-    period = _period(cs['time'])
+    period = sample_period(cs['time'])
     eps = 0.5 * period
     end_of_data = run.end_time
     steps = [step for step in find_steps(run, **step_options) if step.time < end_of_data - eps]
-    start_values, start_sources = _start_parameters(resolved, resolved_source)
-    changes = _controller_changes(run)
+    start_values, start_sources = start_parameters(resolved, resolved_source)
+    changes = controller_changes(run)
     first_tick = float(cs['time'][0])
-    change_times = _parameter_change_times(run, first_tick)
+    change_times = parameter_change_times(run, first_tick)
     step_times = np.asarray([step.time for step in steps])
     segments = []
     for index, step in enumerate(steps):
@@ -311,8 +243,8 @@ def find_segments(run: RecordedRun, resolved: Mapping[str, Any] | None = None,
             ended_by = steps[int(np.searchsorted(step_times, end - eps))].kind
         if later_changes.size and later_changes[0] < end:
             end, ended_by = float(later_changes[0]), 'parameters'
-        values, sources = _parameters_at(run, step.time, start_values, start_sources, changes,
-                                         eps)
+        values, sources = parameters_at(run, step.time, start_values, start_sources, changes,
+                                        eps)
         segment = Segment(index, step, step.time, end, ended_by, values, sources)
         label = None
         if labels:
@@ -377,7 +309,7 @@ def _rms(a: np.ndarray, b: np.ndarray) -> float:
 
 def _model(plant: PlantParameters, parameters: Mapping[str, Any], filters: bool):
     config = controller_from_mapping({name: value for name, value in parameters.items()
-                                      if name in _MODEL_PARAMETERS})
+                                      if name in MODEL_PARAMETERS})
     model = ClosedLoopModel(plant, config, derivative_filters=filters)
     return model if model.is_stable() else None
 
@@ -394,7 +326,7 @@ def segment_metrics(run: RecordedRun, segment: Segment, plant: PlantParameters) 
     """
     step, params = segment.step, segment.parameters
     js, cs = run.joint_states, run.controller_state
-    eps = 0.5 * _period(js['time'])
+    eps = 0.5 * sample_period(js['time'])
     inside = (js['time'] >= segment.start - eps) & (js['time'] < segment.end - eps)
     times, measured = _uniform(js['time'][inside], js['position'][inside])
     result: dict[str, Any] = {
@@ -502,53 +434,3 @@ def segment_metrics(run: RecordedRun, segment: Segment, plant: PlantParameters) 
         if paper is not None else None
     result['curves'] = curves
     return result
-
-
-def plant_for(resolved_simulator: Mapping[str, Any] | None, run: RecordedRun,
-              resolved_source: str = 'experiment.yaml') -> tuple[PlantParameters, str]:
-    """The simulated plant of the run and where it came from.
-
-    Parameters
-    ----------
-    resolved_simulator : mapping or None
-        The simulator's start parameters (``plant.*``) from experiment.yaml.
-    run : RecordedRun
-        Its ``/parameter_events`` may hold the simulator's declared parameters.
-
-    Returns
-    -------
-    plant : PlantParameters
-        experiment.yaml's, else the simulator's declared parameters, else Table I.
-    source : str
-        One line saying which.
-
-    Raises
-    ------
-    SeaParameterError
-        If a value is out of range.
-    """
-    values, source = simulator_values(
-        resolved_simulator, run, 'plant.', resolved_source,
-        'default (sea_core.params, Table I): the simulator\'s parameters are not in the bag')
-    return plant_from_mapping(values), source
-
-
-def simulator_values(resolved_simulator: Mapping[str, Any] | None, run: RecordedRun,
-                     prefix: str, resolved_source: str, missing: str) -> tuple[dict, str]:
-    """The simulator's ``<prefix>*`` parameters and where they came from.
-
-    The simulator's declared values in ``/parameter_events``, overridden by
-    ``resolved_simulator`` (experiment.yaml, or the recorder's snapshot) where it has any;
-    ``missing`` is the source when neither has one.
-    """
-    values: dict[str, Any] = {}
-    source = missing
-    for change in run.parameter_changes:
-        if change.node.rstrip('/').endswith(SIMULATOR_NODE):
-            values.update({k: v for k, v in change.values.items() if k.startswith(prefix)})
-            source = '/parameter_events of the simulator'
-    found = {k: v for k, v in (resolved_simulator or {}).items() if k.startswith(prefix)}
-    if found:
-        values.update(found)
-        source = resolved_source
-    return values, source

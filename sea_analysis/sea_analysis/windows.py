@@ -35,9 +35,10 @@ from sea_core.params import PlantParameters, SeaParameterError, controller_from_
 from .bag import RecordedRun
 from .interaction import felt_torque_metrics, hand_loop_prediction, loop_width_at_zero, \
     stiffness_fit
-from .segments import (CONTROLLER_NODE, _MODEL_PARAMETERS, Step, _controller_changes,
-                       _parameter_change_times, _parameters_at, _period, _start_parameters,
-                       label_for, simulator_values)
+from .runconfig import (CONTROLLER_NODE, MODEL_PARAMETERS, controller_changes,
+                        parameter_change_times, parameters_at, sample_period, simulator_values,
+                        start_parameters)
+from .segments import Step, label_for
 
 __all__ = ['Window', 'find_windows', 'window_metrics', 'hand_for', 'LABEL_TOLERANCE']
 
@@ -95,11 +96,11 @@ def find_windows(run: RecordedRun, steps: list[Step], resolved: Mapping[str, Any
     cs, ext = run.controller_state, run.external_torque
     if cs['time'].size < 2 or ext['time'].size < 2:
         return []
-    eps = 0.5 * _period(cs['time'])
+    eps = 0.5 * sample_period(cs['time'])
     first, last = float(cs['time'][0]), run.end_time
-    cuts = [first, *[float(t) for t in _parameter_change_times(run, first) if t < last], last]
-    start_values, start_sources = _start_parameters(resolved, resolved_source)
-    changes = _controller_changes(run)
+    cuts = [first, *[float(t) for t in parameter_change_times(run, first) if t < last], last]
+    start_values, start_sources = start_parameters(resolved, resolved_source)
+    changes = controller_changes(run)
     windows = []
     for start, end in zip(cuts[:-1], cuts[1:]):
         if end - start < min_length or any(start - eps <= s.time < end for s in steps):
@@ -107,8 +108,8 @@ def find_windows(run: RecordedRun, steps: list[Step], resolved: Mapping[str, Any
         inside = (ext['time'] >= start) & (ext['time'] < end)
         if np.count_nonzero(inside) < 10 or np.ptp(ext['torque'][inside]) <= 1e-3:
             continue
-        values, sources = _parameters_at(run, start + eps, start_values, start_sources,
-                                         changes, eps)
+        values, sources = parameters_at(run, start + eps, start_values, start_sources,
+                                        changes, eps)
         window = Window(len(windows), start, end, values, sources)
         near = [(abs(at - start), text) for at, text in (labels or {}).items()
                 if abs(at - start) <= LABEL_TOLERANCE and text]
@@ -175,7 +176,7 @@ def window_metrics(run: RecordedRun, window: Window, plant: PlantParameters,
     """
     js, ext, cs = run.joint_states, run.external_torque, run.controller_state
     params = window.parameters
-    eps = 0.5 * _period(js['time'])
+    eps = 0.5 * sample_period(js['time'])
     begin = window.start + settle
     inside = (js['time'] >= begin - eps) & (js['time'] < window.end - eps)
     time, position = js['time'][inside], js['position'][inside]
@@ -210,7 +211,7 @@ def window_metrics(run: RecordedRun, window: Window, plant: PlantParameters,
                                'simulator\'s declared parameters): no predictions')
         return result
     # Predictions from the hand's start, on the measured samples' grid, cut to the window.
-    period = _period(js['time'])
+    period = sample_period(js['time'])
     grid = hand.hand_start + period * np.arange(
         int(np.floor((window.end - hand.hand_start) / period)) + 1)
     pick = grid >= begin - eps
@@ -218,7 +219,7 @@ def window_metrics(run: RecordedRun, window: Window, plant: PlantParameters,
     predictions = {'desired_': desired_external_torque_response(plant.JL, kpi, kdi)}
     try:
         config = controller_from_mapping({k: v for k, v in params.items()
-                                          if k in _MODEL_PARAMETERS})
+                                          if k in MODEL_PARAMETERS})
         predictions['model_'] = ClosedLoopModel(plant, config, derivative_filters=True) \
             .external_torque_response()
     except SeaParameterError as error:
