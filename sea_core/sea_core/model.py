@@ -293,6 +293,11 @@ class ClosedLoopModel:
         self._den = den
         self._num_ref = num_ref
         self._num_ext = num_ext
+        # The gains enter the denominator only through U I beta, I = Kpi + Kdi D(s): kept
+        # for denominator_terms(), which splits it into its parts in Kpi and Kdi.
+        self._den_parts = (lcd, factors, [times(pqb, w_), times(t_, w_, alpha),
+                                          times(one, alpha)],
+                           [times(u_, (d_der, ['dI']), beta), times(u_, (n_der, ['dI']), beta)])
 
     def reference_response(self) -> control.TransferFunction:
         """theta_L / theta_ref, eq. (15) [-]."""
@@ -309,6 +314,25 @@ class ClosedLoopModel:
     def desired_external_torque_response(self) -> control.TransferFunction:
         """Desired theta_L / tau_ext, eq. (12), with this model's J_L, Kpi, Kdi."""
         return desired_external_torque_response(self.plant.JL, self.config.Kpi, self.config.Kdi)
+
+    def denominator_terms(self) -> tuple[Poly, Poly, Poly]:
+        """The shared denominator of (14)-(15) as ``fixed + Kpi * kpi + Kdi * kdi``.
+
+        The denominator is affine in the impedance gains (they enter through U I beta
+        only), and the numerator of (14) does not depend on them: a map over (Kpi, Kdi)
+        needs these three polynomials once.
+
+        Returns
+        -------
+        fixed, kpi, kdi : ndarray
+            Coefficients, highest power of s first, padded to one length; this model's own
+            Kpi and Kdi play no part.
+        """
+        lcd, factors, fixed, gains = self._den_parts
+        polys = [_cleared(fixed, lcd, factors)] + [_cleared([term], lcd, factors)
+                                                   for term in gains]
+        size = max(len(p) for p in polys)
+        return tuple(np.pad(p, (size - len(p), 0)) for p in polys)
 
     def poles(self) -> np.ndarray:
         """Closed-loop poles [rad/s], the roots of the shared denominator of (14)-(15)."""
