@@ -91,7 +91,7 @@ def _gains(Kpi, Kdi) -> tuple[np.ndarray, np.ndarray]:
     for name, values in (('Kpi', Kpi), ('Kdi', Kdi)):
         bad = ~np.isfinite(values) | (values < 0.0)
         if np.any(bad):
-            raise ValueError(f'{name} = {values[bad][0]!r} must be finite and >= 0')
+            raise ValueError(f'{name} = {float(values[bad][0])!r} must be finite and >= 0')
     return Kpi, Kdi
 
 
@@ -320,7 +320,7 @@ def passivity(model: GainMapModel, Kpi, Kdi, band: tuple[float, float] = DEFAULT
     for _ in range(refine):
         lo = np.maximum(where / ratio, low)
         hi = np.minimum(where * ratio, high)
-        local = np.exp(np.linspace(np.log(lo), np.log(hi), 33, axis=1))
+        local = np.clip(np.exp(np.linspace(np.log(lo), np.log(hi), 33, axis=1)), low, high)
         r0, r1, r2 = impedance_real_parts(model, local)
         values = r0 + Kpi[:, None] * r1 + Kdi[:, None] * r2
         index = np.argmin(values, axis=1)
