@@ -40,6 +40,12 @@
   a realtime run at 1 kHz, the time to zero current, and whether control resumes after a
   restart.
 
+- the stability and passivity map (``map``, sea_core.stability_map): gain sets per second
+  of the continuous verdict over 200,000 random (Kpi, Kdi) of the default map ranges, DOB on
+  and off, and apart from it the continuous poles (batch eigenvalues), the discrete verdict
+  at the control rate and the passivity minimum over the default band; beside them the
+  per-point check (ClosedLoopModel) the batch replaces.
+
 ``--sections`` picks some of them; the durations and counts are options; ``--json`` writes
 the numbers of the sections run (see its help for the keys).
 """
@@ -910,8 +916,61 @@ def fault_campaign(params_file: str, log_dir: str, rounds: int) -> tuple[list[st
     return lines, results
 
 
+def map_speed(params_file: str, gain_sets: int) -> tuple[list[str], dict]:
+    """Gain sets per second of each part of the stability and passivity map, per DOB case.
+
+    The gains are log-uniform over the default map ranges (Kpi 1 to 1e4 N*m/rad, Kdi 0.1 to
+    1e3 N*m*s/rad); the continuous verdict runs on ``gain_sets`` of them, the slower parts on
+    a tenth (poles, passivity) or a twentieth (discrete).
+    """
+    from sea_core import stability_map as sm
+    from sea_core.model import ClosedLoopModel
+
+    names = {spec.name for spec in CONTROLLER_TABLE}
+    config = controller_from_mapping(
+        {k: v for k, v in load_parameter_file(params_file, 'sea_control_node').items()
+         if k in names or k.startswith('nominal.')})
+    rng = np.random.default_rng(10)
+    kpi = 10.0 ** rng.uniform(0.0, 4.0, gain_sets)
+    kdi = 10.0 ** rng.uniform(-1.0, 3.0, gain_sets)
+    lines, results = [], {}
+
+    def rate(function, count):
+        function(kpi[:min(count, 100)], kdi[:min(count, 100)])     # warm-up
+        start = time.perf_counter()
+        function(kpi[:count], kdi[:count])
+        return count / (time.perf_counter() - start)
+    for dob in (True, False):
+        model = sm.GainMapModel.build(config, dob)
+        case = {
+            'continuous_verdict': rate(lambda p, d: sm.continuous_verdicts(model, p, d),
+                                       gain_sets),
+            'continuous_poles': rate(lambda p, d: sm.continuous_poles(model, p, d),
+                                     max(gain_sets // 10, 1)),
+            'discrete_verdict': rate(lambda p, d: sm.discrete_verdicts(model, p, d),
+                                     max(gain_sets // 20, 1)),
+            'passivity': rate(lambda p, d: sm.passivity(model, p, d),
+                              max(gain_sets // 10, 1)),
+        }
+
+        def per_point(p, d):
+            for a, b in zip(p, d):
+                ClosedLoopModel(config.nominal, config.replace(Kpi=a, Kdi=b), dob=dob,
+                                derivative_filters=True).stability()
+        case['per_point_model'] = rate(per_point, 200)
+        results[f'dob_{"on" if dob else "off"}'] = case
+        lines.append(f'map, DOB {"on " if dob else "off"}: continuous verdict '
+                     f'{case["continuous_verdict"]:9.0f} gain sets/s ({gain_sets}), poles '
+                     f'{case["continuous_poles"]:8.0f}/s, discrete verdict '
+                     f'{case["discrete_verdict"]:7.0f}/s, passivity (1000 frequencies) '
+                     f'{case["passivity"]:7.0f}/s; per point with ClosedLoopModel '
+                     f'{case["per_point_model"]:5.0f}/s')
+    results['gain_sets'] = gain_sets
+    return lines, results
+
+
 SECTIONS = ('pingpong', 'compute', 'lockstep', 'realtime', 'analysis', 'recorder', 'soak',
-            'fuzz', 'faults')
+            'fuzz', 'faults', 'map')
 #: [Hz] The realtime section's rates.
 REALTIME_RATES = (1000.0, 2000.0, 5000.0)
 
@@ -952,6 +1011,9 @@ def main(argv=None) -> int:
     parser.add_argument('--fault-rounds', type=int, default=20,
                         help='kill -9 rounds of the fault campaign, alternating the nodes '
                              '(default: %(default)s)')
+    parser.add_argument('--map-gain-sets', type=int, default=200000,
+                        help='random gain sets of the map section\'s continuous verdict '
+                             '(default: %(default)s)')
     parser.add_argument('--json', metavar='PATH',
                         help='also write the numbers as JSON, those of the sections run: '
                              'pingpong_round_trips_per_s (pingpong); lockstep_steps_per_s, '
@@ -960,7 +1022,9 @@ def main(argv=None) -> int:
                              'reaction_time_us (1 kHz, no recorder) (realtime); '
                              'cpu_per_step_us (by run: lockstep, lockstep_recorded, '
                              'realtime_1000, realtime_1000_recorded, ..., soak) (lockstep, '
-                             'realtime, recorder, soak); soak; fuzz; faults')
+                             'realtime, recorder, soak); soak; fuzz; faults; '
+                             'map_gain_sets_per_s (the continuous verdict, the slower DOB '
+                             'case) and map (each part\'s rate per DOB case) (map)')
     parser.add_argument('--sections', default=','.join(SECTIONS),
                         help='comma-separated sections to run, of ' + ', '.join(SECTIONS) +
                              ' (default: all; they run in this order whatever the order given; '
@@ -979,7 +1043,7 @@ def main(argv=None) -> int:
         return 2
     for name in ('pingpong_seconds', 'realtime_seconds', 'lockstep_seconds', 'analysis_seconds',
                  'recorder_lockstep_seconds', 'recorder_realtime_seconds', 'soak_seconds',
-                 'fuzz_parameter_sets', 'fuzz_messages', 'fault_rounds'):
+                 'fuzz_parameter_sets', 'fuzz_messages', 'fault_rounds', 'map_gain_sets'):
         if not getattr(args, name) > 0:
             print(f'sea_bench: error: --{name.replace("_", "-")} must be > 0', file=sys.stderr)
             return 2
@@ -1090,6 +1154,11 @@ def main(argv=None) -> int:
         if 'faults' in sections:
             lines, numbers['faults'] = fault_campaign(args.params_file, log_dir,
                                                       args.fault_rounds)
+            print('\n'.join(lines), flush=True)
+        if 'map' in sections:
+            lines, numbers['map'] = map_speed(args.params_file, args.map_gain_sets)
+            numbers['map_gain_sets_per_s'] = min(
+                numbers['map'][case]['continuous_verdict'] for case in ('dob_on', 'dob_off'))
             print('\n'.join(lines), flush=True)
     if cpu:
         numbers['cpu_per_step_us'] = cpu
