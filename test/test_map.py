@@ -77,6 +77,18 @@ def test_continuous_verdicts_equal_the_model_point_by_point(dob):
     assert np.allclose(poles.real.max(axis=1), max_real, rtol=0.0, atol=1e-7 * scale.max())
 
 
+@pytest.mark.parametrize('dob', [True, False])
+def test_routh_hurwitz_and_eigenvalue_verdicts_agree_over_a_wide_sample(dob):
+    kpi, kdi = _sample(20000, RNG_SEED + 2)
+    grid = [g.ravel() for g in np.meshgrid(np.concatenate([[0.0], np.logspace(0, 4, 41)]),
+                                           np.concatenate([[0.0], np.logspace(-1, 3, 41)]))]
+    kpi, kdi = np.concatenate([kpi, grid[0]]), np.concatenate([kdi, grid[1]])
+    model = sm.GainMapModel.build(BASE, dob)
+    fast = sm.continuous_verdicts(model, kpi, kdi)
+    assert np.array_equal(fast, sm.classify_poles(sm.continuous_poles(model, kpi, kdi)))
+    assert np.all(np.bincount(fast, minlength=3) > 100)
+
+
 def _grid_points(dob):
     """Gain sets of each (continuous, discrete) verdict pair found on a coarse default grid."""
     axis_p = np.concatenate([[0.0], np.logspace(0, 4, 25)])

@@ -98,7 +98,8 @@ def _gains(Kpi, Kdi) -> tuple[np.ndarray, np.ndarray]:
 # -- continuous time ------------------------------------------------------------------------------
 
 def batch_roots(coefficients: np.ndarray) -> np.ndarray:
-    """Roots of many polynomials of one degree, each found as :func:`scaled_roots` does.
+    """Roots of many polynomials of one length, each as :func:`~sea_core.model.scaled_roots`
+    finds them.
 
     Parameters
     ----------
