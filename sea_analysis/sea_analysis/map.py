@@ -184,8 +184,9 @@ def plot(rows, dob, kpi_axis, kdi_axis, config, path: str) -> None:
     ax.set_ylim(y_edges[0], y_edges[-1])
     ax.set_xlabel('Kpi [N m/rad]')
     ax.set_ylabel('Kdi [N m s/rad]')
-    ax.set_title(f'DOB {"on" if dob else "off"}: eqs. (14)-(15) with {config.derivative_cutoff_hz:g}'
-                 f' Hz derivative filters and the loop at {config.control_rate_hz:g} Hz;\n'
+    ax.set_title(f'DOB {"on" if dob else "off"}: eqs. (14)-(15) with '
+                 f'{config.derivative_cutoff_hz:g} Hz derivative filters and the loop at '
+                 f'{config.control_rate_hz:g} Hz;\n'
                  f'passive: Re Z(jw) >= 0 over the band; Kpt = {config.Kpt:g}, '
                  f'Kdt = {config.Kdt:g}, wq = {config.wq:g} rad/s', fontsize=8)
     ax.legend(handles=[Patch(color=c, label=t) for c, t in CLASSES], fontsize=7,
