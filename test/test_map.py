@@ -275,6 +275,7 @@ def test_the_controller_check_refuses_exactly_the_unstable_map_points():
                 check_controller_values(values)
 
 
+@pytest.mark.process
 def test_the_controller_node_accepts_and_refuses_as_the_map_says(tmp_path):
     # One point per kind: marginal (transparency), stable, unstable in continuous time with
     # the DOB, and stable in continuous time but unstable when sampled.
