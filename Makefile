@@ -29,7 +29,8 @@ VENV := $(ROOT)/.venv
 VPY := $(VENV)/bin/python
 VENV_STAMP := $(VENV)/.sea-venv.stamp
 
-PYTHON_PACKAGES := sea_core sea_ros_common sea_control_node sea_plant_sim_node sea_bringup sea_bag sea_analysis
+PYTHON_PACKAGES := sea_core sea_ros_common sea_control_node sea_plant_sim_node sea_bringup sea_bagfile \
+	sea_bag sea_analysis
 PACKAGES := sea_msgs $(PYTHON_PACKAGES)
 # What colcon reads from the packages; a change in any of it rebuilds. Not the
 # modules inside <pkg>/<pkg>/: --symlink-install links that folder into the

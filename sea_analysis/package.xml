@@ -8,16 +8,12 @@
   <license>Apache-2.0</license>
 
   <exec_depend>sea_core</exec_depend>
-  <exec_depend>sea_bag</exec_depend>
+  <exec_depend>sea_bagfile</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-control</exec_depend>
-  <!-- mcap and mcap-ros2-support are on PyPI only: rosdep keys python3-mcap-pip and
-       python3-mcap-ros2-support-pip. -->
-  <exec_depend>python3-mcap-pip</exec_depend>
-  <exec_depend>python3-mcap-ros2-support-pip</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

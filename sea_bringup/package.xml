@@ -16,6 +16,7 @@
   <exec_depend>sea_ros_common</exec_depend>
   <exec_depend>sea_control_node</exec_depend>
   <exec_depend>sea_plant_sim_node</exec_depend>
+  <exec_depend>sea_bagfile</exec_depend>
   <exec_depend>sea_bag</exec_depend>
   <exec_depend>sea_analysis</exec_depend>
   <test_depend>python3-pytest</test_depend>

@@ -6,7 +6,7 @@ Two kinds of bags:
   config/experiments/fig5.yaml in lockstep (both nodes and sea_record as processes, about a
   minute), and ``sea_analyze`` runs on it as a user runs it, found where ``ros2 run`` looks
   (``SEA_TEST_FIG5_RUN=<run folder>`` takes a copy of an earlier recording instead);
-- small synthetic bags written here (sea_bag's writer, messages serialized by rclpy) from the
+- small synthetic bags written here (sea_bagfile's writer, messages serialized by rclpy) from the
   discrete closed loop of sea_core.simulate: a reference step, an external-torque step and a
   DOB switch in one run, and the malformed bags of the error cases.
 
@@ -241,8 +241,8 @@ TOPICS = {'/joint_states': 'sensor_msgs/msg/JointState',
 
 
 def _writer(folder, topics):
-    from sea_bag.definitions import message_definition
-    from sea_bag.writer import BagWriter
+    from sea_bagfile.definitions import message_definition
+    from sea_bagfile.writer import BagWriter
     writer = BagWriter(str(folder))
     for topic in topics:
         writer.add_topic(topic, message_definition(TOPICS[topic]), [], '')
@@ -474,8 +474,35 @@ def test_bad_output_dir_is_one_line_error_exit_2(synthetic, tmp_path):
     assert lines[0].startswith('sea_analyze: error: cannot write into ')
 
 
+#: Run in a fresh interpreter where ``import rclpy`` fails (``sys.modules['rclpy'] = None``):
+#: the bag library and the analysis import, analyse a bag, and load no message package.
+_WITHOUT_RCLPY = '''
+import json, sys
+sys.modules['rclpy'] = None
+import sea_bagfile.reader, sea_bagfile.columnar, sea_bagfile.writer
+from sea_analysis.analyze import analyse
+summary = analyse(sys.argv[1])
+loaded = sorted(m for m in sys.modules if m.split('.')[0].endswith('_msgs')
+                or m.split('.')[0] == 'rclpy' and sys.modules[m] is not None)
+print(json.dumps({'segments': [s['label'] for s in summary['segments']], 'loaded': loaded}))
+'''
+
+
+def test_analysis_runs_without_rclpy(synthetic):
+    import sys
+    from sea_analysis.analyze import analyse
+    expected = [s['label'] for s in analyse(str(synthetic))['segments']]
+    done = subprocess.run([sys.executable, '-c', _WITHOUT_RCLPY, str(synthetic)],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    result = json.loads(done.stdout.strip().splitlines()[-1])
+    assert result == {'segments': expected, 'loaded': []}
+    assert len(expected) >= 2
+
+
 def test_sea_analysis_imports_no_rclpy():
-    sources = sorted((pathlib.Path(ROOT) / 'sea_analysis').rglob('*.py'))
+    sources = sorted((pathlib.Path(ROOT) / 'sea_analysis').rglob('*.py')) + \
+        sorted((pathlib.Path(ROOT) / 'sea_bagfile').rglob('*.py'))
     assert sources
     offending = []
     for path in sources:

@@ -11,7 +11,7 @@ from pyflakes.reporter import Reporter
 from ros_harness import ROOT
 
 FOLDERS = ('sea_core', 'sea_ros_common', 'sea_control_node', 'sea_plant_sim_node',
-           'sea_bringup', 'sea_bag', 'sea_analysis', 'test', 'tools')
+           'sea_bringup', 'sea_bagfile', 'sea_bag', 'sea_analysis', 'test', 'tools')
 
 
 def _python_files():

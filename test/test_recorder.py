@@ -637,8 +637,8 @@ def test_kill_9_leaves_every_complete_chunk_readable(tmp_path):
     last = stamps[-1] // PERIOD_NS
     assert len(stamps) >= 0.5 * steps_at_kill and steps_at_kill - last < 300, \
         f'{len(stamps)} of {steps_at_kill} steps readable, the last {last}'
-    # sea_bag's own reader of a cut file agrees.
-    from sea_bag.writer import read_messages
+    # sea_bagfile's own reader of a cut file agrees.
+    from sea_bagfile.reader import read_messages
     assert [m.log_time for _, _, m in read_messages(path)] == \
         [m.log_time for _, _, m in readable]
 
@@ -649,8 +649,8 @@ def _synthetic_bag(folder, count, chunk_size):
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
 
-    from sea_bag.definitions import message_definition
-    from sea_bag.writer import BagWriter
+    from sea_bagfile.definitions import message_definition
+    from sea_bagfile.writer import BagWriter
     writer = BagWriter(str(folder), chunk_size=chunk_size)
     writer.add_topic('/joint_states', message_definition('sensor_msgs/msg/JointState'), [], '')
     for k in range(count):
@@ -662,7 +662,7 @@ def _synthetic_bag(folder, count, chunk_size):
 
 @pytest.mark.parametrize('cut', [0.05, 0.3, 0.5, 0.77, 0.99, 'chunk end', 'chunk end - 1'])
 def test_a_cut_file_keeps_exactly_its_complete_chunks(tmp_path, cut):
-    from sea_bag.writer import read_messages
+    from sea_bagfile.reader import read_messages
     writer = _synthetic_bag(tmp_path / 'whole', 2000, chunk_size=8192)
     writer.close()
     with open(writer.path, 'rb') as handle:

@@ -47,7 +47,7 @@ EXPECTED_FIELDS = {
 }
 
 PACKAGES = ['sea_msgs', 'sea_core', 'sea_ros_common', 'sea_control_node', 'sea_plant_sim_node',
-            'sea_bringup', 'sea_bag', 'sea_analysis']
+            'sea_bringup', 'sea_bagfile', 'sea_bag', 'sea_analysis']
 
 
 def _message_class(name):

@@ -1,7 +1,7 @@
 """sea_analysis: ``sea_analyze``, the offline analysis of a recorded SEA run.
 
-Reads a rosbag2 bag with MCAP storage without ROS (no rclpy, no ROS graph: ``mcap`` and
-``mcap_ros2`` only) and compares the recorded steps with the desired impedance and the
+Reads a rosbag2 bag with MCAP storage without ROS (no rclpy, no ROS graph: the bag library
+``sea_bagfile``) and compares the recorded steps with the desired impedance and the
 closed-loop model of the paper.
 
 - :mod:`sea_analysis.bag`: open a bag folder or an .mcap file, decode the topics the

@@ -1,23 +1,10 @@
 """Open a recorded run and decode the topics the analysis needs into numpy arrays, without ROS.
 
-A bag is a rosbag2 folder (``metadata.yaml`` and the ``.mcap`` files it lists, as ``sea_record``
-and ``ros2 bag record`` write them) or a bare ``.mcap`` file. Messages are decoded with
-``mcap_ros2``'s :class:`~mcap_ros2.decoder.DecoderFactory` from the schemas stored in the file,
-so no message package and no rclpy are needed.
-
-How a file is read:
-
-- A complete file (it ends with the MCAP magic) goes through ``mcap.reader.make_reader``, the
-  seeking reader, which needs the summary and the footer.
-- A file a crash cut short (``kill -9`` of the recorder: no summary, no footer, the last chunk
-  half written) is read record after record (``sea_bag.cutfile``, mcap's ``StreamReader``). The
-  seeking reader cannot do it: in mcap 1.6 ``iter_messages`` first reads the footer from the
-  file's last bytes and raises (``RecordLengthLimitExceeded`` or ``InvalidMagic``: the bytes
-  there are the middle of a chunk) before the first message; the non-seeking reader sorts by
-  log time by default, so it buffers every message and raises ``EndOfFile`` at the cut without
-  handing one over. The sequential read keeps every chunk that is complete (all its bytes, and
-  its CRC when it has one) and stops at the first incomplete record; the run is analysed as far
-  as it goes, and a warning says so.
+The bag library :mod:`sea_bagfile` finds the files (:func:`~sea_bagfile.reader.locate_bag`),
+reads each channel's messages at once (through the summary of a complete file, record after
+record up to the last complete chunk of one a crash cut short, with a warning) and decodes
+the fixed-layout messages of the stack in bulk (:func:`sea_bagfile.columnar.columns`);
+``/parameter_events`` and ``/rosout`` are decoded message by message (mcap-ros2-support).
 
 Time series follow one convention: 1-D arrays sorted by time, SI units, times in seconds of
 the recorded clock (sim time in a lockstep run).
@@ -26,25 +13,20 @@ the recorded clock (sim time in a lockstep run).
 from __future__ import annotations
 
 import json
-import os
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterator
+from typing import Any
 
 import numpy as np
-import yaml
-from mcap.reader import make_reader
-from mcap.records import Channel, Message, Metadata, Schema
-from mcap_ros2.decoder import DecoderFactory
 
-from sea_bag.cutfile import CUT_ERRORS as _CUT, PARAMETER_SNAPSHOT, CompleteRecords
+from sea_bagfile.columnar import ColumnarError, columns, decode_each
+from sea_bagfile.cutfile import CUT_ERRORS, PARAMETER_SNAPSHOT
+from sea_bagfile.reader import MAGIC, BagError, BagFiles, Payloads, first_line, locate_bag, \
+    read_file
 
 __all__ = ['BagError', 'BagFiles', 'ParameterChange', 'ParameterSnapshot', 'LogEntry',
            'RecordedRun', 'MAGIC',
            'TOPIC_TYPES', 'REQUIRED', 'locate_bag', 'read_run']
-
-#: The 8 bytes an MCAP file starts and ends with.
-MAGIC = b'\x89MCAP0\r\n'
 
 #: Topics the analysis reads (relative names take ``namespace``), with their types.
 TOPIC_TYPES = {
@@ -60,35 +42,6 @@ TOPIC_TYPES = {
 REQUIRED = ('joint_states', 'controller_state')
 
 _WARN = 30      # rcl_interfaces/msg/Log level WARN; ERROR is 40, FATAL 50
-
-
-class BagError(ValueError):
-    """The bag cannot be analysed: missing, not a bag, not MCAP, or without the needed topics.
-
-    The message is one line that names the path or the topic.
-    """
-
-
-@dataclass(frozen=True)
-class BagFiles:
-    """Where a bag's data is.
-
-    Attributes
-    ----------
-    folder : str or None
-        The bag folder (None for a bare .mcap outside a bag folder).
-    files : list of str
-        The .mcap files, in recording order.
-    metadata : dict or None
-        ``rosbag2_bagfile_information`` of ``metadata.yaml``; None when there is none.
-    warnings : list of str
-        One line each, e.g. a folder without metadata.yaml (the recorder did not close it).
-    """
-
-    folder: str | None
-    files: list[str]
-    metadata: dict | None
-    warnings: list[str] = field(default_factory=list)
 
 
 @dataclass(frozen=True)
@@ -215,213 +168,7 @@ class RecordedRun:
         return float(min(self.joint_states['time'][-1], self.controller_state['time'][-1]))
 
 
-# -- locating the files ------------------------------------------------------------------------
-
-def _load_metadata(path: str) -> dict:
-    try:
-        with open(path, encoding='utf-8') as stream:
-            document = yaml.safe_load(stream)
-    except OSError as error:
-        raise BagError(f'{path!r} cannot be read: {error.strerror}') from None
-    except yaml.YAMLError as error:
-        first = str(error).splitlines()[0] if str(error) else 'invalid YAML'
-        raise BagError(f'{path!r} is not valid YAML: {first}') from None
-    info = document.get('rosbag2_bagfile_information') if isinstance(document, dict) else None
-    if not isinstance(info, dict):
-        raise BagError(f'{path!r} has no "rosbag2_bagfile_information" map: not a rosbag2 '
-                       'metadata file')
-    storage = info.get('storage_identifier', 'mcap')
-    if storage != 'mcap':
-        raise BagError(f'{path!r}: storage {storage!r} is not supported (only mcap)')
-    return info
-
-
-def locate_bag(path: str) -> BagFiles:
-    """Find the .mcap files of a bag folder, of its ``metadata.yaml``, or a bare .mcap file.
-
-    Parameters
-    ----------
-    path : str
-        Bag folder, its ``metadata.yaml``, or an .mcap file.
-
-    Returns
-    -------
-    BagFiles
-
-    Raises
-    ------
-    BagError
-        If the path does not exist, the folder holds neither metadata.yaml nor an .mcap
-        file, metadata.yaml is unreadable, or a file it lists is missing.
-    """
-    if not os.path.lexists(path):
-        raise BagError(f'{path!r} does not exist (expected a bag folder or an .mcap file)')
-    if os.path.isfile(path) and os.path.basename(path) == 'metadata.yaml':
-        path = os.path.dirname(os.path.abspath(path))
-    if os.path.isfile(path):
-        folder = os.path.dirname(os.path.abspath(path))
-        in_bag = os.path.isfile(os.path.join(folder, 'metadata.yaml'))
-        return BagFiles(folder if in_bag else None, [os.path.abspath(path)], None)
-    if not os.path.isdir(path):
-        raise BagError(f'{path!r} is neither a folder nor a file')
-    folder = os.path.abspath(path)
-    meta_path = os.path.join(folder, 'metadata.yaml')
-    try:
-        mcaps = sorted(name for name in os.listdir(folder) if name.endswith('.mcap'))
-    except OSError as error:
-        raise BagError(f'{path!r} cannot be listed: {error.strerror}') from None
-    if os.path.isfile(meta_path):
-        info = _load_metadata(meta_path)
-        listed = info.get('relative_file_paths') or \
-            [entry.get('path') for entry in info.get('files') or [] if isinstance(entry, dict)]
-        if not listed:
-            raise BagError(f'{meta_path!r} lists no files (relative_file_paths is empty)')
-        files = []
-        for name in listed:
-            file_path = os.path.join(folder, str(name))
-            if not os.path.isfile(file_path):
-                raise BagError(f'{meta_path!r} lists {name!r}, which is not in {path!r}')
-            files.append(file_path)
-        return BagFiles(folder, files, info)
-    if not mcaps:
-        raise BagError(f'{path!r} holds neither metadata.yaml nor an .mcap file: '
-                       'not a bag folder')
-    return BagFiles(folder, [os.path.join(folder, name) for name in mcaps], None,
-                    [f'{path!r} has no metadata.yaml (the recorder did not close the bag): '
-                     f'reading {", ".join(mcaps)}'])
-
-
-def _check_mcap(path: str) -> tuple[int, bool]:
-    """Size [bytes] of an MCAP file and whether it is complete (ends with the magic)."""
-    try:
-        size = os.path.getsize(path)
-        with open(path, 'rb') as handle:
-            head = handle.read(len(MAGIC))
-            if size >= 2 * len(MAGIC):
-                handle.seek(-len(MAGIC), os.SEEK_END)
-            tail = handle.read(len(MAGIC))
-    except OSError as error:
-        raise BagError(f'{path!r} cannot be read: {error.strerror}') from None
-    if size == 0:
-        raise BagError(f'{path!r} is empty (0 bytes)')
-    if head != MAGIC:
-        raise BagError(f'{path!r} is not an MCAP file (it does not start with the MCAP '
-                       'magic bytes)')
-    return size, size >= 2 * len(MAGIC) and tail == MAGIC
-
-
 # -- reading the messages ----------------------------------------------------------------------
-
-class _Tally:
-    """One file's read: messages past and decoded, channels seen, whether it was cut.
-
-    ``expected`` maps topic names to the type the analysis decodes them as; a channel of one of
-    them with another type raises :class:`BagError` before any of its messages is decoded.
-    """
-
-    def __init__(self, path: str, expected: dict[str, str]):
-        self.path = path
-        self.expected = expected
-        self.topics: dict[str, str] = {}
-        self.read = 0
-        self.decoded = 0
-        self.cut = False
-        self.last_log_time = None
-        self.snapshots: list[ParameterSnapshot] = []
-
-    def metadata(self, name: str, values: dict) -> None:
-        """Keep a recorder's parameter snapshot (an MCAP Metadata record); others are left."""
-        if name != PARAMETER_SNAPSHOT:
-            return
-        try:
-            parameters = json.loads(values['parameters'])
-            snapshot = ParameterSnapshot(str(values['node']), int(values['time_ns']) * 1e-9,
-                                         dict(parameters))
-        except (KeyError, ValueError, TypeError):
-            return
-        self.snapshots.append(snapshot)
-
-    def channel(self, topic: str, type_name: str) -> None:
-        self.topics[topic] = type_name
-        want = self.expected.get(topic)
-        if want is not None and type_name and _normal_type(type_name) != want:
-            raise BagError(f'{topic} in {self.path!r} has type {type_name!r}, '
-                           f'expected {want!r}')
-
-
-def _sequential(handle, wanted: set[str], tally: _Tally) -> Iterator[tuple]:
-    """(channel, message, decoded) of ``wanted`` topics, record after record, up to a cut."""
-    factory = DecoderFactory()
-    schemas: dict[int, Schema] = {}
-    channels: dict[int, Channel] = {}
-    decoders: dict[int, Callable] = {}
-    records = CompleteRecords(handle)
-    for item in records:
-        if isinstance(item, Message):
-            tally.read += 1
-            tally.last_log_time = item.log_time
-            channel = channels.get(item.channel_id)
-            if channel is None or channel.topic not in wanted:
-                continue
-            decoder = decoders.get(item.channel_id)
-            if decoder is None:
-                decoder = factory.decoder_for(channel.message_encoding,
-                                              schemas.get(channel.schema_id))
-                if decoder is None:
-                    raise BagError(f'{channel.topic}: cannot decode its messages '
-                                   f'(encoding {channel.message_encoding!r}, no ros2msg '
-                                   'schema)')
-                decoders[item.channel_id] = decoder
-            yield channel, item, decoder(item.data)
-        elif isinstance(item, Schema):
-            schemas[item.id] = item
-        elif isinstance(item, Channel):
-            channels[item.id] = item
-            schema = schemas.get(item.schema_id)
-            tally.channel(item.topic, schema.name if schema else '')
-        elif isinstance(item, Metadata):
-            tally.metadata(item.name, item.metadata)
-    tally.cut = records.cut
-
-
-def _seeking(reader, summary, wanted: set[str], tally: _Tally) -> Iterator[tuple]:
-    """(channel, message, decoded) of ``wanted`` topics through the summary (complete file)."""
-    tally.read = summary.statistics.message_count if summary.statistics else 0
-    for channel in summary.channels.values():
-        schema = summary.schemas.get(channel.schema_id)
-        tally.channel(channel.topic, schema.name if schema else '')
-    for record in reader.iter_metadata():
-        tally.metadata(record.name, record.metadata)
-    topics = [topic for topic in tally.topics if topic in wanted]
-    if not topics:
-        return
-    for _, channel, message, decoded in reader.iter_decoded_messages(
-            topics=topics, log_time_order=False):
-        tally.last_log_time = message.log_time
-        yield channel, message, decoded
-
-
-def _messages(handle, complete: bool, wanted: set[str], tally: _Tally,
-              warnings: list[str]) -> Iterator[tuple]:
-    """The seeking read for a complete file whose summary reads, else the sequential one."""
-    if complete:
-        reader = make_reader(handle, decoder_factories=[DecoderFactory()])
-        try:
-            summary = reader.get_summary()
-        except _CUT as error:
-            summary = None
-            warnings.append(f'{tally.path!r}: its summary cannot be read ({_first_line(error)}); '
-                            'read record after record')
-        if summary is not None and summary.chunk_indexes:
-            return _seeking(reader, summary, wanted, tally)
-        handle.seek(0)
-    return _sequential(handle, wanted, tally)
-
-
-def _first_line(error: BaseException) -> str:
-    text = str(error).strip()
-    return f'{type(error).__name__}: {text.splitlines()[0]}' if text else type(error).__name__
-
 
 def _normal_type(name: str) -> str:
     parts = name.split('/')
@@ -434,10 +181,6 @@ def _resolve(topic: str, namespace: str) -> str:
     return '/'.join(['', *[p for p in namespace.split('/') if p], topic])
 
 
-def _ns(stamp) -> int:
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
 def _parameter_value(value) -> Any:
     """The Python value of an rcl_interfaces/ParameterValue (None when not set)."""
     return {1: lambda v: bool(v.bool_value), 2: lambda v: int(v.integer_value),
@@ -447,7 +190,7 @@ def _parameter_value(value) -> Any:
             9: lambda v: list(v.string_array_value)}.get(int(value.type), lambda v: None)(value)
 
 
-def _by_time(times_ns: list[int], columns: dict[str, list], dedupe: bool) -> dict[str, np.ndarray]:
+def _by_time(times_ns, columns: dict, dedupe: bool) -> dict[str, np.ndarray]:
     """Arrays sorted by time [s]; with ``dedupe`` the last sample of each repeated stamp."""
     stamps = np.asarray(times_ns, dtype=np.int64)
     order = np.argsort(stamps, kind='stable')
@@ -460,6 +203,57 @@ def _by_time(times_ns: list[int], columns: dict[str, list], dedupe: bool) -> dic
         array = np.asarray(values)
         result[name] = array[order][keep] if array.size else array
     return result
+
+
+def _stamps(cols: dict, prefix: str = 'header.stamp') -> np.ndarray:
+    return cols[f'{prefix}.sec'].astype(np.int64) * 1_000_000_000 + \
+        cols[f'{prefix}.nanosec'].astype(np.int64)
+
+
+def _joint_names(cols: dict) -> list[str]:
+    """The joint names of the first message of ``joint_states`` columns."""
+    names, index = [], 0
+    while f'name[{index}]' in cols and cols[f'name[{index}]'][0] is not None:
+        names.append(bytes(cols[f'name[{index}]'][0]).decode('utf-8'))
+        index += 1
+    return names
+
+
+def _joint_column(column: np.ndarray, index: int) -> np.ndarray:
+    """Element ``index`` of each message's sequence (NaN where it is shorter)."""
+    if column.dtype != object:
+        if column.shape[1] > index:
+            return column[:, index].astype(np.float64)
+        return np.full(len(column), np.nan)
+    return np.array([values[index] if values is not None and len(values) > index else np.nan
+                     for values in column], dtype=np.float64)
+
+
+def _concat(parts: list[np.ndarray], dtype=None) -> np.ndarray:
+    if not parts:
+        return np.asarray([], dtype=dtype)
+    return np.concatenate(parts) if len(parts) > 1 else parts[0]
+
+
+class _Columns:
+    """The analysis' columns of one topic, gathered over its channels and files."""
+
+    def __init__(self, names: tuple[str, ...]):
+        self.times: list[np.ndarray] = []
+        self.values: dict[str, list[np.ndarray]] = {name: [] for name in names}
+
+    def add(self, times: np.ndarray, **values: np.ndarray) -> None:
+        self.times.append(times)
+        for name, column in values.items():
+            self.values[name].append(column)
+
+    def by_time(self, dedupe: bool) -> dict[str, np.ndarray]:
+        return _by_time(_concat(self.times, np.int64),
+                        {name: _concat(parts) for name, parts in self.values.items()}, dedupe)
+
+
+_CS_FIELDS = ('reference_position', 'current_command', 'disturbance_estimate', 'kpi', 'kdi',
+              'dob_enabled', 'saturated')
 
 
 def read_run(bag: BagFiles, namespace: str = '', joint: str | None = None) -> RecordedRun:
@@ -486,15 +280,12 @@ def read_run(bag: BagFiles, namespace: str = '', joint: str | None = None) -> Re
     """
     started = time.perf_counter()
     names = {key: _resolve(key, namespace) for key in TOPIC_TYPES}
-    wanted = set(names.values())
+    expected = {names[key]: TOPIC_TYPES[key] for key in names}
     warnings = list(bag.warnings)
-    js_t, js_cols = [], {'position': [], 'velocity': [], 'effort': []}
-    cs_t = []
-    cs_fields = ('reference_position', 'current_command', 'disturbance_estimate', 'kpi', 'kdi',
-                 'dob_enabled', 'saturated')
-    cs_cols = {name: [] for name in cs_fields}
-    ref_t, ref_cols = [], {'position': [], 'velocity': [], 'feedforward_torque': []}
-    ext_t, ext_cols = [], {'torque': []}
+    js = _Columns(('position', 'velocity', 'effort'))
+    cs = _Columns(_CS_FIELDS)
+    ref = _Columns(('position', 'velocity', 'feedforward_torque'))
+    ext = _Columns(('torque',))
     changes: list[ParameterChange] = []
     log: list[LogEntry] = []
     topics: dict[str, str] = {}
@@ -503,90 +294,121 @@ def read_run(bag: BagFiles, namespace: str = '', joint: str | None = None) -> Re
     read = decoded = size_total = 0
     cut_short = False
     for path in bag.files:
-        size, complete = _check_mcap(path)
-        size_total += size
-        with open(path, 'rb') as handle:
-            tally = _Tally(path, {names[key]: TOPIC_TYPES[key] for key in names})
-            stream = _messages(handle, complete, wanted, tally, warnings)
+        contents = read_file(path, expected)
+        warnings += contents.warnings
+        size_total += contents.size
+        for channel in contents.channels.values():
+            type_name = contents.type_of(channel)
+            topics[channel.topic] = type_name
+            want = expected.get(channel.topic)
+            if want is not None and type_name and _normal_type(type_name) != want:
+                raise BagError(f'{channel.topic} in {path!r} has type {type_name!r}, '
+                               f'expected {want!r}')
+        for record in contents.metadata:
+            snapshot = _snapshot(record.name, record.metadata)
+            if snapshot is not None:
+                snapshots.append(snapshot)
+        for payloads in contents.payloads.values():
+            topic = payloads.channel.topic
+            decoded += len(payloads)
+            if topic == names['/parameter_events']:
+                changes += _parameter_changes(payloads)
+                continue
+            if topic == names['/rosout']:
+                log += _log_entries(payloads)
+                continue
             try:
-                for channel, message, msg in stream:
-                    tally.decoded += 1
-                    topic = channel.topic
-                    if topic == names['joint_states']:
-                        if joint_index is None:
-                            joint_index = 0
-                            if joint is not None:
-                                if joint not in msg.name:
-                                    raise BagError(f'{topic} has no joint {joint!r} (joints: '
-                                                   f'{", ".join(msg.name) or "none"})')
-                                joint_index = list(msg.name).index(joint)
-                            elif msg.name:
-                                joint_name = msg.name[0]
-                        js_t.append(_ns(msg.header.stamp))
-                        for name in ('position', 'velocity', 'effort'):
-                            values = getattr(msg, name)
-                            js_cols[name].append(values[joint_index]
-                                                 if len(values) > joint_index else np.nan)
-                    elif topic == names['controller_state']:
-                        cs_t.append(_ns(msg.header.stamp))
-                        for name in cs_fields:
-                            cs_cols[name].append(getattr(msg, name))
-                    elif topic == names['impedance_reference']:
-                        stamp = _ns(msg.header.stamp)
-                        ref_t.append(stamp if stamp > 0 else message.log_time)
-                        ref_cols['position'].append(msg.position)
-                        ref_cols['velocity'].append(msg.velocity)
-                        ref_cols['feedforward_torque'].append(msg.feedforward_torque)
-                    elif topic == names['external_torque']:
-                        ext_t.append(_ns(msg.header.stamp))
-                        ext_cols['torque'].append(msg.wrench.torque.z)
-                    elif topic == names['/parameter_events']:
-                        when = message.log_time * 1e-9
-                        for group, declared in ((msg.new_parameters, True),
-                                                (msg.changed_parameters, False)):
-                            values = {p.name: _parameter_value(p.value) for p in group}
-                            if values:
-                                changes.append(ParameterChange(when, msg.node, values,
-                                                               declared))
-                    elif topic == names['/rosout'] and msg.level >= _WARN:
-                        log.append(LogEntry(message.log_time * 1e-9, int(msg.level),
-                                            msg.name, msg.msg))
-            except BagError:
-                raise
-            except _CUT as error:
-                # A complete file damaged inside (the cut file's reader stops quietly): keep
-                # what was read before the damage, and say so.
-                tally.cut = True
-                warnings.append(f'{path!r} is damaged ({_first_line(error)}); analysed the '
-                                'messages before the damage')
-            topics.update(tally.topics)
-            snapshots += tally.snapshots
-            read += tally.read
-            decoded += tally.decoded
-            if not complete:
-                until = ('' if tally.last_log_time is None
-                         else f', up to t = {tally.last_log_time * 1e-9:.4f} s')
-                warnings.append(f'{path!r} was cut short (no footer: the recorder did not '
-                                f'finish it); analysed the {tally.read} messages of its complete '
-                                f'chunks{until}')
-            cut_short = cut_short or tally.cut or not complete
+                cols = columns(payloads)
+            except CUT_ERRORS as error:
+                raise BagError(f'{topic} in {path!r}: {first_line(error)}') from None
+            if topic == names['joint_states']:
+                if joint_index is None:
+                    first = _joint_names(cols)
+                    joint_index = 0
+                    if joint is not None:
+                        if joint not in first:
+                            raise BagError(f'{topic} has no joint {joint!r} (joints: '
+                                           f'{", ".join(first) or "none"})')
+                        joint_index = first.index(joint)
+                    elif first:
+                        joint_name = first[0]
+                js.add(_stamps(cols), **{name: _joint_column(cols[name], joint_index)
+                                         for name in ('position', 'velocity', 'effort')})
+            elif topic == names['controller_state']:
+                cs.add(_stamps(cols), **{name: cols[name] for name in _CS_FIELDS})
+            elif topic == names['impedance_reference']:
+                stamps = _stamps(cols)
+                # A stamp of 0 means "at once": the reference applies from its log time.
+                applies = np.where(stamps > 0, stamps, payloads.log_times)
+                ref.add(applies, position=cols['position'], velocity=cols['velocity'],
+                        feedforward_torque=cols['feedforward_torque'])
+            elif topic == names['external_torque']:
+                ext.add(_stamps(cols), torque=cols['wrench.torque.z'])
+        read += contents.message_count
+        if contents.damage is not None:
+            warnings.append(f'{path!r} is damaged ({contents.damage}); analysed the '
+                            'messages before the damage')
+        if not contents.complete:
+            until = ('' if contents.last_log_time is None
+                     else f', up to t = {contents.last_log_time * 1e-9:.4f} s')
+            warnings.append(f'{path!r} was cut short (no footer: the recorder did not '
+                            f'finish it); analysed the {contents.message_count} messages of its '
+                            f'complete chunks{until}')
+        cut_short = cut_short or contents.cut or not contents.complete
     cut = ' in its complete chunks (the file was cut short)' if cut_short else ''
     for key in REQUIRED:
         topic = names[key]
         if topic not in topics:
             present = ', '.join(sorted(topics)) or 'none'
             raise BagError(f'the bag has no topic {topic}{cut} (topics: {present})')
-    if not js_t or not cs_t:
-        topic = names['joint_states'] if not js_t else names['controller_state']
+    if not js.times or not cs.times:
+        topic = names['joint_states'] if not js.times else names['controller_state']
         raise BagError(f'the bag has no {topic} message{cut}')
     changes.sort(key=lambda change: change.time)
     log.sort(key=lambda entry: entry.time)
     return RecordedRun(
-        joint_states=_by_time(js_t, js_cols, dedupe=True),
-        controller_state=_by_time(cs_t, cs_cols, dedupe=True),
-        impedance_reference=_by_time(ref_t, ref_cols, dedupe=False),
-        external_torque=_by_time(ext_t, ext_cols, dedupe=True),
+        joint_states=js.by_time(dedupe=True),
+        controller_state=cs.by_time(dedupe=True),
+        impedance_reference=ref.by_time(dedupe=False),
+        external_torque=ext.by_time(dedupe=True),
         parameter_changes=changes, log=log, topics=topics, joint_name=joint_name,
         cut_short=cut_short, warnings=warnings, messages_read=read, messages_decoded=decoded,
         bytes_read=size_total, seconds=time.perf_counter() - started,
         parameter_snapshots=sorted(snapshots, key=lambda snapshot: snapshot.time))
+
+
+def _snapshot(name: str, values: dict) -> ParameterSnapshot | None:
+    """A recorder's parameter snapshot (an MCAP Metadata record); None for other records."""
+    if name != PARAMETER_SNAPSHOT:
+        return None
+    try:
+        parameters = json.loads(values['parameters'])
+        return ParameterSnapshot(str(values['node']), int(values['time_ns']) * 1e-9,
+                                 dict(parameters))
+    except (KeyError, ValueError, TypeError):
+        return None
+
+
+def _decoded(payloads: Payloads) -> list:
+    try:
+        return decode_each(payloads)
+    except ColumnarError as error:
+        raise BagError(str(error)) from None
+    except CUT_ERRORS as error:
+        raise BagError(f'{payloads.channel.topic}: {first_line(error)}') from None
+
+
+def _parameter_changes(payloads: Payloads) -> list[ParameterChange]:
+    changes = []
+    for msg, log_time in zip(_decoded(payloads), payloads.log_times.tolist()):
+        for group, declared in ((msg.new_parameters, True), (msg.changed_parameters, False)):
+            values = {p.name: _parameter_value(p.value) for p in group}
+            if values:
+                changes.append(ParameterChange(log_time * 1e-9, msg.node, values, declared))
+    return changes
+
+
+def _log_entries(payloads: Payloads) -> list[LogEntry]:
+    return [LogEntry(log_time * 1e-9, int(msg.level), msg.name, msg.msg)
+            for msg, log_time in zip(_decoded(payloads), payloads.log_times.tolist())
+            if msg.level >= _WARN]

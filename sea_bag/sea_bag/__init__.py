@@ -1,9 +1,8 @@
-"""sea_bag: ``sea_record``, the SEA stack's recorder, writing rosbag2 bags with MCAP storage.
+"""sea_bag: ``sea_record``, the SEA stack's recorder node, writing rosbag2 bags with MCAP storage.
 
-- :mod:`sea_bag.definitions`: complete message definitions and type hashes from the
-  installed interface files;
-- :mod:`sea_bag.bagformat`: QoS profiles and metadata.yaml as rosbag2 on Jazzy writes them;
-- :mod:`sea_bag.writer`: the bag writer (MCAP, chunked, crash-tolerant), no ROS needed;
+The node subscribes and times; the bag format, the writer and the definitions lookup are the
+ROS-free library ``sea_bagfile`` (which the analysis uses without rclpy).
+
 - :mod:`sea_bag.recorder`: the ``sea_recorder`` node and ``sea_record``'s ``main``.
 """
 

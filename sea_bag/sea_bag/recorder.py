@@ -3,7 +3,7 @@
 ``ros2 run sea_bag sea_record --ros-args -p output:=bags/run1 [-p use_sim_time:=true]``
 writes ``bags/run1/run1_0.mcap`` and, when stopped with Ctrl-C or SIGTERM,
 ``bags/run1/metadata.yaml``: a bag laid out as rosbag2 on Jazzy writes one, for
-``ros2 bag info|play``, Foxglove and PlotJuggler (see :mod:`sea_bag.writer`).
+``ros2 bag info|play``, Foxglove and PlotJuggler (see :mod:`sea_bagfile.writer`).
 
 Topics: the parameter ``topics`` (empty: the stack's, relative names resolved in the
 recorder's namespace: joint_states, spring_torque, motor_current_command, controller_state,
@@ -45,7 +45,7 @@ Parameters a node was started with are in no message (``/parameter_events`` carr
 changes, and its declarations came before the recorder). So the recorder also asks every node
 it sees in the graph, once, for all its parameters (the services ``ros2 param dump`` calls)
 and writes them as an MCAP Metadata record ``sea_parameters`` (node, time, JSON values;
-:meth:`sea_bag.writer.BagWriter.add_parameter_snapshot`): with them the bag alone says how
+:meth:`sea_bagfile.writer.BagWriter.add_parameter_snapshot`): with them the bag alone says how
 its run was configured.
 """
 
@@ -53,7 +53,6 @@ from __future__ import annotations
 
 import datetime
 import importlib
-import struct
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -72,10 +71,10 @@ from sea_core.params import ParameterSpec, SeaParameterError, TextSpec
 from sea_ros_common import interfaces as io
 from sea_ros_common.parameters import ParameterBinding, StartupParameterError, table_specs
 from sea_ros_common.runner import EXECUTOR_SPEC, run_node
-
-from .bagformat import qos_dict
-from .definitions import message_definition, split_type, stamp_offset, type_hash
-from .writer import DEFAULT_CHUNK_SIZE, BagFolderError, BagWriter
+from sea_bagfile.bagformat import qos_dict
+from sea_bagfile.definitions import message_definition, split_type, stamp_offset, type_hash
+from sea_bagfile.stamps import stamp_ns
+from sea_bagfile.writer import DEFAULT_CHUNK_SIZE, BagFolderError, BagWriter
 
 __all__ = ['SeaRecorder', 'NODE_TABLE', 'DEFAULT_TOPICS', 'main']
 
@@ -130,18 +129,6 @@ NODE_TABLE = (
                   'publishes); then close the bag'),
     EXECUTOR_SPEC,
 )
-
-_LITTLE = struct.Struct('<iI')
-_BIG = struct.Struct('>iI')
-
-
-def _stamp_ns(data: bytes, offset: int) -> int | None:
-    """builtin_interfaces/Time at ``offset`` of a CDR buffer, in ns (None if not there)."""
-    if len(data) < offset + 8:
-        return None
-    sec, nanosec = (_LITTLE if data[1] & 1 else _BIG).unpack_from(data, offset)
-    return sec * 1_000_000_000 + nanosec if sec >= 0 else None
-
 
 def _plural(count: int, noun: str) -> str:
     return f'{count} {noun}' + ('' if count == 1 else 's')
@@ -431,7 +418,7 @@ class SeaRecorder(Node):
             start = perf()
             topic.received += 1
             self._received += 1
-            now = _stamp_ns(data, 4)
+            now = stamp_ns(data, 4)
             if now is None:
                 self._warn_once('clock', f'{topic.name}: a message without a valid time')
                 now = self._clock_ns or 0
@@ -455,7 +442,7 @@ class SeaRecorder(Node):
     def _write(self, topic: _Topic, log_time: int, data: bytes, sequence: int) -> None:
         publish_time = log_time
         if topic.stamp_offset is not None:
-            stamp = _stamp_ns(data, topic.stamp_offset)
+            stamp = stamp_ns(data, topic.stamp_offset)
             if stamp is not None:
                 publish_time = stamp
         start = time.thread_time_ns()

@@ -20,8 +20,10 @@
   synthesized offline, not recorded (a recorded run that long takes some 15 min in lockstep):
   the ROS-free closed loop (``SimulatedActuator`` + ``DobImpedanceController``, a few
   reference steps) fills the messages as the two nodes fill them, ``rclpy`` serializes them
-  and the recorder's own writer (``sea_bag.writer.BagWriter``) writes the bag, with the
-  schemas, the channels' QoS metadata and the times ``sea_record`` gives them;
+  and the recorder's own writer (``sea_bagfile.writer.BagWriter``) writes the bag, with the
+  schemas, the channels' QoS metadata and the times ``sea_record`` gives them
+  (``--analysis-bag`` reads a given bag instead); beside it the independent readers' rates on
+  the same bag (mcap-ros2-support; ``rosbags`` when it is installed);
 - the recorder's lost messages (goal: none), ``sea_record`` beside the nodes: in lockstep at
   5 kHz, the distinct per-step stamps of each topic in the bag against the steps the
   simulator took; in realtime at 1 kHz, the stamps in the bag against the simulator's own
@@ -53,7 +55,6 @@ import platform
 import re
 import shutil
 import signal
-import struct
 import sys
 import tempfile
 import time
@@ -391,8 +392,8 @@ _INFINITE = 2 ** 63 - 1     # RMW_DURATION_INFINITE [ns]
 def _offered(profile) -> dict:
     """A publisher's QoS as sea_record stores it: what the ROS graph reports for ``profile``
     (DDS does not announce history and depth: ``unknown`` and 0; unset durations infinite;
-    the default liveliness ``automatic``), see ``sea_bag.bagformat.qos_dict``."""
-    from sea_bag.bagformat import qos_dict
+    the default liveliness ``automatic``), see ``sea_bagfile.bagformat.qos_dict``."""
+    from sea_bagfile.bagformat import qos_dict
     offered = qos_dict(profile)
     offered.update(history='unknown', depth=0)
     for key in ('deadline', 'lifespan', 'liveliness_lease_duration'):
@@ -424,7 +425,7 @@ def synthesize_bag(folder: str, params_file: str, duration: float) -> dict:
     fill theirs and serialized by ``rclpy.serialization.serialize_message``; the recorder's
     ``BagWriter`` writes them with the recorder's times (log time: the newest /clock, i.e. the
     step's time; publish time: the header stamp; sequence: per-topic count from 1), the
-    schemas and type hashes of ``sea_bag.definitions`` and the offered QoS the graph reports.
+    schemas and type hashes of ``sea_bagfile.definitions`` and the offered QoS the graph reports.
     The references, published before the simulator starts, come first with log time 0 (the
     recorder holds what comes before the first /clock). Not in it: /rosout, /parameter_events,
     /diagnostics (a few messages per wall-clock second in a recorded run, well under 0.1 %).
@@ -433,8 +434,8 @@ def synthesize_bag(folder: str, params_file: str, duration: float) -> dict:
     """
     from rclpy.serialization import serialize_message
 
-    from sea_bag.definitions import message_definition, type_hash
-    from sea_bag.writer import BagWriter
+    from sea_bagfile.definitions import message_definition, type_hash
+    from sea_bagfile.writer import BagWriter
 
     started = time.perf_counter()
     sim_values = load_parameter_file(params_file, 'sea_plant_sim_node')
@@ -525,34 +526,100 @@ def synthesize_bag(folder: str, params_file: str, duration: float) -> dict:
             'seconds': time.perf_counter() - started, 'bytes': size}
 
 
-def analysis_speed(params_file: str, work_dir: str, duration: float) -> list[str]:
-    """Messages per second of sea_analysis over a synthesized bag of ``duration`` s at 5 kHz."""
-    # Laid out as sea_experiment lays out a run: <name>_<date>_<time>/bag.
-    folder = os.path.join(work_dir, 'bench_20000101_000000', 'bag')
-    os.makedirs(os.path.dirname(folder))
-    bag = synthesize_bag(folder, params_file, duration)
+def _peer_rates(bag_path: str, topics: set[str]) -> tuple[list[str], dict]:
+    """Messages per second of the independent readers over the same bag: mcap-ros2-support
+    (``make_reader(..., decoder_factories=[DecoderFactory()]).iter_decoded_messages``, file
+    order) over every message and over the analysis' topics; ``rosbags`` when installed."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    from sea_bagfile.reader import locate_bag
+    files = locate_bag(bag_path).files
+    lines, rates = [], {}
+    for label, wanted in (('every message', None), ('the analysis\' topics', sorted(topics))):
+        count, started = 0, time.perf_counter()
+        for path in files:
+            with open(path, 'rb') as handle:
+                reader = make_reader(handle, decoder_factories=[DecoderFactory()])
+                for _ in reader.iter_decoded_messages(topics=wanted, log_time_order=False):
+                    count += 1
+        seconds = time.perf_counter() - started
+        key = 'mcap_ros2_all' if wanted is None else 'mcap_ros2_analysis_topics'
+        rates[key] = count / seconds
+        lines.append(f'  peer mcap-ros2-support, {label}: {count} messages decoded in '
+                     f'{seconds:6.2f} s, {count / seconds:8.0f} messages/s')
+    try:
+        from rosbags.highlevel import AnyReader
+    except ImportError:
+        lines.append('  peer rosbags: not installed in the venv (not measured)')
+        return lines, rates
+    import pathlib
+    count, started = 0, time.perf_counter()
+    with AnyReader([pathlib.Path(bag_path)]) as reader:
+        for connection, _, raw in reader.messages():
+            reader.deserialize(raw, connection.msgtype)
+            count += 1
+    seconds = time.perf_counter() - started
+    rates['rosbags_all'] = count / seconds
+    lines.append(f'  peer rosbags, every message: {count} messages deserialized in '
+                 f'{seconds:6.2f} s, {count / seconds:8.0f} messages/s')
+    return lines, rates
+
+
+def analysis_speed(params_file: str, work_dir: str, duration: float,
+                   bag_path: str | None = None) -> tuple[list[str], dict]:
+    """Messages per second of sea_analysis over a synthesized bag of ``duration`` s at 5 kHz
+    (or over ``bag_path``), and of the independent readers over the same bag.
+
+    Returns the lines and the numbers: ``analysis_messages_per_s`` (messages in the bag over
+    the reading's seconds, the median of 3 reads), ``analysis_decoded_per_s``,
+    ``analysis_whole_messages_per_s`` (the whole ``analyse``), ``analysis_messages``,
+    ``analysis_peer_messages_per_s`` ({reader: messages/s}).
+    """
+    from sea_analysis.bag import TOPIC_TYPES, locate_bag, read_run
+    if bag_path is None:
+        # Laid out as sea_experiment lays out a run: <name>_<date>_<time>/bag.
+        folder = os.path.join(work_dir, 'bench_20000101_000000', 'bag')
+        os.makedirs(os.path.dirname(folder))
+        bag = synthesize_bag(folder, params_file, duration)
+        head = (f'analysis of a {duration:g} s, 5 kHz bag SYNTHESIZED OFFLINE with the '
+                f'recorder\'s writer (sea_bagfile.writer.BagWriter; sea_core closed loop, '
+                f'rclpy-serialized messages, {len(STEP_TOPICS) + 1} topics; not recorded): '
+                f'{{count}} messages, {bag["bytes"] / 1e6:.1f} MB (written in '
+                f'{bag["seconds"]:.1f} s)')
+    else:
+        folder = bag_path
+        size = sum(os.path.getsize(path) for path in locate_bag(folder).files)
+        head = f'analysis of the bag {folder}: {{count}} messages, {size / 1e6:.1f} MB'
     # (python-control, scipy and matplotlib, which analyse() imports after the reading, are
     # loaded already: sea_core imports them.)
     from sea_analysis.analyze import analyse
+    reads = [read_run(locate_bag(folder)) for _ in range(3)]
+    seconds_read = sorted(run.seconds for run in reads)
+    run = reads[0]
+    count, decoded = run.messages_read, run.messages_decoded
     started = time.perf_counter()
     summary = analyse(folder)
     seconds = time.perf_counter() - started
-    reading = summary['reading']
-    count = reading['messages_in_bag']
     segments = summary['segments']
     rises = ', '.join(f'{s["rise_time_s"] * 1e3:.1f}' if s.get('rise_time_s') else '-'
                       for s in segments)
-    return [
-        f'analysis of a {duration:g} s, 5 kHz bag SYNTHESIZED OFFLINE with the recorder\'s '
-        f'writer (sea_bag.writer.BagWriter; sea_core closed loop, rclpy-serialized messages, '
-        f'{len(STEP_TOPICS) + 1} topics; not recorded): {count} messages, '
-        f'{bag["bytes"] / 1e6:.1f} MB (written in {bag["seconds"]:.1f} s)',
-        f'  reading (summary["reading"]): {reading["seconds"]:6.2f} s, '
-        f'{reading["messages_per_second"]:8.0f} messages/s '
-        f'({reading["messages_decoded"]} decoded: {reading["decoded_per_second"]:.0f}/s)',
+    median = seconds_read[1]
+    lines = [
+        head.format(count=count),
+        f'  reading (sea_analysis.bag.read_run, sea_bagfile columnar; median of 3: '
+        f'{", ".join(f"{s:.3f}" for s in seconds_read)} s): {median:6.3f} s, '
+        f'{count / median:8.0f} messages/s ({decoded} decoded: {decoded / median:.0f}/s)',
         f'  whole analyse(<bag folder>):  {seconds:6.2f} s, {count / seconds:8.0f} messages/s '
         f'({len(segments)} segments, rise times {rises} ms)',
     ]
+    topics = {name if name.startswith('/') else '/' + name for name in TOPIC_TYPES}
+    peer_lines, peers = _peer_rates(folder, topics)
+    numbers = {'analysis_messages': count, 'analysis_messages_per_s': count / median,
+               'analysis_decoded_per_s': decoded / median,
+               'analysis_whole_messages_per_s': count / seconds,
+               'analysis_peer_messages_per_s': peers}
+    return lines + peer_lines, numbers
 
 
 # -- the recorder's lost messages ------------------------------------------------------------
@@ -560,8 +627,6 @@ def analysis_speed(params_file: str, work_dir: str, duration: float) -> list[str
 _COUNT_LINE = re.compile(r'\]:\s+(/\S+) \[(\S+)\]: (\d+) received, (\d+) written'
                          r'(?:, (\d+) not written)?(?:, (\d+) lost in transport)?\s*$')
 _BAG_LINE = re.compile(r'bag (\S+): (\d+) messages? on (\d+) topics?, (\d+) bytes')
-_LITTLE = struct.Struct('<iI')
-_BIG = struct.Struct('>iI')
 
 
 def _recorder_report(output: str) -> tuple[dict, str]:
@@ -579,33 +644,26 @@ def _recorder_report(output: str) -> tuple[dict, str]:
     return counts, bag_line
 
 
-def _leading_stamp(data: bytes) -> int | None:
-    """The leading builtin_interfaces/Time of a CDR message [ns] (Header.stamp, Clock.clock)."""
-    if len(data) < 12:
-        return None
-    sec, nanosec = (_LITTLE if data[1] & 1 else _BIG).unpack_from(data, 4)
-    return sec * 1_000_000_000 + nanosec
-
-
 def _read_stamps(folder: str, topics) -> tuple[dict, list]:
-    """``({topic: [stamp ns, ...]}, [(stamp ns, DiagnosticArray), ...])`` of a closed bag,
-    read with the mcap reader (``mcap.reader.make_reader``), in file order."""
-    from mcap.reader import make_reader
+    """``({topic: [stamp ns or None, ...]}, [(stamp ns, DiagnosticArray), ...])`` of a bag,
+    in file order: the leading stamps read in bulk by the bag library
+    (``sea_bagfile.reader.read_file``, ``sea_bagfile.stamps``)."""
     from rclpy.serialization import deserialize_message
-    paths = [os.path.join(folder, n) for n in sorted(os.listdir(folder)) if n.endswith('.mcap')]
-    if not paths:
-        raise RuntimeError(f'no .mcap file in {folder}')
+
+    from sea_bagfile.reader import locate_bag, read_file
+    from sea_bagfile.stamps import stamp_ns, stamps_ns
     stamps = {topic: [] for topic in topics}
     diagnostics = []
-    for path in paths:
-        with open(path, 'rb') as handle:
-            reader = make_reader(handle)
-            for _, channel, message in reader.iter_messages(log_time_order=False):
-                if channel.topic in stamps:
-                    stamps[channel.topic].append(_leading_stamp(message.data))
-                elif channel.topic == io.DIAGNOSTICS:
-                    msg = deserialize_message(message.data, DiagnosticArray)
-                    diagnostics.append((_leading_stamp(message.data), msg))
+    for path in locate_bag(folder).files:
+        contents = read_file(path, [*topics, io.DIAGNOSTICS])
+        for payloads in contents.payloads.values():
+            topic = payloads.channel.topic
+            if topic in stamps:
+                found = stamps_ns(payloads.buffer, payloads.starts, payloads.lengths).tolist()
+                stamps[topic] += [s if s >= 0 else None for s in found]
+            else:
+                diagnostics += [(stamp_ns(data), deserialize_message(data, DiagnosticArray))
+                                for data in payloads]
     return stamps, diagnostics
 
 
@@ -632,7 +690,7 @@ def recorder_lockstep(run: dict) -> list[str]:
              f'exit codes {codes}; bag {bag_line or "?"}',
              '  expected per topic: one message with each step\'s stamp, steps 0..'
              f'{steps - 1}; lost = steps - distinct step stamps in the bag (read with '
-             'mcap.reader.make_reader)',
+             'sea_bagfile.reader)',
              f'  {"topic":34s} {"in bag":>7s} {"steps":>7s} {"lost":>5s} {"repeats":>7s} '
              f'{"other":>5s}   {_RECORDER_HEADER}']
     total = 0
@@ -932,6 +990,9 @@ def main(argv=None) -> int:
     parser.add_argument('--analysis-seconds', type=float, default=60.0,
                         help='simulated time of the synthesized bag the analyser reads '
                              '(default: %(default)s s)')
+    parser.add_argument('--analysis-bag', metavar='PATH',
+                        help='bag the analysis section reads instead of a synthesized one '
+                             '(e.g. the Fig. 9 bag of make demo) (default: synthesize one)')
     parser.add_argument('--recorder-lockstep-seconds', type=float, default=10.0,
                         help='simulated time of the recorded lockstep run of the recorder '
                              'section when the lockstep section does not run (it shows the '
@@ -958,6 +1019,9 @@ def main(argv=None) -> int:
                              'lockstep_recorded_steps_per_s (lockstep); realtime_late_fraction, '
                              'realtime_recorded_late_fraction (by rate in Hz, "1000"), '
                              'reaction_time_us (1 kHz, no recorder) (realtime); '
+                             'analysis_messages_per_s, analysis_decoded_per_s, '
+                             'analysis_whole_messages_per_s, analysis_peer_messages_per_s '
+                             '(analysis); '
                              'cpu_per_step_us (by run: lockstep, lockstep_recorded, '
                              'realtime_1000, realtime_1000_recorded, ..., soak) (lockstep, '
                              'realtime, recorder, soak); soak; fuzz; faults')
@@ -983,6 +1047,10 @@ def main(argv=None) -> int:
         if not getattr(args, name) > 0:
             print(f'sea_bench: error: --{name.replace("_", "-")} must be > 0', file=sys.stderr)
             return 2
+    if args.analysis_bag is not None and not os.path.exists(args.analysis_bag):
+        print(f'sea_bench: error: --analysis-bag {args.analysis_bag!r} does not exist',
+              file=sys.stderr)
+        return 2
     if args.json and not os.path.isdir(os.path.dirname(os.path.abspath(args.json))):
         print(f'sea_bench: error: --json {args.json!r}: its folder does not exist',
               file=sys.stderr)
@@ -1052,8 +1120,10 @@ def main(argv=None) -> int:
                         shutil.rmtree(run['bag'], ignore_errors=True)
         if 'analysis' in sections:
             with tempfile.TemporaryDirectory(prefix='sea_bench_bag_') as bag_dir:
-                for line in analysis_speed(args.params_file, bag_dir, args.analysis_seconds):
-                    print(line, flush=True)
+                lines, analysis = analysis_speed(args.params_file, bag_dir,
+                                                 args.analysis_seconds, args.analysis_bag)
+                print('\n'.join(lines), flush=True)
+                numbers.update(analysis)
         if 'recorder' in sections:
             if 'lockstep' not in recorded:
                 run = recorded['lockstep'] = lockstep_run(

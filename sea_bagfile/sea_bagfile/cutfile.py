@@ -21,7 +21,7 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 __all__ = ['CompleteRecords', 'chunk_complete', 'CUT_ERRORS', 'PARAMETER_SNAPSHOT']
 
 #: Name of the MCAP Metadata records in which sea_record keeps a node's parameters
-#: (:meth:`sea_bag.writer.BagWriter.add_parameter_snapshot`).
+#: (:meth:`sea_bagfile.writer.BagWriter.add_parameter_snapshot`).
 PARAMETER_SNAPSHOT = 'sea_parameters'
 
 #: What a cut record raises inside mcap's readers.

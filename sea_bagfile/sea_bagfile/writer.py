@@ -4,7 +4,7 @@
 ``<folder name>_0.mcap`` and, on :meth:`BagWriter.close`, ``metadata.yaml``.
 
 The MCAP file: header profile ``ros2``; one Schema per type (name ``pkg/msg/Type``, encoding
-``ros2msg``, the full definition, see :mod:`sea_bag.definitions`); one Channel per topic
+``ros2msg``, the full definition, see :mod:`sea_bagfile.definitions`); one Channel per topic
 (message encoding ``cdr``, metadata ``offered_qos_profiles`` and ``topic_type_hash``);
 messages in chunks without compression, each chunk followed by its message indexes; a
 ``rosbag2`` Metadata record (``serialized_metadata``) at open and at close; on close the
@@ -12,7 +12,7 @@ summary (schemas, channels, Statistics, chunk indexes) and the footer.
 
 Crash safety: the file is written unbuffered, a whole chunk (with its message indexes) at a
 time, so after a ``kill -9`` every chunk completed before it is on disk and readable
-(:func:`read_messages`); only the chunk being filled is lost. Chunks close when they reach
+(:func:`sea_bagfile.reader.read_messages`); only the chunk being filled is lost. Chunks close when they reach
 ``chunk_size`` bytes, and :meth:`BagWriter.close_chunk_if_older` closes one that has held
 data for too long, so a slow topic does not sit in memory for minutes.
 """
@@ -23,19 +23,16 @@ import json
 import os
 import time
 from dataclasses import dataclass
-from typing import Iterator
 
-from mcap.records import Channel, Message, Schema
 from mcap.writer import CompressionType, Writer
 
 from . import __version__
 from .bagformat import TopicSummary, bag_metadata, metadata_yaml, qos_yaml_string, \
     serialized_metadata
-from .cutfile import PARAMETER_SNAPSHOT, CompleteRecords
+from .cutfile import PARAMETER_SNAPSHOT
 from .definitions import MessageDefinition
 
-__all__ = ['BagWriter', 'BagFolderError', 'read_messages', 'DEFAULT_CHUNK_SIZE',
-           'PARAMETER_SNAPSHOT']
+__all__ = ['BagWriter', 'BagFolderError', 'DEFAULT_CHUNK_SIZE', 'PARAMETER_SNAPSHOT']
 
 #: Smaller than Jazzy's 768 KiB, so that a crash loses little: about 70 lockstep steps of the
 #: stack's topics.
@@ -76,13 +73,6 @@ class _FileSink:
         if self._fd is not None:
             os.close(self._fd)
             self._fd = None
-
-
-class _Writer(Writer):
-    def close_chunk(self) -> None:
-        """Write out the chunk being filled (mcap 1.6 keeps this step private; the pin in
-        requirements.txt and test_recorder's chunk-age test guard it)."""
-        self._Writer__finalize_chunk()
 
 
 @dataclass
@@ -130,14 +120,13 @@ class BagWriter:
         self.path = os.path.join(folder, self.file_name)
         self._sink = _FileSink(self.path)
         # Chunk CRCs on (Jazzy leaves them off): they let a reader check what a crash left.
-        self._mcap = _Writer(self._sink, chunk_size=chunk_size,
-                             compression=CompressionType.NONE)
+        self._mcap = Writer(self._sink, chunk_size=chunk_size, compression=CompressionType.NONE)
         self._schemas: dict[str, int] = {}
         self._topics: dict[str, _Topic] = {}
         self._totals = _Totals()
         self._chunk_since: float | None = None   # monotonic time of the open chunk's first message
         self.closed = False
-        self._mcap.start(profile='ros2', library=f'sea_bag/{__version__} (mcap-python)')
+        self._mcap.start(profile='ros2', library=f'sea_bagfile/{__version__} (mcap-python)')
         self._write_metadata_record()
 
     # -- topics ------------------------------------------------------------------------------
@@ -186,7 +175,9 @@ class BagWriter:
         since = self._chunk_since
         if since is None or time.monotonic() - since < max_age:
             return False
-        self._mcap.close_chunk()
+        # Writer.flush() writes out the open chunk and its message indexes (the sink's own
+        # flush is a no-op: every write already reached the OS).
+        self._mcap.flush()
         self._chunk_since = None
         return True
 
@@ -242,7 +233,7 @@ class BagWriter:
             return self.metadata()
         self.closed = True
         try:
-            self._mcap.close_chunk()
+            self._mcap.flush()
             self._write_metadata_record()
             self._mcap.finish()
         finally:
@@ -255,20 +246,3 @@ class BagWriter:
         os.replace(temporary, path)
         return metadata
 
-
-def read_messages(path: str) -> Iterator[tuple[Schema | None, Channel, Message]]:
-    """Messages of an MCAP file in file order, also of one a crash cut short.
-
-    Every message of a complete chunk, none of a cut one (:mod:`sea_bag.cutfile`).
-    """
-    schemas: dict[int, Schema] = {}
-    channels: dict[int, Channel] = {}
-    with open(path, 'rb') as handle:
-        for item in CompleteRecords(handle):
-            if isinstance(item, Schema):
-                schemas[item.id] = item
-            elif isinstance(item, Channel):
-                channels[item.id] = item
-            elif isinstance(item, Message):
-                channel = channels[item.channel_id]
-                yield schemas.get(channel.schema_id), channel, item
