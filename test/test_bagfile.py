@@ -264,3 +264,28 @@ def test_the_tiny_bag_is_a_rosbag2_folder(tmp_path):
     shutil.copytree(TINY.parent, copy)
     bag = locate_bag(str(copy))
     assert bag.metadata['message_count'] == 260 and len(bag.files) == 1
+
+
+def _exec_depends(package):
+    import xml.etree.ElementTree as ElementTree
+    root = ElementTree.parse(HERE.parent / package / 'package.xml').getroot()
+    return [element.text.strip() for element in root.iter('exec_depend')]
+
+
+@pytest.mark.parametrize('package', ['sea_analysis', 'sea_bagfile'])
+def test_package_xml_needs_no_ros_client_library(package):
+    """The analysis installs without rclpy: no rclpy and no message package among its
+    exec_depends, nor among those of the workspace packages it depends on."""
+    seen, todo, found = set(), [package], []
+    while todo:
+        name = todo.pop()
+        if name in seen:
+            continue
+        seen.add(name)
+        for dependency in _exec_depends(name):
+            if dependency == 'rclpy' or dependency.endswith('_msgs') or \
+                    dependency.endswith('_interfaces'):
+                found.append(f'{name}: {dependency}')
+            if (HERE.parent / dependency / 'package.xml').is_file():
+                todo.append(dependency)
+    assert not found and 'sea_bagfile' in seen, found
