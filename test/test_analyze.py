@@ -498,6 +498,7 @@ print(json.dumps({'segments': [s['label'] for s in summary['segments']], 'loaded
 '''
 
 
+@pytest.mark.process
 def test_analysis_runs_without_rclpy(synthetic):
     import sys
     from sea_analysis.analyze import analyse
