@@ -15,8 +15,12 @@ Non-idealities (:data:`ACTUATOR_TABLE`, ``nonideal.<name>``; all off by default,
 - output-side friction at the output bearing: ``tau_fL = -Fc_L tanh(w_L/v_s) - Fv_L w_L``.
   It acts on the load, outside the spring, so the spring-torque sensor does not see it directly
   (Fig. 9's hysteresis is read by an external load cell);
-- spring-torque sensor: bias, Gaussian noise, quantization; encoder: quantization of theta_L,
-  velocity as the backward difference of the quantized angle;
+- spring-torque sensor: a hysteresis band (play) between the spring and its reading, bias,
+  Gaussian noise, quantization; encoder: quantization of theta_L, velocity as the backward
+  difference of the quantized angle. The band is a source of hysteresis the DOB cannot see: the
+  loop closes on the reading, so the true torque (what a load cell feels) is off by up to half
+  the band, whichever way the torque last moved (Fig. 9's residual with the DOB; see
+  :class:`NonIdealities`);
 - amplifier: current limit and a first-order bandwidth;
 - a measurement delay of whole periods.
 
@@ -105,6 +109,9 @@ ACTUATOR_TABLE: tuple[ParameterSpec, ...] = (
           'bias of the spring torque sensor'),
     _spec('torque_quantization', float, 0.0, 'N*m', 0.0, 1.0e3, True,
           'quantization step of the spring torque sensor (0: none)'),
+    _spec('torque_hysteresis', float, 0.0, 'N*m', 0.0, 1.0e3, True,
+          'width b of the spring torque sensor\'s hysteresis band (play): the reading moves '
+          'only once the true torque is b/2 away from it (0: none)'),
     _spec('encoder_resolution', float, 0.0, 'rad', 0.0, 1.0, True,
           'quantization step of the output encoder (0: none)'),
     _spec('amplifier_current_limit', float, 1.0e5, 'A', 0.0, 1.0e5, True,
@@ -189,6 +196,8 @@ class NonIdealities(TableConfig):
         Bias of the spring torque sensor [N*m].
     torque_quantization : float >= 0
         Quantization step of the spring torque sensor [N*m], 0 for none.
+    torque_hysteresis : float >= 0
+        Width b of the torque sensor's hysteresis band [N*m], 0 for none; see Notes.
     encoder_resolution : float >= 0
         Quantization step of the output encoder [rad], 0 for none.
     amplifier_current_limit : float > 0
@@ -197,6 +206,22 @@ class NonIdealities(TableConfig):
         First-order current-loop bandwidth [Hz], 0 for an ideal amplifier.
     measurement_delay_steps : int >= 0
         Sensor delay [periods].
+
+    Notes
+    -----
+    ``torque_hysteresis`` models what the paper names as a hysteresis source of an SEA (Sec.
+    III-D): the mounting of the spring and of its deflection sensor. Play or sticking where the
+    sensor reads the spring's ends lets the spring deflect a little before the reading follows.
+    It is Prandtl's play operator (the elementary hysteron of the Prandtl-Ishlinskii models used
+    for piezo hysteresis, the paper's ref. [19]), rate-independent and deterministic, applied to
+    the true spring torque tau_k once per period, before bias, noise and quantization::
+
+        r[n] = min(max(r[n-1], tau_k[n] - b/2), tau_k[n] + b/2),    r = 0 at rest
+
+    While tau_k rises the reading lags it by b/2, while it falls it leads by b/2: in a slow
+    sweep, measured against true torque is a loop of width b. The controller (with or without
+    the DOB) makes the *reading* follow its command, so the true torque, and the load cell's
+    tau_ext, keep that band: the DOB sees only the reading and cannot remove it.
     """
 
     TABLE = ACTUATOR_TABLE    # no annotation: a class attribute, not a field
@@ -212,6 +237,7 @@ class NonIdealities(TableConfig):
     torque_noise_std: float = 0.0
     torque_bias: float = 0.0
     torque_quantization: float = 0.0
+    torque_hysteresis: float = 0.0
     encoder_resolution: float = 0.0
     amplifier_current_limit: float = 1.0e5
     amplifier_bandwidth_hz: float = 0.0
@@ -623,6 +649,7 @@ class SimulatedActuator:
         self._history = collections.deque([rest] * ni.measurement_delay_steps,
                                           maxlen=ni.measurement_delay_steps + 1)
         self._last_angle = 0.0
+        self._sensor_reading = 0.0    # the hysteresis band's output, at rest on tau_k = 0
         self._sample()
 
     def _update_window(self, t: float) -> None:
@@ -694,7 +721,14 @@ class SimulatedActuator:
         # Sensors at the present time: drawn once per step, so measurement() is repeatable.
         ni, p = self.nonideal, self.plant
         x0, _, x2, x3 = self._x
-        tau = p.k * (x0 / p.N - x2) + ni.torque_bias
+        tau = p.k * (x0 / p.N - x2)
+        if ni.torque_hysteresis > 0.0:
+            # Play operator (NonIdealities notes): the reading moves only when the true torque
+            # leaves the band of half-width b/2 around it.
+            half = 0.5 * ni.torque_hysteresis
+            tau = min(max(self._sensor_reading, tau - half), tau + half)
+            self._sensor_reading = tau
+        tau += ni.torque_bias
         if ni.torque_noise_std > 0.0:
             tau += ni.torque_noise_std * self._gaussian()
         tau = _quantized(tau, ni.torque_quantization)
