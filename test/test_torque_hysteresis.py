@@ -68,6 +68,7 @@ def _actuator_before():
     return module
 
 
+@pytest.mark.process
 def test_off_by_default_gives_the_samples_of_before_bit_for_bit():
     import sea_core.actuator as now
     assert NonIdealities().torque_hysteresis == 0.0
