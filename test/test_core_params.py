@@ -110,3 +110,16 @@ def test_table_is_complete_and_documented():
     names = {spec.name for spec in CONTROLLER_TABLE}
     assert names == {f for f in ControllerConfig.__dataclass_fields__ if f != 'nominal'}
     assert {spec.name for spec in PLANT_TABLE} == set(PlantParameters.__dataclass_fields__)
+
+
+def test_foreign_names_are_refused_or_ignored_as_asked():
+    values = {'Kpi': 300.0, 'nominal.kt': 0.05, 'joint_name': 'knee', 'rate_hz': 1000.0}
+    with pytest.raises(SeaParameterError, match=r'unknown parameter\(s\) joint_name, rate_hz;'):
+        controller_from_mapping(values)
+    config = controller_from_mapping(values, others='ignore')
+    assert (config.Kpi, config.nominal.kt) == (300.0, 0.05)
+    # Ignoring foreign names never hides a bad controller value.
+    with pytest.raises(SeaParameterError, match=r'Kpi = -1.0 is out of range'):
+        controller_from_mapping({**values, 'Kpi': -1.0}, others='ignore')
+    with pytest.raises(ValueError, match=r"others = 'skip': must be 'refuse' or 'ignore'"):
+        controller_from_mapping(values, others='skip')

@@ -257,10 +257,8 @@ def main(argv=None) -> int:
             raise UsageError(f'--band-points {args.band_points}: must be >= 2')
         if os.path.exists(args.output_dir) and not os.path.isdir(args.output_dir):
             raise UsageError(f'--output-dir {args.output_dir!r} exists and is not a folder')
-        names = {spec.name for spec in CONTROLLER_TABLE}
-        values = load_parameter_file(args.params_file, 'sea_control_node')
-        config = controller_from_mapping({k: v for k, v in values.items()
-                                          if k in names or k.startswith('nominal.')})
+        config = controller_from_mapping(
+            load_parameter_file(args.params_file, 'sea_control_node'), others='ignore')
     except (UsageError, SeaParameterError) as error:
         print(f'sea_map: error: {error}', file=sys.stderr)
         return 2

@@ -52,7 +52,7 @@ from sea_core.model import ClosedLoopModel, desired_external_torque_response, \
 from sea_core.params import PlantParameters, SeaParameterError, controller_from_mapping
 
 from .bag import RecordedRun
-from .runconfig import (CONTROLLER_NODE, MODEL_PARAMETERS, controller_changes, controller_defaults,
+from .runconfig import (CONTROLLER_NODE, controller_changes, controller_defaults,
                         parameter_change_times, parameters_at, sample_period, start_parameters)
 
 __all__ = ['Step', 'Segment', 'find_steps', 'find_segments', 'segment_metrics', 'label_for']
@@ -308,8 +308,7 @@ def _rms(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def _model(plant: PlantParameters, parameters: Mapping[str, Any], filters: bool):
-    config = controller_from_mapping({name: value for name, value in parameters.items()
-                                      if name in MODEL_PARAMETERS})
+    config = controller_from_mapping(parameters, others='ignore')
     model = ClosedLoopModel(plant, config, derivative_filters=filters)
     return model if model.is_stable() else None
 

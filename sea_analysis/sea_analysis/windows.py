@@ -35,9 +35,8 @@ from sea_core.params import PlantParameters, SeaParameterError, controller_from_
 from .bag import RecordedRun
 from .interaction import felt_torque_metrics, hand_loop_prediction, loop_width_at_zero, \
     stiffness_fit
-from .runconfig import (CONTROLLER_NODE, MODEL_PARAMETERS, controller_changes,
-                        parameter_change_times, parameters_at, sample_period, simulator_values,
-                        start_parameters)
+from .runconfig import (CONTROLLER_NODE, controller_changes, parameter_change_times,
+                        parameters_at, sample_period, simulator_values, start_parameters)
 from .segments import Step, label_for
 
 __all__ = ['Window', 'find_windows', 'window_metrics', 'hand_for', 'LABEL_TOLERANCE']
@@ -218,8 +217,7 @@ def window_metrics(run: RecordedRun, window: Window, plant: PlantParameters,
     kpi, kdi = float(params['Kpi']), float(params['Kdi'])
     predictions = {'desired_': desired_external_torque_response(plant.JL, kpi, kdi)}
     try:
-        config = controller_from_mapping({k: v for k, v in params.items()
-                                          if k in MODEL_PARAMETERS})
+        config = controller_from_mapping(params, others='ignore')
         predictions['model_'] = ClosedLoopModel(plant, config, derivative_filters=True) \
             .external_torque_response()
     except SeaParameterError as error:

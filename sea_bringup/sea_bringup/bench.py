@@ -74,7 +74,7 @@ from std_msgs.msg import Header
 from sea_core.actuator import (EnvironmentConfig, NonIdealities, SimulatedActuator,
                                environment_from_mapping, nonidealities_from_mapping)
 from sea_core.controller import DobImpedanceController
-from sea_core.params import (CONTROLLER_TABLE, ControllerConfig, PlantParameters,
+from sea_core.params import (ControllerConfig, PlantParameters,
                              controller_from_mapping, load_parameter_file, plant_from_mapping)
 from sea_msgs.msg import ControllerState, ImpedanceReference, MotorCurrentCommand
 from sea_ros_common import interfaces as io
@@ -446,10 +446,8 @@ def synthesize_bag(folder: str, params_file: str, duration: float) -> dict:
 
     started = time.perf_counter()
     sim_values = load_parameter_file(params_file, 'sea_plant_sim_node')
-    controller_names = {spec.name for spec in CONTROLLER_TABLE}
-    ctrl_values = {k: v for k, v in load_parameter_file(params_file, 'sea_control_node').items()
-                   if k in controller_names or k.startswith('nominal.')}
-    config = controller_from_mapping(ctrl_values)
+    config = controller_from_mapping(load_parameter_file(params_file, 'sea_control_node'),
+                                     others='ignore')
     period = 1.0 / float(sim_values.get('rate_hz', 5000.0))
     joint = str(sim_values.get('joint_name', 'sea_joint'))
     actuator = SimulatedActuator(
@@ -985,10 +983,8 @@ def map_speed(params_file: str, gain_sets: int) -> tuple[list[str], dict]:
     from sea_core import stability_map as sm
     from sea_core.model import ClosedLoopModel
 
-    names = {spec.name for spec in CONTROLLER_TABLE}
-    config = controller_from_mapping(
-        {k: v for k, v in load_parameter_file(params_file, 'sea_control_node').items()
-         if k in names or k.startswith('nominal.')})
+    config = controller_from_mapping(load_parameter_file(params_file, 'sea_control_node'),
+                                     others='ignore')
     rng = np.random.default_rng(10)
     kpi = 10.0 ** rng.uniform(0.0, 4.0, gain_sets)
     kdi = 10.0 ** rng.uniform(-1.0, 3.0, gain_sets)

@@ -115,8 +115,7 @@ def check_controller_values(values: dict) -> None:
     if not low < high:
         raise SeaParameterError(f'position_min = {low:g} rad must be < position_max = '
                                 f'{high:g} rad')
-    config = controller_from_mapping(
-        {k: v for k, v in values.items() if k in _CONTROLLER_NAMES})
+    config = controller_from_mapping(values, others='ignore')
     gains = (f'Kpi = {config.Kpi:g}, Kdi = {config.Kdi:g}, Kpt = {config.Kpt:g}, '
              f'Kdt = {config.Kdt:g}, wq = {config.wq:g} with dob_enabled = '
              f'{str(config.dob_enabled).lower()}')
@@ -157,7 +156,6 @@ def _check_stability(config, gains: str) -> None:
             f'|z| = {abs(pole):.4g} > 1')
 
 
-_CONTROLLER_NAMES = set(table_specs(CONTROLLER_TABLE)) | set(table_specs(PLANT_TABLE, 'nominal.'))
 
 
 class SeaControlNode(HotPathOwner, Node):
@@ -172,8 +170,7 @@ class SeaControlNode(HotPathOwner, Node):
         self._params = ParameterBinding(self, specs, check=check_controller_values,
                                         apply=self._apply_parameters, read_only=dynamic_nominal)
         values = self._params.values()
-        self._config = controller_from_mapping(
-            {k: v for k, v in values.items() if k in _CONTROLLER_NAMES})
+        self._config = controller_from_mapping(values, others='ignore')
         self._joint_name = values['joint_name']
         self._sensor_timeout = values['sensor_timeout']
         self._pair_timeout = values['pair_timeout']
@@ -263,8 +260,7 @@ class SeaControlNode(HotPathOwner, Node):
             self._apply_locked(values)
 
     def _apply_locked(self, values: dict) -> None:
-        config = controller_from_mapping(
-            {k: v for k, v in values.items() if k in _CONTROLLER_NAMES})
+        config = controller_from_mapping(values, others='ignore')
         if config != self._config:
             # Between ticks (single-threaded executor): takes effect at the next tick.
             self._controller.reconfigure(config)

@@ -465,14 +465,30 @@ def plant_from_mapping(values: Mapping[str, Any], group: str = 'plant') -> Plant
     return PlantParameters.from_mapping(values, group)
 
 
-def controller_from_mapping(values: Mapping[str, Any]) -> ControllerConfig:
+def controller_from_mapping(values: Mapping[str, Any], *,
+                            others: str = 'refuse') -> ControllerConfig:
     """Build a :class:`ControllerConfig` from flat parameters (``nominal.*`` for the plant).
+
+    Parameters
+    ----------
+    values : mapping
+        Flat parameters: the controller table's names and ``nominal.<plant name>``.
+    others : {'refuse', 'ignore'}
+        What to do with any other name: refuse it (a typo in a controller parameter), or
+        ignore it (a node's whole parameter set, e.g. ``joint_name``, or a parameter file's).
 
     Raises
     ------
     SeaParameterError
-        If a value is invalid, a name unknown or a cross-parameter bound is violated.
+        If a value is invalid, a name unknown (``others='refuse'``) or a cross-parameter
+        bound is violated.
     """
+    if others not in ('refuse', 'ignore'):
+        raise ValueError(f"others = {others!r}: must be 'refuse' or 'ignore'")
+    if others == 'ignore':
+        known = {spec.name for spec in CONTROLLER_TABLE}
+        values = {name: value for name, value in values.items()
+                  if name in known or name.startswith('nominal.')}
     inside, outside = _split_group(values, 'nominal')
     nominal = PlantParameters(**_validated(PLANT_TABLE, inside, 'nominal.'))
     return ControllerConfig(**_validated(CONTROLLER_TABLE, outside, ''), nominal=nominal)
