@@ -27,7 +27,7 @@ from .filters import DiscreteFilter
 from .model import dob_filter, pn_inverse, filtered_derivative
 from .params import ControllerConfig, SeaParameterError
 
-__all__ = ['ControllerOutput', 'DobImpedanceController']
+__all__ = ['ControllerOutput', 'DobImpedanceController', 'FILTER_NAMES', 'controller_filters']
 
 
 @dataclass(frozen=True)
@@ -64,6 +64,34 @@ class ControllerOutput:
     dob_enabled: bool
 
 
+#: The controller's filters, in the order :func:`controller_filters` returns them.
+FILTER_NAMES = ('d_error', 'd_torque', 'pn_inv_q', 'q', 'fade')
+
+
+def controller_filters(config: ControllerConfig) -> tuple[DiscreteFilter, ...]:
+    """The five discrete filters of the controller for ``config``, at zero state.
+
+    Returns
+    -------
+    tuple of DiscreteFilter
+        In the order of :data:`FILTER_NAMES`: the derivative filters of the position error
+        and of the torque error (``s wf/(s + wf)``), Pn^-1 Q (eqs. 9-10), Q (eq. 10) and the
+        copy of Q that fades the estimate out when the DOB is switched off.
+    """
+    dt = config.period
+    wf = 2.0 * math.pi * config.derivative_cutoff_hz
+    d_error = DiscreteFilter.from_continuous(*filtered_derivative(wf), dt)
+    d_torque = DiscreteFilter.from_continuous(*filtered_derivative(wf), dt)
+    num_p, den_p = pn_inverse(config.nominal, config.Kpt, config.Kdt)
+    num_q, den_q = dob_filter(config.wq)
+    # Pn^-1 Q is proper (relative degree 1) although Pn^-1 alone is not.
+    pn_inv_q = DiscreteFilter.from_continuous(np.polymul(num_p, num_q),
+                                              np.polymul(den_p, den_q), dt)
+    q = DiscreteFilter.from_continuous(num_q, den_q, dt)
+    fade = DiscreteFilter.from_continuous(num_q, den_q, dt)
+    return d_error, d_torque, pn_inv_q, q, fade
+
+
 class DobImpedanceController:
     """Discrete DOB impedance controller with explicit, inspectable state.
 
@@ -85,17 +113,8 @@ class DobImpedanceController:
 
     def __init__(self, config: ControllerConfig):
         self.config = config
-        dt = config.period
-        wf = 2.0 * math.pi * config.derivative_cutoff_hz
-        self._d_error = DiscreteFilter.from_continuous(*filtered_derivative(wf), dt)
-        self._d_torque = DiscreteFilter.from_continuous(*filtered_derivative(wf), dt)
-        num_p, den_p = pn_inverse(config.nominal, config.Kpt, config.Kdt)
-        num_q, den_q = dob_filter(config.wq)
-        # Pn^-1 Q is proper (relative degree 1) although Pn^-1 alone is not.
-        self._pn_inv_q = DiscreteFilter.from_continuous(np.polymul(num_p, num_q),
-                                                        np.polymul(den_p, den_q), dt)
-        self._q = DiscreteFilter.from_continuous(num_q, den_q, dt)
-        self._fade = DiscreteFilter.from_continuous(num_q, den_q, dt)
+        (self._d_error, self._d_torque, self._pn_inv_q, self._q,
+         self._fade) = controller_filters(config)
         self._dob_on = False
         self._fading = False
         self._dob_requested = config.dob_enabled

@@ -88,6 +88,11 @@ class DiscreteFilter:
         return self.state[0] if self.state else 0.0
 
     @property
+    def zi_unit(self) -> tuple[float, ...]:
+        """Steady-state state for a unit constant input (``lfilter_zi``); :meth:`prime` scales it."""
+        return self._zi_unit
+
+    @property
     def dc_gain(self) -> float:
         """Steady-state gain sum(b)/sum(a)."""
         return sum(self.b) / sum(self.a)

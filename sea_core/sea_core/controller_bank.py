@@ -1,0 +1,504 @@
+"""N DOB impedance controllers (Fig. 4) ticked together, vectorized over the joints.
+
+:class:`ControllerBank` computes per joint exactly what :class:`~sea_core.controller.
+DobImpedanceController` computes (same filters, same operations in the same order), one tick
+of all N joints per :meth:`~ControllerBank.step` on arrays of length N, with no Python loop
+over the joints. Each joint keeps its own :class:`~sea_core.params.ControllerConfig` (gains,
+cutoffs, wq, nominal plant, current limit, DOB switch); the control rate is common.
+
+The five filters of every joint are stacked: coefficients ``b``, ``a`` of shape
+``(5, N, ORDER + 1)``, transposed direct form II state of shape ``(5, N, ORDER)``, filters of
+a lower order padded with zeros (Pn^-1 Q is of order 2 instead of 3 when Kdt = 0).
+"""
+
+from __future__ import annotations
+
+import operator
+from typing import Mapping, NamedTuple, Sequence
+
+import numpy as np
+
+from .controller import FILTER_NAMES, ControllerOutput, DobImpedanceController, controller_filters
+from .params import ControllerConfig, SeaParameterError
+
+__all__ = ['BankOutput', 'ControllerBank', 'ORDER']
+
+#: Order every filter is padded to: Pn^-1 Q of eqs. (9)-(10), the highest, is of order 3.
+ORDER = 3
+D_ERROR, D_TORQUE, PN_INV_Q, Q, FADE = range(len(FILTER_NAMES))
+# Per-joint constants of the tick, as arrays of shape (N,).
+_CONSTANTS = ('Kpi', 'Kdi', 'Kpt', 'Kdt', 'ff', 'limit', 'neg_limit', 'slope', 'q_gap')
+
+
+class BankOutput(NamedTuple):
+    """What one tick of the bank computed: the fields of ControllerOutput, one entry per joint.
+
+    A named tuple rather than a frozen dataclass: it is made every tick, and a frozen
+    dataclass's ``__init__`` alone costs some 2 us.
+
+    Attributes
+    ----------
+    current, current_unlimited : ndarray, shape (N,)
+        Current command after and before the limit [A].
+    saturated : ndarray of bool, shape (N,)
+        The limit was active this tick.
+    position_error : ndarray, shape (N,)
+        theta_ref - theta_L [rad].
+    impedance_torque : ndarray, shape (N,)
+        Output of I(s) plus feed-forward torque [N*m].
+    disturbance_estimate : ndarray, shape (N,)
+        DOB estimate d_hat [N*m] (0 with the DOB off).
+    torque_command : ndarray, shape (N,)
+        Torque command tau_d after the DOB, as realised by the limited current [N*m].
+    dob_enabled : ndarray of bool, shape (N,)
+        DOB switch as of this tick.
+    """
+
+    current: np.ndarray
+    current_unlimited: np.ndarray
+    saturated: np.ndarray
+    position_error: np.ndarray
+    impedance_torque: np.ndarray
+    disturbance_estimate: np.ndarray
+    torque_command: np.ndarray
+    dob_enabled: np.ndarray
+
+    def joint(self, index: int) -> ControllerOutput:
+        """The output of joint ``index`` as the single-joint controller returns it."""
+        return ControllerOutput(
+            float(self.current[index]), float(self.current_unlimited[index]),
+            bool(self.saturated[index]), float(self.position_error[index]),
+            float(self.impedance_torque[index]), float(self.disturbance_estimate[index]),
+            float(self.torque_command[index]), bool(self.dob_enabled[index]))
+
+
+def _one_line(array: np.ndarray) -> str:
+    # The values on one line (flattened: the message gives the shape), long ones elided.
+    if array.ndim == 0:
+        return f'{array.item():.6g}'
+    values = [f'{v:.6g}' for v in np.ravel(array).tolist()]
+    if len(values) > 8:
+        values = values[:3] + ['...'] + values[-3:]
+    return '[' + ', '.join(values) + ']'
+
+
+class ControllerBank:
+    """N discrete DOB impedance controllers with explicit, stacked state.
+
+    Parameters
+    ----------
+    configs : sequence of ControllerConfig, length N >= 1
+        One per joint, all with the same ``control_rate_hz``.
+
+    Raises
+    ------
+    SeaParameterError
+        If ``configs`` is empty, holds something else than ControllerConfig, or the rates
+        differ (the message names the joints and both rates).
+
+    Attributes
+    ----------
+    b, a : ndarray, shape (5, N, ORDER + 1)
+        Discrete coefficients of the filters, in the order of
+        :data:`~sea_core.controller.FILTER_NAMES` (index 0: d_error, ... 4: fade).
+    state : ndarray, shape (5, N, ORDER)
+        Their transposed direct form II state (scipy's ``lfilter`` convention).
+    last_input : ndarray, shape (5, N)
+        The input each filter last committed.
+    dob_on, fading : ndarray of bool, shape (N,)
+        Observer active; estimate fading out after a switch-off.
+    last_estimate : ndarray, shape (N,)
+        The DOB estimate of the last tick [N*m].
+
+    Notes
+    -----
+    The semantics per joint are those of DobImpedanceController: a bumpless DOB switch
+    (primed at steady state on enable, faded through a copy of Q on disable), reconfigure
+    priming the rebuilt filters on their last input and carrying the estimate over, prime for
+    a take-over without a derivative kick. Reading the attributes is fine; change them only
+    through the methods. Inputs are not checked for finiteness (as in the single controller,
+    the node does that).
+    """
+
+    FADE_EPS = DobImpedanceController.FADE_EPS
+
+    def __init__(self, configs: Sequence[ControllerConfig]):
+        configs = tuple(configs)
+        self._check_configs(configs, None)
+        n = len(configs)
+        self._configs = configs
+        self._shape = (n,)
+        # Stored coefficient-major, (ORDER [+ 1], 5, N): the tick's arithmetic then runs on
+        # contiguous (5, N) planes; b, a and state show them as (5, N, ORDER [+ 1]).
+        self._b = np.zeros((ORDER + 1, len(FILTER_NAMES), n))
+        self._a = np.zeros((ORDER + 1, len(FILTER_NAMES), n))
+        self._zi_unit = np.zeros((ORDER, len(FILTER_NAMES), n))
+        self._state = np.zeros((ORDER, len(FILTER_NAMES), n))
+        self.last_input = np.zeros((len(FILTER_NAMES), n))
+        # Which filters advance this tick: the derivatives always, Pn^-1 Q and Q with the
+        # observer on, the fade copy while fading (the single controller's branches).
+        self._advancing = np.zeros((len(FILTER_NAMES), n), dtype=bool)
+        self._advancing[[D_ERROR, D_TORQUE]] = True
+        self.dob_on = np.zeros(n, dtype=bool)
+        self.fading = np.zeros(n, dtype=bool)
+        self._dob_requested = np.array([c.dob_enabled for c in configs], dtype=bool)
+        self._switch_pending = bool(self._dob_requested.any())
+        self.last_estimate = np.zeros(n)
+        self._gains = {name: np.zeros(n) for name in _CONSTANTS}
+        self._constants = tuple(self._gains[name] for name in _CONSTANTS)
+        # Views that step() reads; the arrays behind them are only ever written in place.
+        self._free = tuple(self._state[0])
+        self._b0 = tuple(self._b[0, :FADE])
+        self._b_tail, self._a_tail = self._b[1:], self._a[1:]
+        for j, config in enumerate(configs):
+            for k, new in enumerate(controller_filters(config)):
+                self._set_filter(k, j, new)
+            self._set_gains(j, config)
+        self._update_modes()
+
+    # -- configuration -------------------------------------------------------------------------
+
+    @staticmethod
+    def _check_configs(configs: tuple, rate: float | None) -> None:
+        if not configs:
+            raise SeaParameterError('a controller bank needs at least one joint (configs is '
+                                    'empty)')
+        for j, config in enumerate(configs):
+            if not isinstance(config, ControllerConfig):
+                raise SeaParameterError(f'joint {j}: config = {config!r} must be a '
+                                        'ControllerConfig')
+        if rate is None:
+            rate = configs[0].control_rate_hz
+            for j, config in enumerate(configs):
+                if config.control_rate_hz != rate:
+                    raise SeaParameterError(
+                        f'joint {j}: control_rate_hz = {config.control_rate_hz:g} Hz differs '
+                        f'from joint 0\'s {rate:g} Hz; the bank ticks all joints at one rate')
+
+    def __len__(self) -> int:
+        return self._shape[0]
+
+    @property
+    def configs(self) -> tuple[ControllerConfig, ...]:
+        """The configuration of each joint."""
+        return self._configs
+
+    @property
+    def control_rate_hz(self) -> float:
+        """The common tick rate [Hz]."""
+        return self._configs[0].control_rate_hz
+
+    @property
+    def period(self) -> float:
+        """Tick period [s]."""
+        return self._configs[0].period
+
+    @property
+    def dob_enabled(self) -> np.ndarray:
+        """The DOB switch of each joint as last requested (a copy), shape (N,)."""
+        return self._dob_requested.copy()
+
+    def _index(self, index) -> int:
+        try:
+            j = operator.index(index)
+        except TypeError:
+            raise SeaParameterError(f'joint index {index!r} must be an integer') from None
+        if not 0 <= j < len(self):
+            raise SeaParameterError(f'joint index {j} is out of range for {len(self)} joints '
+                                    f'(0 to {len(self) - 1})')
+        return j
+
+    @property
+    def b(self) -> np.ndarray:
+        """Numerator coefficients in z^-1, shape (5, N, ORDER + 1) (a read-only view)."""
+        return self._view(self._b)
+
+    @property
+    def a(self) -> np.ndarray:
+        """Denominator coefficients in z^-1, ``a[..., 0] == 1``, shape (5, N, ORDER + 1)."""
+        return self._view(self._a)
+
+    @property
+    def state(self) -> np.ndarray:
+        """Transposed direct form II state, shape (5, N, ORDER) (a read-only view)."""
+        return self._view(self._state)
+
+    @staticmethod
+    def _view(array: np.ndarray) -> np.ndarray:
+        view = array.transpose(1, 2, 0)
+        view.flags.writeable = False
+        return view
+
+    def _set_filter(self, k: int, j: int, new) -> None:
+        size = len(new.b)
+        for array in (self._b, self._a, self._zi_unit, self._state):
+            array[:, k, j] = 0.0
+        self._b[:size, k, j] = new.b
+        self._a[:size, k, j] = new.a
+        self._zi_unit[:size - 1, k, j] = new.zi_unit
+        self.last_input[k, j] = 0.0
+
+    def _set_gains(self, j: int, config: ControllerConfig) -> None:
+        g = self._gains
+        g['Kpi'][j], g['Kdi'][j] = config.Kpi, config.Kdi
+        g['Kpt'][j], g['Kdt'][j] = config.Kpt, config.Kdt
+        g['ff'][j], g['limit'][j] = config.feedforward, config.current_limit
+        g['neg_limit'][j] = -config.current_limit
+        # The single controller's per-tick constants: d current / d tau_d and 1 - Q's b0.
+        g['slope'][j] = config.feedforward + config.Kpt + config.Kdt * self._b[0, D_TORQUE, j]
+        g['q_gap'][j] = 1.0 - self._b[0, Q, j]
+
+    def _prime(self, k: int, j, u) -> None:
+        # Steady state for the constant input u (DiscreteFilter.prime), joints j.
+        self._state[:, k, j] = self._zi_unit[:, k, j] * u
+        self.last_input[k, j] = u
+
+    def set_dob_enabled(self, index: int, enabled: bool) -> None:
+        """Switch the DOB of joint ``index`` at the next tick, bumplessly."""
+        j = self._index(index)
+        self._dob_requested[j] = bool(enabled)
+        self._switch_pending = True
+
+    def set_impedance_gains(self, index: int, Kpi: float, Kdi: float) -> None:
+        """Change Kpi [N*m/rad] and Kdi [N*m*s/rad] of joint ``index`` from the next tick."""
+        j = self._index(index)
+        self.reconfigure(j, self._configs[j].replace(Kpi=Kpi, Kdi=Kdi))
+
+    def reconfigure(self, index: int, config: ControllerConfig) -> None:
+        """Use ``config`` for joint ``index`` from the next tick on (see :meth:`reconfigure_joints`)."""
+        self.reconfigure_joints({index: config})
+
+    def reconfigure_joints(self, changes: Mapping[int, ControllerConfig]) -> None:
+        """Give some joints a new configuration from the next tick on, all or none.
+
+        Per joint as DobImpedanceController.reconfigure: filters whose coefficients change
+        are rebuilt and primed at steady state on their last input, the DOB estimate carried
+        over. Every entry is checked before any is applied.
+
+        Parameters
+        ----------
+        changes : mapping of int to ControllerConfig
+            Joint index to its new configuration.
+
+        Raises
+        ------
+        SeaParameterError
+            If an index is out of range, a value is not a ControllerConfig or a config
+            changes ``control_rate_hz`` (read-only: the filters are built for it).
+        """
+        checked = {}
+        for index, config in changes.items():
+            j = self._index(index)
+            if not isinstance(config, ControllerConfig):
+                raise SeaParameterError(f'joint {j}: config = {config!r} must be a '
+                                        'ControllerConfig')
+            if config.control_rate_hz != self.control_rate_hz:
+                raise SeaParameterError(
+                    f'joint {j}: control_rate_hz = {config.control_rate_hz:g} Hz cannot change '
+                    f'at runtime (running at {self.control_rate_hz:g} Hz)')
+            checked[j] = config
+        configs = list(self._configs)
+        for j, config in checked.items():
+            self._reconfigure_joint(j, config)
+            configs[j] = config
+        self._configs = tuple(configs)
+
+    def _reconfigure_joint(self, j: int, config: ControllerConfig) -> None:
+        old = self._configs[j]
+        rebuilt = controller_filters(config)
+        if config.derivative_cutoff_hz != old.derivative_cutoff_hz:
+            for k in (D_ERROR, D_TORQUE):
+                previous = self.last_input[k, j]
+                self._set_filter(k, j, rebuilt[k])
+                self._prime(k, j, previous)
+        if (config.Kpt, config.Kdt, config.wq, config.nominal) != \
+                (old.Kpt, old.Kdt, old.wq, old.nominal):
+            tau_k = self.last_input[PN_INV_Q, j]
+            estimate = self.last_estimate[j]
+            for k in (PN_INV_Q, Q, FADE):
+                self._set_filter(k, j, rebuilt[k])
+            # As at enable: both observer paths at steady state, offset so that
+            # d_hat = Pn^-1 Q tau_k - Q tau_d starts from the estimate it had.
+            self._prime(PN_INV_Q, j, tau_k)
+            self._prime(Q, j, tau_k - estimate)
+            if self.fading[j]:
+                self._prime(FADE, j, estimate)
+        self._set_gains(j, config)
+
+    def prime(self, theta_L, tau_k, theta_ref=0.0, tau_ff=0.0, joints=None) -> None:
+        """Set the derivative filters at rest on these signals, so the first tick has no kick.
+
+        Parameters
+        ----------
+        theta_L, tau_k : array_like, shape (N,)
+            Output angle [rad] and spring torque [N*m] of each joint.
+        theta_ref, tau_ff : float or array_like, shape (N,)
+            Reference angle [rad] and feed-forward torque [N*m].
+        joints : int or sequence of int, optional
+            Prime only these joints (default: all).
+        """
+        theta_L = self._joint_vector(theta_L, 'theta_L', scalar=False)
+        tau_k = self._joint_vector(tau_k, 'tau_k', scalar=False)
+        theta_ref = self._joint_vector(theta_ref, 'theta_ref')
+        tau_ff = self._joint_vector(tau_ff, 'tau_ff')
+        chosen = np.zeros(self._shape, dtype=bool)
+        if joints is None:
+            chosen[:] = True
+        else:
+            for index in np.atleast_1d(np.asarray(joints, dtype=object)).tolist():
+                chosen[self._index(index)] = True
+        error = theta_ref - theta_L
+        torque = self._gains['Kpi'] * error + tau_ff - tau_k
+        self._prime(D_ERROR, chosen, error[chosen])
+        self._prime(D_TORQUE, chosen, torque[chosen])
+
+    # -- the tick ---------------------------------------------------------------------------------
+
+    def _joint_vector(self, value, name: str, scalar: bool = True) -> np.ndarray:
+        if type(value) is np.ndarray and value.dtype == np.float64:
+            array = value
+        else:
+            try:
+                array = np.asarray(value, dtype=float)
+            except (TypeError, ValueError):
+                raise ValueError(f'{name} = {value!r:.80} must be numbers, one per joint '
+                                 f'({len(self)})') from None
+        if array.shape != self._shape and not (scalar and array.ndim == 0):
+            what = 'a value or ' if scalar else ''
+            raise ValueError(f'{name} = {_one_line(array)} has shape {array.shape}; expected '
+                             f'{what}one value per joint, shape ({len(self)},)')
+        return array
+
+    def _apply_switch(self, tau_k: np.ndarray) -> None:
+        requested, on = self._dob_requested, self.dob_on
+        enable = requested & ~on
+        disable = on & ~requested
+        if enable.any():
+            # Zero estimate: both observer paths at steady state for tau_k; a joint still
+            # fading hands its remaining estimate back to Q's path.
+            self._prime(PN_INV_Q, enable, tau_k[enable])
+            q_input = np.where(self.fading, tau_k - self._state[0, FADE], tau_k)
+            self._prime(Q, enable, q_input[enable])
+            self.fading &= ~enable
+            on |= enable
+        if disable.any():
+            self._prime(FADE, disable, self.last_estimate[disable])
+            self.fading |= disable
+            on &= ~disable
+        self._switch_pending = False
+        self._update_modes()
+
+    def _update_modes(self) -> None:
+        # Which filters advance, and the cases of step() that need no np.where.
+        self._advancing[PN_INV_Q] = self.dob_on
+        self._advancing[Q] = self.dob_on
+        self._advancing[FADE] = self.fading
+        self._any_fading = bool(self.fading.any())
+        self._all_on = bool(self.dob_on.all())
+        self._none_on = not self.dob_on.any()
+
+    def step(self, theta_L, tau_k, theta_ref=0.0, omega_ref=0.0, tau_ff=0.0) -> BankOutput:
+        """Compute one tick of every joint.
+
+        Parameters
+        ----------
+        theta_L : array_like, shape (N,)
+            Measured output angles [rad].
+        tau_k : array_like, shape (N,)
+            Measured spring torques [N*m].
+        theta_ref : float or array_like, shape (N,)
+            Reference output angles [rad].
+        omega_ref : float or array_like, shape (N,)
+            Reference velocities [rad/s]; unused, as in DobImpedanceController.step.
+        tau_ff : float or array_like, shape (N,)
+            Feed-forward torques added to the impedance torques [N*m].
+
+        Returns
+        -------
+        BankOutput
+            Fresh arrays (views of this tick's own buffers, never of the bank's state).
+
+        Raises
+        ------
+        ValueError
+            If an input does not have one value per joint (the message names it).
+        """
+        theta_L = self._joint_vector(theta_L, 'theta_L', scalar=False)
+        tau_k = self._joint_vector(tau_k, 'tau_k', scalar=False)
+        theta_ref = self._joint_vector(theta_ref, 'theta_ref')
+        self._joint_vector(omega_ref, 'omega_ref')
+        tau_ff = self._joint_vector(tau_ff, 'tau_ff')
+        if self._switch_pending:
+            self._apply_switch(tau_k)
+        Kpi, Kdi, Kpt, Kdt, ff, limit, neg_limit, slope, q_gap = self._constants
+        free_de, free_dt, free_pq, free_q, free_fade = self._free
+        b0_de, b0_dt, b0_pq, b0_q = self._b0
+        on = self.dob_on
+        # This tick's inputs and outputs of the five filters, one row each.
+        inputs = np.empty(self.last_input.shape)
+        outputs = np.empty(self.last_input.shape)
+        error = np.subtract(theta_ref, theta_L, out=inputs[D_ERROR])
+
+        # Impedance PD, eq. (11), derivative filtered.
+        y_de = np.multiply(b0_de, error, out=outputs[D_ERROR])
+        y_de += free_de
+        tau_imp = Kpi * error + Kdi * y_de + tau_ff
+
+        # DOB, Fig. 4: tau_d = tau_imp - (Pn^-1 Q tau_k - Q tau_d), solved for tau_d.
+        inputs[PN_INV_Q] = tau_k
+        y_pq = np.multiply(b0_pq, tau_k, out=outputs[PN_INV_Q])
+        y_pq += free_pq
+        if self._all_on:
+            tau_d = (tau_imp - y_pq + free_q) / q_gap
+        elif self._none_on and not self._any_fading:
+            tau_d = tau_imp
+        else:
+            tau_d = np.where(on, (tau_imp - y_pq + free_q) / q_gap,
+                             np.where(self.fading, tau_imp - free_fade, tau_imp))
+
+        # Torque PD, eq. (8), plus feed-forward FF = 1/(N kt).
+        torque_error = tau_d - tau_k
+        current_unlimited = ff * tau_d + Kpt * torque_error + Kdt * (b0_dt * torque_error
+                                                                     + free_dt)
+        current = np.minimum(np.maximum(current_unlimited, neg_limit), limit)
+        saturated = current != current_unlimited
+        # Back-calculation: the torque command the limited current realises (adds exactly 0
+        # where the limit is not active).
+        tau_d = np.add(tau_d, (current - current_unlimited) / slope, out=inputs[Q])
+
+        torque_error = np.subtract(tau_d, tau_k, out=inputs[D_TORQUE])
+        y_dt = np.multiply(b0_dt, torque_error, out=outputs[D_TORQUE])
+        y_dt += free_dt
+        y_q = np.multiply(b0_q, tau_d, out=outputs[Q])
+        y_q += free_q
+        inputs[FADE] = 0.0
+        outputs[FADE] = free_fade
+        if self._all_on:
+            estimate = y_pq - y_q
+        elif self._none_on and not self._any_fading:
+            estimate = np.zeros(self._shape)
+        else:
+            estimate = np.where(on, y_pq - y_q, np.where(self.fading, free_fade, 0.0))
+
+        # Transposed direct form II, all filters at once, in place (the views above follow):
+        # s[i] <- b[i+1] u + s[i+1] - a[i+1] y, the last without s[i+1].
+        advanced = self._b_tail * inputs
+        advanced[:-1] += self._state[1:]
+        advanced -= self._a_tail * outputs
+        if self._all_on:
+            # Nothing fades: all but the fade copy advance.
+            self._state[:, :FADE] = advanced[:, :FADE]
+            self.last_input[:FADE] = inputs[:FADE]
+        else:
+            np.copyto(self._state, advanced, where=self._advancing)
+            np.copyto(self.last_input, inputs, where=self._advancing)
+
+        if self._any_fading:
+            faded = self.fading & (np.abs(estimate) < self.FADE_EPS) & \
+                (np.abs(free_fade) < self.FADE_EPS)
+            if faded.any():
+                self.fading &= ~faded
+                self._update_modes()
+        self.last_estimate = estimate
+        return BankOutput(current, current_unlimited, saturated, error, tau_imp,
+                          estimate.copy(), tau_d, self._dob_requested.copy())
