@@ -11,8 +11,8 @@ import math
 import numpy as np
 import pytest
 
-from sea_core.controller import FILTER_NAMES, DobImpedanceController
-from sea_core.controller_bank import ControllerBank
+from sea_core.controller import DobImpedanceController
+from sea_core.controller_bank import BANK_FILTERS, ControllerBank
 from sea_core.params import CONTROLLER_TABLE, ControllerConfig, PlantParameters, SeaParameterError
 
 # Some random sets (Kdt ~ 1e-5 beside Kpt ~ 300: Pn^-1 with a pole near 1e7 rad/s, far past
@@ -189,7 +189,7 @@ def _assert_same_state(bank, singles):
         assert bank.dob_on[j] == single._dob_on and bank.fading[j] == single._fading
         assert bank.last_estimate[j] == pytest.approx(single._last_estimate, rel=RTOL,
                                                       abs=1e-300)
-        for k, name in enumerate(FILTER_NAMES):
+        for k, name in enumerate(BANK_FILTERS):
             f = getattr(single, '_' + name)
             order = len(f.state)
             np.testing.assert_array_equal(bank.b[k, j, :order + 1], f.b)
@@ -215,7 +215,8 @@ def test_padded_pn_inverse_q_of_order_two_equals_the_single_controller():
     """Kdt = 0 beside Kdt > 0: Pn^-1 Q is of order 2 and 3 in one bank."""
     configs = [ControllerConfig(Kdt=0.0, current_limit=5.0), ControllerConfig(current_limit=5.0)]
     bank = ControllerBank(configs)
-    assert bank.a[2, 0, 3] == 0.0 and bank.a[2, 1, 3] != 0.0
+    pn_inv_q = BANK_FILTERS.index('pn_inv_q')
+    assert bank.a[pn_inv_q, 0, 3] == 0.0 and bank.a[pn_inv_q, 1, 3] != 0.0
     singles = [DobImpedanceController(c) for c in configs]
     rng = np.random.default_rng(7)
     for tick in range(2000):

@@ -5,6 +5,8 @@
   loop topics' QoS, ``SingleThreadedExecutor``), median and p99 round trip;
 - the controller's compute time per tick (sea_core, median and p99) and the simulated
   actuator's per step;
+- ``many_joints``: the tick time per sample of sea_core's ControllerBank for N = 1, 5, 25
+  and 100 joints (issue 9), in-process;
 - closed-loop steps per second in lockstep at 5 kHz between the two processes: every topic
   every step, the monitoring topics every 10th step (``monitor_decimation``,
   ``state_decimation``), and every step with ``sea_record`` beside the nodes (as
@@ -67,6 +69,7 @@ from std_msgs.msg import Header
 from sea_core.actuator import (EnvironmentConfig, NonIdealities, SimulatedActuator,
                                environment_from_mapping, nonidealities_from_mapping)
 from sea_core.controller import DobImpedanceController
+from sea_core.controller_bank import ControllerBank
 from sea_core.params import (CONTROLLER_TABLE, ControllerConfig, PlantParameters,
                              controller_from_mapping, load_parameter_file, plant_from_mapping)
 from sea_msgs.msg import ControllerState, ImpedanceReference, MotorCurrentCommand
@@ -115,6 +118,41 @@ def compute_times(ticks: int = 50000) -> list[str]:
         lines.append(f'actuator step, 10 sub-steps ({name}):'.ljust(43)
                      + _percentiles(times[:ticks // 5]))
     return lines
+
+
+#: The joint counts of the many_joints section (issue 9: a limb to a Valkyrie and beyond).
+JOINT_COUNTS = (1, 5, 25, 100)
+
+
+def many_joints(ticks: int = 20000) -> tuple[list[str], dict]:
+    """The ControllerBank's tick time per sample, all N joints, in-process, per N.
+
+    Joints of three plants, inputs varying from tick to tick; every DOB on (as the compute
+    section's single controller), then every other DOB off (the tick's masked branch).
+    Returns the lines and ``{str(N): {'tick_us': median, 'tick_us_half_dob_off': median}}``.
+    """
+    plants = (PlantParameters(), PlantParameters(k=2.0e4, N=160.0, kt=0.1),
+              PlantParameters(Jm=1.0e-5, k=200.0, N=50.0, kt=0.02))
+    clock = time.perf_counter_ns
+    lines, results = [], {}
+    for n in JOINT_COUNTS:
+        phase = np.arange(n)
+        results[str(n)] = {}
+        for key, label in (('tick_us', 'DOB on'), ('tick_us_half_dob_off', 'half DOB off')):
+            bank = ControllerBank([ControllerConfig(nominal=plants[j % 3],
+                                                    dob_enabled=key == 'tick_us' or j % 2 == 0)
+                                   for j in range(n)])
+            times = np.empty(ticks, dtype=np.int64)
+            for k in range(ticks):
+                theta = 0.05 * np.sin(k * 1e-3 + phase)
+                torque = 1.0 + theta
+                start = clock()
+                bank.step(theta, torque, 0.05)
+                times[k] = clock() - start
+            tick = results[str(n)][key] = float(np.median(times)) / 1000.0
+            lines.append(f'controller bank tick, {n:3d} joints, {label}:'.ljust(48)
+                         + _percentiles(times) + f' ({tick / n:.2f} us per joint)')
+    return lines, results
 
 
 # -- the ping-pong yardstick -----------------------------------------------------------------
@@ -910,8 +948,8 @@ def fault_campaign(params_file: str, log_dir: str, rounds: int) -> tuple[list[st
     return lines, results
 
 
-SECTIONS = ('pingpong', 'compute', 'lockstep', 'realtime', 'analysis', 'recorder', 'soak',
-            'fuzz', 'faults')
+SECTIONS = ('pingpong', 'compute', 'many_joints', 'lockstep', 'realtime', 'analysis',
+            'recorder', 'soak', 'fuzz', 'faults')
 #: [Hz] The realtime section's rates.
 REALTIME_RATES = (1000.0, 2000.0, 5000.0)
 
@@ -960,7 +998,8 @@ def main(argv=None) -> int:
                              'reaction_time_us (1 kHz, no recorder) (realtime); '
                              'cpu_per_step_us (by run: lockstep, lockstep_recorded, '
                              'realtime_1000, realtime_1000_recorded, ..., soak) (lockstep, '
-                             'realtime, recorder, soak); soak; fuzz; faults')
+                             'realtime, recorder, soak); many_joints (by joint count, "25": '
+                             'tick_us, tick_us_half_dob_off); soak; fuzz; faults')
     parser.add_argument('--sections', default=','.join(SECTIONS),
                         help='comma-separated sections to run, of ' + ', '.join(SECTIONS) +
                              ' (default: all; they run in this order whatever the order given; '
@@ -1007,6 +1046,10 @@ def main(argv=None) -> int:
         if 'compute' in sections:
             for line in compute_times():
                 print(line, flush=True)
+        if 'many_joints' in sections:
+            # tick_us only: the lockstep and realtime figures of issue 9 need the N-joint nodes.
+            lines, numbers['many_joints'] = many_joints()
+            print('\n'.join(lines), flush=True)
         recorded = {}   # the recorded runs the recorder section shows: 'lockstep', 'realtime'
         if 'lockstep' in sections:
             runs = {}

@@ -8,7 +8,8 @@ cutoffs, wq, nominal plant, current limit, DOB switch); the control rate is comm
 
 The five filters of every joint are stacked: coefficients ``b``, ``a`` of shape
 ``(5, N, ORDER + 1)``, transposed direct form II state of shape ``(5, N, ORDER)``, filters of
-a lower order padded with zeros (Pn^-1 Q is of order 2 instead of 3 when Kdt = 0).
+a lower order padded with zeros (Pn^-1 Q is of order 2 instead of 3 when Kdt = 0). The tick
+costs some 40 numpy calls whatever N is, so it pays from a few joints on.
 """
 
 from __future__ import annotations
@@ -21,11 +22,16 @@ import numpy as np
 from .controller import FILTER_NAMES, ControllerOutput, DobImpedanceController, controller_filters
 from .params import ControllerConfig, SeaParameterError
 
-__all__ = ['BankOutput', 'ControllerBank', 'ORDER']
+__all__ = ['BankOutput', 'ControllerBank', 'ORDER', 'BANK_FILTERS']
 
 #: Order every filter is padded to: Pn^-1 Q of eqs. (9)-(10), the highest, is of order 3.
 ORDER = 3
-D_ERROR, D_TORQUE, PN_INV_Q, Q, FADE = range(len(FILTER_NAMES))
+#: The filters in the bank's order (rows of ``b``, ``a``, ``state``): those whose input is
+#: known at the start of a tick first, then those fed the torque command, then the fade copy.
+BANK_FILTERS = ('d_error', 'pn_inv_q', 'd_torque', 'q', 'fade')
+D_ERROR, PN_INV_Q, D_TORQUE, Q, FADE = range(len(BANK_FILTERS))
+#: Row in the bank of each filter of controller_filters().
+_ROW = tuple(BANK_FILTERS.index(name) for name in FILTER_NAMES)
 # Per-joint constants of the tick, as arrays of shape (N,).
 _CONSTANTS = ('Kpi', 'Kdi', 'Kpt', 'Kdt', 'ff', 'limit', 'neg_limit', 'slope', 'q_gap')
 
@@ -99,10 +105,10 @@ class ControllerBank:
     Attributes
     ----------
     b, a : ndarray, shape (5, N, ORDER + 1)
-        Discrete coefficients of the filters, in the order of
-        :data:`~sea_core.controller.FILTER_NAMES` (index 0: d_error, ... 4: fade).
+        Discrete coefficients of the filters (read-only views), rows in the order of
+        :data:`BANK_FILTERS` (0: d_error, 1: pn_inv_q, 2: d_torque, 3: q, 4: fade).
     state : ndarray, shape (5, N, ORDER)
-        Their transposed direct form II state (scipy's ``lfilter`` convention).
+        Their transposed direct form II state (scipy's ``lfilter`` convention; read-only).
     last_input : ndarray, shape (5, N)
         The input each filter last committed.
     dob_on, fading : ndarray of bool, shape (N,)
@@ -128,30 +134,36 @@ class ControllerBank:
         n = len(configs)
         self._configs = configs
         self._shape = (n,)
+        rows = len(BANK_FILTERS)
         # Stored coefficient-major, (ORDER [+ 1], 5, N): the tick's arithmetic then runs on
-        # contiguous (5, N) planes; b, a and state show them as (5, N, ORDER [+ 1]).
-        self._b = np.zeros((ORDER + 1, len(FILTER_NAMES), n))
-        self._a = np.zeros((ORDER + 1, len(FILTER_NAMES), n))
-        self._zi_unit = np.zeros((ORDER, len(FILTER_NAMES), n))
-        self._state = np.zeros((ORDER, len(FILTER_NAMES), n))
-        self.last_input = np.zeros((len(FILTER_NAMES), n))
+        # contiguous (5, N) planes; b, a and state show them as (5, N, ORDER [+ 1]). The state
+        # has one more plane, always 0, so that every plane updates as s[i] <- b[i+1] u +
+        # s[i+1] - a[i+1] y, the last one too.
+        self._b = np.zeros((ORDER + 1, rows, n))
+        self._a = np.zeros((ORDER + 1, rows, n))
+        self._zi_unit = np.zeros((ORDER, rows, n))
+        self._state_ext = np.zeros((ORDER + 1, rows, n))
+        self._state = self._state_ext[:ORDER]
+        self.last_input = np.zeros((rows, n))
         # Which filters advance this tick: the derivatives always, Pn^-1 Q and Q with the
         # observer on, the fade copy while fading (the single controller's branches).
-        self._advancing = np.zeros((len(FILTER_NAMES), n), dtype=bool)
+        self._advancing = np.zeros((rows, n), dtype=bool)
         self._advancing[[D_ERROR, D_TORQUE]] = True
         self.dob_on = np.zeros(n, dtype=bool)
         self.fading = np.zeros(n, dtype=bool)
         self._dob_requested = np.array([c.dob_enabled for c in configs], dtype=bool)
+        self._dob_snapshot = self._frozen(self._dob_requested)
         self._switch_pending = bool(self._dob_requested.any())
         self.last_estimate = np.zeros(n)
         self._gains = {name: np.zeros(n) for name in _CONSTANTS}
         self._constants = tuple(self._gains[name] for name in _CONSTANTS)
         # Views that step() reads; the arrays behind them are only ever written in place.
         self._free = tuple(self._state[0])
-        self._b0 = tuple(self._b[0, :FADE])
-        self._b_tail, self._a_tail = self._b[1:], self._a[1:]
+        self._b0_start, self._free_start = self._b[0, :D_TORQUE], self._state[0, :D_TORQUE]
+        self._b0_end, self._free_end = self._b[0, D_TORQUE:FADE], self._state[0, D_TORQUE:FADE]
+        self._tails = (self._b[1:], self._state_ext[1:], self._a[1:])
         for j, config in enumerate(configs):
-            for k, new in enumerate(controller_filters(config)):
+            for k, new in zip(_ROW, controller_filters(config)):
                 self._set_filter(k, j, new)
             self._set_gains(j, config)
         self._update_modes()
@@ -229,9 +241,15 @@ class ControllerBank:
         view.flags.writeable = False
         return view
 
+    @staticmethod
+    def _frozen(array: np.ndarray) -> np.ndarray:
+        copy = array.copy()
+        copy.flags.writeable = False
+        return copy
+
     def _set_filter(self, k: int, j: int, new) -> None:
         size = len(new.b)
-        for array in (self._b, self._a, self._zi_unit, self._state):
+        for array in (self._b, self._a, self._zi_unit, self._state_ext):
             array[:, k, j] = 0.0
         self._b[:size, k, j] = new.b
         self._a[:size, k, j] = new.a
@@ -257,6 +275,7 @@ class ControllerBank:
         """Switch the DOB of joint ``index`` at the next tick, bumplessly."""
         j = self._index(index)
         self._dob_requested[j] = bool(enabled)
+        self._dob_snapshot = self._frozen(self._dob_requested)
         self._switch_pending = True
 
     def set_impedance_gains(self, index: int, Kpi: float, Kdi: float) -> None:
@@ -305,7 +324,7 @@ class ControllerBank:
 
     def _reconfigure_joint(self, j: int, config: ControllerConfig) -> None:
         old = self._configs[j]
-        rebuilt = controller_filters(config)
+        rebuilt = dict(zip(_ROW, controller_filters(config)))
         if config.derivative_cutoff_hz != old.derivative_cutoff_hz:
             for k in (D_ERROR, D_TORQUE):
                 previous = self.last_input[k, j]
@@ -416,82 +435,94 @@ class ControllerBank:
         Returns
         -------
         BankOutput
-            Fresh arrays (views of this tick's own buffers, never of the bank's state).
+            Arrays of this tick alone (``dob_enabled`` read-only), never views of the state.
 
         Raises
         ------
         ValueError
             If an input does not have one value per joint (the message names it).
         """
-        theta_L = self._joint_vector(theta_L, 'theta_L', scalar=False)
-        tau_k = self._joint_vector(tau_k, 'tau_k', scalar=False)
-        theta_ref = self._joint_vector(theta_ref, 'theta_ref')
-        self._joint_vector(omega_ref, 'omega_ref')
-        tau_ff = self._joint_vector(tau_ff, 'tau_ff')
+        # Float arrays of the right shape and Python floats pass as they are (the checks
+        # cost more than the arithmetic at small N).
+        shape, f64 = self._shape, np.float64
+        if type(theta_L) is not np.ndarray or theta_L.shape != shape or theta_L.dtype != f64:
+            theta_L = self._joint_vector(theta_L, 'theta_L', scalar=False)
+        if type(tau_k) is not np.ndarray or tau_k.shape != shape or tau_k.dtype != f64:
+            tau_k = self._joint_vector(tau_k, 'tau_k', scalar=False)
+        if type(theta_ref) is not float:
+            theta_ref = self._joint_vector(theta_ref, 'theta_ref')
+        if type(omega_ref) is not float:
+            self._joint_vector(omega_ref, 'omega_ref')
+        no_feedforward = type(tau_ff) is float and tau_ff == 0.0
+        if type(tau_ff) is not float:
+            tau_ff = self._joint_vector(tau_ff, 'tau_ff')
         if self._switch_pending:
             self._apply_switch(tau_k)
         Kpi, Kdi, Kpt, Kdt, ff, limit, neg_limit, slope, q_gap = self._constants
-        free_de, free_dt, free_pq, free_q, free_fade = self._free
-        b0_de, b0_dt, b0_pq, b0_q = self._b0
-        on = self.dob_on
-        # This tick's inputs and outputs of the five filters, one row each.
+        _, _, free_dt, free_q, free_fade = self._free
+        all_on = self._all_on
+        # This tick's input and output of each filter, one row each (BANK_FILTERS).
         inputs = np.empty(self.last_input.shape)
         outputs = np.empty(self.last_input.shape)
         error = np.subtract(theta_ref, theta_L, out=inputs[D_ERROR])
+        inputs[PN_INV_Q] = tau_k
+        # Outputs of d_error and Pn^-1 Q, whose inputs are known now: b0 u + s0.
+        start = np.multiply(self._b0_start, inputs[:D_TORQUE], out=outputs[:D_TORQUE])
+        start += self._free_start
+        y_de, y_pq = start[0], start[1]
 
         # Impedance PD, eq. (11), derivative filtered.
-        y_de = np.multiply(b0_de, error, out=outputs[D_ERROR])
-        y_de += free_de
-        tau_imp = Kpi * error + Kdi * y_de + tau_ff
+        tau_imp = Kpi * error + Kdi * y_de
+        if not no_feedforward:
+            tau_imp += tau_ff
 
         # DOB, Fig. 4: tau_d = tau_imp - (Pn^-1 Q tau_k - Q tau_d), solved for tau_d.
-        inputs[PN_INV_Q] = tau_k
-        y_pq = np.multiply(b0_pq, tau_k, out=outputs[PN_INV_Q])
-        y_pq += free_pq
-        if self._all_on:
-            tau_d = (tau_imp - y_pq + free_q) / q_gap
+        tau_d = inputs[Q]
+        if all_on:
+            np.divide(tau_imp - y_pq + free_q, q_gap, out=tau_d)
         elif self._none_on and not self._any_fading:
-            tau_d = tau_imp
+            tau_d[...] = tau_imp
         else:
-            tau_d = np.where(on, (tau_imp - y_pq + free_q) / q_gap,
-                             np.where(self.fading, tau_imp - free_fade, tau_imp))
+            tau_d[...] = tau_imp
+            np.copyto(tau_d, (tau_imp - y_pq + free_q) / q_gap, where=self.dob_on)
+            if self._any_fading:
+                np.copyto(tau_d, tau_imp - free_fade, where=self.fading)
 
         # Torque PD, eq. (8), plus feed-forward FF = 1/(N kt).
-        torque_error = tau_d - tau_k
-        current_unlimited = ff * tau_d + Kpt * torque_error + Kdt * (b0_dt * torque_error
-                                                                     + free_dt)
+        torque_error = np.subtract(tau_d, tau_k, out=inputs[D_TORQUE])
+        current_unlimited = ff * tau_d + Kpt * torque_error + Kdt * (
+            self._b0_end[0] * torque_error + free_dt)
         current = np.minimum(np.maximum(current_unlimited, neg_limit), limit)
         saturated = current != current_unlimited
-        # Back-calculation: the torque command the limited current realises (adds exactly 0
-        # where the limit is not active).
-        tau_d = np.add(tau_d, (current - current_unlimited) / slope, out=inputs[Q])
+        if np.count_nonzero(saturated):
+            # Back-calculation: the torque command the limited current realises (adds
+            # exactly 0 where the limit is not active).
+            tau_d += (current - current_unlimited) / slope
+            np.subtract(tau_d, tau_k, out=torque_error)
 
-        torque_error = np.subtract(tau_d, tau_k, out=inputs[D_TORQUE])
-        y_dt = np.multiply(b0_dt, torque_error, out=outputs[D_TORQUE])
-        y_dt += free_dt
-        y_q = np.multiply(b0_q, tau_d, out=outputs[Q])
-        y_q += free_q
-        inputs[FADE] = 0.0
-        outputs[FADE] = free_fade
-        if self._all_on:
+        # Outputs of d_torque and Q, fed now.
+        end = np.multiply(self._b0_end, inputs[D_TORQUE:FADE], out=outputs[D_TORQUE:FADE])
+        end += self._free_end
+        y_q = end[1]
+        if all_on:
             estimate = y_pq - y_q
         elif self._none_on and not self._any_fading:
             estimate = np.zeros(self._shape)
         else:
-            estimate = np.where(on, y_pq - y_q, np.where(self.fading, free_fade, 0.0))
+            estimate = y_pq - y_q
+            if self._any_fading:
+                np.copyto(estimate, free_fade, where=self.fading)
+            estimate[~(self.dob_on | self.fading)] = 0.0
 
         # Transposed direct form II, all filters at once, in place (the views above follow):
-        # s[i] <- b[i+1] u + s[i+1] - a[i+1] y, the last without s[i+1].
-        advanced = self._b_tail * inputs
-        advanced[:-1] += self._state[1:]
-        advanced -= self._a_tail * outputs
-        if self._all_on:
-            # Nothing fades: all but the fade copy advance.
-            self._state[:, :FADE] = advanced[:, :FADE]
-            self.last_input[:FADE] = inputs[:FADE]
-        else:
-            np.copyto(self._state, advanced, where=self._advancing)
-            np.copyto(self.last_input, inputs, where=self._advancing)
+        # s[i] <- b[i+1] u + s[i+1] - a[i+1] y, kept for the filters that advance this tick.
+        # (On contiguous planes the five rows cost less than a strided selection of them.)
+        inputs[FADE] = 0.0
+        outputs[FADE] = free_fade      # the fade copy's output for input 0
+        b_tail, s_next, a_tail = self._tails
+        np.copyto(self._state, b_tail * inputs + s_next - a_tail * outputs,
+                  where=self._advancing)
+        np.copyto(self.last_input, inputs, where=self._advancing)
 
         if self._any_fading:
             faded = self.fading & (np.abs(estimate) < self.FADE_EPS) & \
@@ -501,4 +532,4 @@ class ControllerBank:
                 self._update_modes()
         self.last_estimate = estimate
         return BankOutput(current, current_unlimited, saturated, error, tau_imp,
-                          estimate.copy(), tau_d, self._dob_requested.copy())
+                          estimate.copy(), tau_d, self._dob_snapshot)
