@@ -1,0 +1,163 @@
+"""ActuatorBank (N SEAs in numpy) against N SimulatedActuators with the same seeds.
+
+Every measurement and ground-truth field, every step, to RTOL relative with a floor of RTOL
+times the peak magnitude of that signal on that joint (for values through 0).
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from sea_core.actuator import EnvironmentConfig, NonIdealities, SimulatedActuator
+from sea_core.actuator_bank import ActuatorBank
+from sea_core.params import PlantParameters, SeaParameterError
+
+PERIOD = 2e-4  # [s]
+SUBSTEPS = 10
+STEPS = 2000
+RTOL = 1e-12
+MEASURED = ('position', 'velocity', 'spring_torque')
+TRUE = ('motor_position', 'motor_velocity', 'load_position', 'load_velocity', 'spring_torque',
+        'external_torque', 'motor_friction_torque', 'output_friction_torque',
+        'applied_current')
+
+
+def _log_uniform(rng, low, high):
+    return float(math.exp(rng.uniform(math.log(low), math.log(high))))
+
+
+def _maybe(rng, value, chance=0.5):
+    return value if rng.random() < chance else 0.0
+
+
+def _random_joint(rng):
+    """A plant, non-idealities and environment SimulatedActuator accepts (redrawn if not)."""
+    while True:
+        base = PlantParameters()
+        plant = base.replace(**{name: getattr(base, name) * _log_uniform(rng, 0.3, 3.0)
+                                for name in ('Jm', 'bm', 'JL', 'k', 'kt', 'N')})
+        nonideal = NonIdealities(
+            motor_coulomb=_maybe(rng, rng.uniform(0.0, 0.05)),
+            motor_stribeck=_maybe(rng, rng.uniform(0.0, 0.03)),
+            motor_stribeck_velocity=_log_uniform(rng, 0.1, 10.0),
+            motor_viscous=_maybe(rng, rng.uniform(0.0, 0.01)),
+            output_coulomb=_maybe(rng, rng.uniform(0.0, 2.0)),
+            output_viscous=_maybe(rng, rng.uniform(0.0, 1.0)),
+            torque_noise_std=_maybe(rng, rng.uniform(0.0, 0.1)),
+            torque_bias=_maybe(rng, rng.uniform(-0.5, 0.5)),
+            torque_quantization=_maybe(rng, rng.uniform(0.0, 0.01)),
+            encoder_resolution=_maybe(rng, rng.uniform(0.0, 1e-4)),
+            amplifier_current_limit=_log_uniform(rng, 2.0, 100.0),
+            amplifier_bandwidth_hz=_maybe(rng, rng.uniform(500.0, 5000.0)),
+            measurement_delay_steps=int(rng.integers(0, 4)))
+        profile = str(rng.choice(['none', 'step', 'ramp', 'sine', 'chirp']))
+        environment = EnvironmentConfig(
+            torque_profile=profile, torque_amplitude=rng.uniform(-5.0, 5.0),
+            torque_start=_maybe(rng, rng.uniform(0.0, 0.2)),
+            torque_ramp_time=_maybe(rng, rng.uniform(0.05, 0.3), 0.8),
+            torque_frequency_hz=rng.uniform(0.5, 20.0), chirp_start_hz=rng.uniform(0.1, 2.0),
+            chirp_end_hz=rng.uniform(5.0, 50.0), chirp_duration=rng.uniform(0.1, 0.5),
+            hand_enabled=bool(rng.random() < 0.4), hand_stiffness=rng.uniform(10.0, 1000.0),
+            hand_damping=rng.uniform(0.1, 10.0), hand_amplitude=rng.uniform(0.0, 0.3),
+            hand_frequency_hz=rng.uniform(0.2, 5.0), hand_start=_maybe(rng, 0.1))
+        try:
+            SimulatedActuator(plant, PERIOD, SUBSTEPS, nonideal, environment)
+        except SeaParameterError:
+            continue
+        return plant, nonideal, environment
+
+
+def _compare(name, got, want, peak):
+    error = np.abs(got - want)
+    bad = np.flatnonzero(error > RTOL * np.abs(want) + RTOL * peak)
+    assert bad.size == 0, (f'{name} differs at joint {bad[0]}: bank {got[bad[0]]!r}, '
+                           f'single {want[bad[0]]!r}')
+
+
+def _run(seed, n):
+    rng = np.random.default_rng(seed)
+    joints = [_random_joint(rng) for _ in range(n)]
+    plants, nonideals, environments = zip(*joints)
+    seeds = [int(s) for s in rng.integers(0, 1000, n)]
+    bank = ActuatorBank(plants, PERIOD, SUBSTEPS, nonideals, environments, seeds)
+    singles = [SimulatedActuator(p, PERIOD, SUBSTEPS, ni, env, s)
+               for (p, ni, env), s in zip(joints, seeds)]
+    t = np.arange(STEPS) * PERIOD
+    commands = np.stack([3.0 * np.sin(2 * np.pi * rng.uniform(1, 30) * t + rng.uniform(0, 6))
+                         + rng.normal(0.0, 1.0, STEPS) for _ in range(n)], axis=1)
+    commands[rng.random((STEPS, n)) < 0.01] *= 100.0      # past the amplifier's limit
+    # Keyed 'measured.<field>' and 'true.<field>' (both have a spring_torque).
+    keys = [f'measured.{name}' for name in MEASURED] + [f'true.{name}' for name in TRUE]
+    got = {key: np.empty((STEPS + 1, n)) for key in keys}
+    want = {key: np.empty((STEPS + 1, n)) for key in keys}
+    for step in range(STEPS + 1):
+        if step:
+            bank.step(commands[step - 1])
+            for j, single in enumerate(singles):
+                single.step(commands[step - 1, j])
+        measured, truth = bank.measurement(), bank.ground_truth()
+        assert measured.time == truth.time == singles[0].time
+        for name in MEASURED:
+            got[f'measured.{name}'][step] = getattr(measured, name)
+        for name in TRUE:
+            got[f'true.{name}'][step] = getattr(truth, name)
+        for j, single in enumerate(singles):
+            m, g = single.measurement(), single.ground_truth()
+            for name in MEASURED:
+                want[f'measured.{name}'][step, j] = getattr(m, name)
+            for name in TRUE:
+                want[f'true.{name}'][step, j] = getattr(g, name)
+    return bank, singles, got, want
+
+
+@pytest.mark.parametrize('seed, n', [(0, 6), (1, 6), (2, 1)])
+def test_bank_equals_simulated_actuators(seed, n):
+    _, _, got, want = _run(seed, n)
+    assert len(got) == len(MEASURED) + len(TRUE)
+    for key in got:
+        peak = np.max(np.abs(want[key]), axis=0)
+        for step in range(STEPS + 1):
+            _compare(f'{key} at step {step}', got[key][step], want[key][step], peak)
+
+
+def test_ideal_bank_equals_simulated_actuators_exactly():
+    plants = [PlantParameters(), PlantParameters(k=2.0e4, N=160.0, kt=0.1)]
+    bank = ActuatorBank(plants, PERIOD, SUBSTEPS)
+    singles = [SimulatedActuator(p, PERIOD, SUBSTEPS) for p in plants]
+    for step in range(500):
+        command = np.array([math.sin(step * 0.01), 2.0 * math.cos(step * 0.02)])
+        bank.step(command)
+        for j, single in enumerate(singles):
+            single.step(command[j])
+            assert single.measurement().spring_torque == bank.measurement().spring_torque[j]
+            assert single.measurement().position == bank.measurement().position[j]
+
+
+@pytest.mark.parametrize('profile, changes', [
+    ('mass_drop', {}), ('step', {'torque_duration': 0.1}),
+    ('sine', {'torque_duration': 0.1, 'torque_period': 0.5})])
+def test_refuses_what_it_does_not_vectorize(profile, changes):
+    env = EnvironmentConfig(torque_profile=profile, torque_amplitude=1.0, **changes)
+    with pytest.raises(SeaParameterError, match=rf"joint 1: environment.torque_profile = "
+                       rf"'{profile}' .* is not vectorized") as info:
+        ActuatorBank([PlantParameters()] * 2, PERIOD, SUBSTEPS,
+                     environments=[EnvironmentConfig(), env])
+    assert '\n' not in str(info.value)
+
+
+def test_bad_input_is_refused_in_one_line():
+    with pytest.raises(SeaParameterError, match='seeds has 1 entries for 2 joints'):
+        ActuatorBank([PlantParameters()] * 2, PERIOD, SUBSTEPS, seeds=[0])
+    with pytest.raises(SeaParameterError, match='at least one joint'):
+        ActuatorBank([], PERIOD, SUBSTEPS)
+    with pytest.raises(SeaParameterError, match=r'joint 1: nonideal = None must be'):
+        ActuatorBank([PlantParameters()] * 2, PERIOD, SUBSTEPS, nonideals=[NonIdealities(), None])
+    bank = ActuatorBank([PlantParameters()] * 3, PERIOD, SUBSTEPS)
+    with pytest.raises(ValueError, match=r'current_commands has shape \(2,\); expected one '
+                       r'value per joint, shape \(3,\)'):
+        bank.step([0.0, 1.0])
+    with pytest.raises(ValueError, match=r'must be finite; not at joint\(s\) 1 \(nan\), '
+                       r'2 \(inf\) A'):
+        bank.step([0.0, math.nan, math.inf])
+    assert bank.step_index == 0
