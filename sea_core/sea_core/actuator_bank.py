@@ -138,8 +138,11 @@ class ActuatorBank:
         # ZOH rows of each joint: A[r, c] and B[r, c] (c: current, load, motor torque) as
         # arrays over the joints, shape (4, 4, N) and (4, 3, N).
         rows = np.array([s._rows for s in singles])            # (N, 4, 7)
-        self._A = np.ascontiguousarray(rows[:, :, :4].transpose(2, 1, 0))   # (col, row, N)
-        self._B = np.ascontiguousarray(rows[:, :, 4:].transpose(2, 1, 0))
+        # All seven columns, (col, row, N): a sub-step is sum over col of M[col] * z[col],
+        # z = [x0, x1, x2, x3, current, tau_l, tau_m]. numpy reduces an outer axis in order,
+        # so this is SimulatedActuator's sum a_r0 x0 + ... + b_r2 tau_m term by term.
+        self._M = np.ascontiguousarray(rows.transpose(2, 1, 0))
+        self._A, self._B = self._M[:4], self._M[4:]
         self._fc, self._fs = stack(lambda s: s._fc), stack(lambda s: s._fs)
         self._inv_vst, self._inv_vs = stack(lambda s: s._inv_vst), stack(lambda s: s._inv_vs)
         self._fc_out = stack(lambda s: s._fc_out)
@@ -161,9 +164,11 @@ class ActuatorBank:
         self._tq = np.array([x.torque_quantization for x in ni])
         self._tq_on = self._tq > 0.0
         self._tq_safe = np.where(self._tq_on, self._tq, 1.0)
+        self._any_tq = bool(self._tq_on.any())
         self._enc = np.array([x.encoder_resolution for x in ni])
         self._enc_on = self._enc > 0.0
         self._enc_safe = np.where(self._enc_on, self._enc, 1.0)
+        self._any_enc = bool(self._enc_on.any())
         self._delay = np.array([x.measurement_delay_steps for x in ni], dtype=int)
         self._ring_length = int(self._delay.max()) + 1
         # Environment: profile code, parameters, hand; all 0 where unused.
@@ -245,10 +250,14 @@ class ActuatorBank:
         tau = self._k * (x0 / self._N - x2) + self._bias
         if self._noisy:
             tau = tau + self._noise_std * self._gaussian()
-        tau = _quantized(tau, self._tq_safe, self._tq_on)
-        angle = _quantized(x2, self._enc_safe, self._enc_on)
-        velocity = np.where(self._enc_on, (angle - self._last_angle) / self.period, x3)
-        self._last_angle = np.where(self._enc_on, angle, self._last_angle)
+        if self._any_tq:
+            tau = _quantized(tau, self._tq_safe, self._tq_on)
+        if self._any_enc:
+            angle = _quantized(x2, self._enc_safe, self._enc_on)
+            velocity = np.where(self._enc_on, (angle - self._last_angle) / self.period, x3)
+            self._last_angle = np.where(self._enc_on, angle, self._last_angle)
+        else:
+            angle, velocity = x2, x3
         slot = self._ring[self._ring_next]
         slot[0], slot[1], slot[2] = angle, velocity, tau
         self._ring_next = (self._ring_next + 1) % self._ring_length
@@ -344,15 +353,16 @@ class ActuatorBank:
             raise ValueError(f'current_commands must be finite; not at joint(s) {joints} A')
         command = np.minimum(np.maximum(command, -self._limit), self._limit)
 
-        A, B = self._A, self._B
-        x0, x1, x2, x3 = self._x
+        A, M, add_reduce = self._A, self._M, np.add.reduce
+        x = self._x
         if not self._nonlinear:
             # Nothing varies within the period: Ad x + Bd[:, 0] i per sub-step.
-            drive = B[0] * command
+            drive = self._B[0] * command
             for _ in range(self.substeps):
-                x0, x1, x2, x3 = A[0] * x0 + A[1] * x1 + A[2] * x2 + A[3] * x3 + drive
-            self._finish_step(np.array((x0, x1, x2, x3)), command)
+                x = add_reduce(A * x[:, None, :], axis=0) + drive
+            self._finish_step(x, command)
             return
+        z = np.empty((7, len(self)))
         applied = self._applied
         decay, mean, h, t0 = self._decay, self._mean, self._h, self._time
         zero = np.zeros(self._shape)
@@ -365,18 +375,16 @@ class ActuatorBank:
                 current = command
             tau_m = zero
             if self._any_motor_friction:
-                tau_m = -(self._fc + self._fs * np.exp(-(x1 * self._inv_vst) ** 2)) * \
-                    np.tanh(x1 * self._inv_vs)
+                tau_m = -(self._fc + self._fs * np.exp(-(x[1] * self._inv_vst) ** 2)) * \
+                    np.tanh(x[1] * self._inv_vs)
             tau_l = zero
             if self._any_output_friction:
-                tau_l = -self._fc_out * np.tanh(x3 * self._inv_vs)
+                tau_l = -self._fc_out * np.tanh(x[3] * self._inv_vs)
             if self._any_profile or self._any_hand:
-                tau_l = tau_l + self._external(t, x2, x3)
-            # Row by row as SimulatedActuator sums them: A[r, 0] x0 + ... + B[r, 2] tau_m.
-            x0, x1, x2, x3 = (A[0] * x0 + A[1] * x1 + A[2] * x2 + A[3] * x3 + B[0] * current
-                              + B[1] * tau_l + B[2] * tau_m)
-        self._finish_step(np.array((x0, x1, x2, x3)), applied if self._any_amplifier
-                          else command)
+                tau_l = tau_l + self._external(t, x[2], x[3])
+            z[:4], z[4], z[5], z[6] = x, current, tau_l, tau_m
+            x = add_reduce(M * z[:, None, :], axis=0)
+        self._finish_step(x, applied if self._any_amplifier else command)
 
     def _finish_step(self, x: np.ndarray, applied: np.ndarray) -> None:
         self._x = x
