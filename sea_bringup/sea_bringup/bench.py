@@ -6,7 +6,7 @@
 - the controller's compute time per tick (sea_core, median and p99) and the simulated
   actuator's per step;
 - ``many_joints``: the tick time per sample of sea_core's ControllerBank for N = 1, 5, 25
-  and 100 joints (issue 9), in-process;
+  and 100 joints (issue 9), and the step time of its ActuatorBank, in-process;
 - closed-loop steps per second in lockstep at 5 kHz between the two processes: every topic
   every step, the monitoring topics every 10th step (``monitor_decimation``,
   ``state_decimation``), and every step with ``sea_record`` beside the nodes (as
@@ -68,6 +68,7 @@ from std_msgs.msg import Header
 
 from sea_core.actuator import (EnvironmentConfig, NonIdealities, SimulatedActuator,
                                environment_from_mapping, nonidealities_from_mapping)
+from sea_core.actuator_bank import ActuatorBank
 from sea_core.controller import DobImpedanceController
 from sea_core.controller_bank import ControllerBank
 from sea_core.params import (CONTROLLER_TABLE, ControllerConfig, PlantParameters,
@@ -128,8 +129,11 @@ def many_joints(ticks: int = 20000) -> tuple[list[str], dict]:
     """The ControllerBank's tick time per sample, all N joints, in-process, per N.
 
     Joints of three plants, inputs varying from tick to tick; every DOB on (as the compute
-    section's single controller), then every other DOB off (the tick's masked branch).
-    Returns the lines and ``{str(N): {'tick_us': median, 'tick_us_half_dob_off': median}}``.
+    section's single controller), then every other DOB off (the tick's masked branch). Then
+    the ActuatorBank's step + measurement, 10 sub-steps at 5 kHz, ideal and with friction,
+    noise and hand (as the compute section's SimulatedActuator). Returns the lines and
+    ``{str(N): {'tick_us', 'tick_us_half_dob_off', 'sim_step_us',
+    'sim_step_us_friction_noise_hand'}}``, medians [us].
     """
     plants = (PlantParameters(), PlantParameters(k=2.0e4, N=160.0, kt=0.1),
               PlantParameters(Jm=1.0e-5, k=200.0, N=50.0, kt=0.02))
@@ -152,6 +156,24 @@ def many_joints(ticks: int = 20000) -> tuple[list[str], dict]:
             tick = results[str(n)][key] = float(np.median(times)) / 1000.0
             lines.append(f'controller bank tick, {n:3d} joints, {label}:'.ljust(48)
                          + _percentiles(times) + f' ({tick / n:.2f} us per joint)')
+        # The simulator's side: ActuatorBank step + measurement, as compute_times times one.
+        for key, label, nonideal, env in (
+                ('sim_step_us', 'ideal', NonIdealities(), EnvironmentConfig()),
+                ('sim_step_us_friction_noise_hand', 'friction, noise, hand',
+                 NonIdealities(motor_coulomb=0.01, output_coulomb=1.0, torque_noise_std=0.05),
+                 EnvironmentConfig(hand_enabled=True))):
+            sim = ActuatorBank([plants[j % 3] for j in range(n)], 2e-4, 10,
+                               [nonideal] * n, [env] * n)
+            command = np.full(n, 0.1)
+            times = np.empty(ticks // 5, dtype=np.int64)
+            for k in range(ticks // 5):
+                start = clock()
+                sim.step(command)
+                sim.measurement()
+                times[k] = clock() - start
+            step = results[str(n)][key] = float(np.median(times)) / 1000.0
+            lines.append(f'actuator bank step, {n:3d} joints, {label}:'.ljust(48)
+                         + _percentiles(times) + f' ({step / n:.2f} us per joint)')
     return lines, results
 
 
@@ -999,7 +1021,8 @@ def main(argv=None) -> int:
                              'cpu_per_step_us (by run: lockstep, lockstep_recorded, '
                              'realtime_1000, realtime_1000_recorded, ..., soak) (lockstep, '
                              'realtime, recorder, soak); many_joints (by joint count, "25": '
-                             'tick_us, tick_us_half_dob_off); soak; fuzz; faults')
+                             'tick_us, tick_us_half_dob_off, sim_step_us, '
+                             'sim_step_us_friction_noise_hand); soak; fuzz; faults')
     parser.add_argument('--sections', default=','.join(SECTIONS),
                         help='comma-separated sections to run, of ' + ', '.join(SECTIONS) +
                              ' (default: all; they run in this order whatever the order given; '

@@ -292,7 +292,8 @@ class ControllerBank:
 
         Per joint as DobImpedanceController.reconfigure: filters whose coefficients change
         are rebuilt and primed at steady state on their last input, the DOB estimate carried
-        over. Every entry is checked before any is applied.
+        over; ``config.dob_enabled`` is not applied (the switch is :meth:`set_dob_enabled`'s,
+        as in the single controller). Every entry is checked before any is applied.
 
         Parameters
         ----------
