@@ -130,7 +130,7 @@ class ControllerBank:
 
     def __init__(self, configs: Sequence[ControllerConfig]):
         configs = tuple(configs)
-        self._check_configs(configs, None)
+        self._check_configs(configs)
         n = len(configs)
         self._configs = configs
         self._shape = (n,)
@@ -171,7 +171,7 @@ class ControllerBank:
     # -- configuration -------------------------------------------------------------------------
 
     @staticmethod
-    def _check_configs(configs: tuple, rate: float | None) -> None:
+    def _check_configs(configs: tuple) -> None:
         if not configs:
             raise SeaParameterError('a controller bank needs at least one joint (configs is '
                                     'empty)')
@@ -179,13 +179,12 @@ class ControllerBank:
             if not isinstance(config, ControllerConfig):
                 raise SeaParameterError(f'joint {j}: config = {config!r} must be a '
                                         'ControllerConfig')
-        if rate is None:
-            rate = configs[0].control_rate_hz
-            for j, config in enumerate(configs):
-                if config.control_rate_hz != rate:
-                    raise SeaParameterError(
-                        f'joint {j}: control_rate_hz = {config.control_rate_hz:g} Hz differs '
-                        f'from joint 0\'s {rate:g} Hz; the bank ticks all joints at one rate')
+        rate = configs[0].control_rate_hz
+        for j, config in enumerate(configs):
+            if config.control_rate_hz != rate:
+                raise SeaParameterError(
+                    f'joint {j}: control_rate_hz = {config.control_rate_hz:g} Hz differs '
+                    f'from joint 0\'s {rate:g} Hz; the bank ticks all joints at one rate')
 
     def __len__(self) -> int:
         return self._shape[0]
