@@ -147,6 +147,7 @@ class ActuatorBank:
         self._inv_vst, self._inv_vs = stack(lambda s: s._inv_vst), stack(lambda s: s._inv_vs)
         self._fc_out = stack(lambda s: s._fc_out)
         self._any_motor_friction = any(s._motor_friction for s in singles)
+        self._any_stribeck = bool(self._fs.any())
         self._any_output_friction = any(s._output_friction for s in singles)
         self._limit = stack(lambda s: s._limit)
         # Without a bandwidth: decay = mean = 0, so current = applied = command exactly.
@@ -194,6 +195,7 @@ class ActuatorBank:
         law = np.array([s._hand_law for s in singles])       # (N, 5)
         (self._hand_k, self._hand_b, self._hand_amp, self._hand_w,
          self._hand_start) = law.T.copy()
+        self._hand_amp_w = self._hand_amp * self._hand_w     # amplitude * w, as the single's
         self._nonlinear = (self._any_motor_friction or self._any_output_friction
                            or self._any_profile or self._any_hand or self._any_amplifier)
         self.reset()
@@ -265,15 +267,21 @@ class ActuatorBank:
 
     # -- inputs and outputs -------------------------------------------------------------------
 
-    def _external(self, t: float, theta: np.ndarray, omega: np.ndarray) -> np.ndarray:
-        """Profile plus hand at time ``t`` [s] for every joint [N*m] (SimulatedActuator's)."""
-        tau = np.zeros(self._shape)
+    def _time_terms(self, t):
+        """The parts of tau_ext that depend on time alone, for time(s) ``t`` [s].
+
+        ``t`` is a float or an array of shape (S, 1) (the sub-steps of a period); returns the
+        profile torque [N*m], whether the hand grips, and its trajectory theta_h [rad],
+        omega_h [rad/s], each of shape (N,) or (S, N), as SimulatedActuator computes them.
+        """
+        shape = np.broadcast_shapes(np.shape(t), self._shape)
+        profile = np.zeros(shape)
         if self._any_profile:
             amp, start, eps = self._amp, self._start, self._eps
             since = t - start
             started = t > start
             # Only the kinds some joint uses are computed (np.where evaluates both sides).
-            value = np.zeros(self._shape)
+            value = np.zeros(shape)
             kinds = self._kinds
             if kinds[1] is not None:
                 np.copyto(value, amp, where=kinds[1])
@@ -290,19 +298,37 @@ class ActuatorBank:
                     self._f0 * since + 0.5 * self._chirp_rate * since * since)), 0.0)
                 np.copyto(value, chirp, where=kinds[4])
             # The profile acts once its window has opened (t >= torque_start - eps).
-            tau = np.where(t >= start - eps, value, tau)
-        if self._any_hand:
-            gripping = self._hand & (t >= self._hand_from)
-            phase = self._hand_w * (t - self._hand_start)
-            theta_h = self._hand_amp * np.sin(phase)
-            omega_h = self._hand_amp * self._hand_w * np.cos(phase)
-            tau = np.where(gripping, tau + (self._hand_k * (theta_h - theta)
-                                            + self._hand_b * (omega_h - omega)), tau)
-        return tau
+            profile = np.where(t >= start - eps, value, profile)
+        if not self._any_hand:
+            return profile, None, None, None
+        gripping = self._hand & (t >= self._hand_from)
+        phase = self._hand_w * (t - self._hand_start)
+        theta_h = self._hand_amp * np.sin(phase)
+        omega_h = self._hand_amp_w * np.cos(phase)
+        return profile, gripping, theta_h, omega_h
+
+    def _external(self, terms, theta: np.ndarray, omega: np.ndarray) -> np.ndarray:
+        """Profile plus hand [N*m] for every joint, given :meth:`_time_terms` of the time."""
+        profile, gripping, theta_h, omega_h = terms
+        if gripping is None:
+            return profile
+        return np.where(gripping, profile + (self._hand_k * (theta_h - theta)
+                                             + self._hand_b * (omega_h - omega)), profile)
+
+    def _coulomb_stribeck(self, w: np.ndarray) -> np.ndarray:
+        """Fc + Fs exp(-(w/v_st)^2) of each joint [N*m], motor velocity ``w`` [rad/s].
+
+        Without a Stribeck excess on any joint this is Fc itself (Fs exp(...) adds exactly 0).
+        The exponent is clamped at -700: past it the term is below 1e-302 N*m, and numpy's
+        exp of subnormal results runs some 10x slower than of normal ones.
+        """
+        if not self._any_stribeck:
+            return self._fc
+        return self._fc + self._fs * np.exp(-np.minimum((w * self._inv_vst) ** 2, 700.0))
 
     def external_torque(self) -> np.ndarray:
         """tau_ext applied at the present time [N*m], shape (N,): profile plus hand."""
-        return self._external(self._time, self._x[2], self._x[3])
+        return self._external(self._time_terms(self._time), self._x[2], self._x[3])
 
     def measurement(self) -> BankMeasurement:
         """Sensor readings at the present time (of ``measurement_delay_steps`` ago per joint)."""
@@ -317,8 +343,8 @@ class ActuatorBank:
     def ground_truth(self) -> BankGroundTruth:
         """True state and torques of every joint at the present time."""
         x0, x1, x2, x3 = self._x
-        motor_friction = -self._motor_viscous * x1 - (
-            self._fc + self._fs * np.exp(-(x1 * self._inv_vst) ** 2)) * np.tanh(x1 * self._inv_vs)
+        motor_friction = -self._motor_viscous * x1 - self._coulomb_stribeck(x1) * \
+            np.tanh(x1 * self._inv_vs)
         output_friction = -self._output_viscous * x3 - self._fc_out * np.tanh(x3 * self._inv_vs)
         return BankGroundTruth(
             self._time, x0.copy(), x1.copy(), x2.copy(), x3.copy(),
@@ -366,8 +392,11 @@ class ActuatorBank:
         applied = self._applied
         decay, mean, h, t0 = self._decay, self._mean, self._h, self._time
         zero = np.zeros(self._shape)
+        environment = self._any_profile or self._any_hand
+        if environment:
+            # What depends on time alone, for all sub-steps at once (t = t0 + j h).
+            terms = self._time_terms(t0 + np.arange(self.substeps)[:, None] * h)
         for j in range(self.substeps):
-            t = t0 + j * h
             if self._any_amplifier:
                 current = command + (applied - command) * mean
                 applied = command + (applied - command) * decay
@@ -375,13 +404,13 @@ class ActuatorBank:
                 current = command
             tau_m = zero
             if self._any_motor_friction:
-                tau_m = -(self._fc + self._fs * np.exp(-(x[1] * self._inv_vst) ** 2)) * \
-                    np.tanh(x[1] * self._inv_vs)
+                tau_m = -self._coulomb_stribeck(x[1]) * np.tanh(x[1] * self._inv_vs)
             tau_l = zero
             if self._any_output_friction:
                 tau_l = -self._fc_out * np.tanh(x[3] * self._inv_vs)
-            if self._any_profile or self._any_hand:
-                tau_l = tau_l + self._external(t, x[2], x[3])
+            if environment:
+                tau_l = tau_l + self._external(
+                    [None if term is None else term[j] for term in terms], x[2], x[3])
             z[:4], z[4], z[5], z[6] = x, current, tau_l, tau_m
             x = add_reduce(M * z[:, None, :], axis=0)
         self._finish_step(x, applied if self._any_amplifier else command)
