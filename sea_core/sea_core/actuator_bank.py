@@ -1,10 +1,11 @@
 """N simulated SEAs (:class:`~sea_core.actuator.SimulatedActuator`) stepped together, in numpy.
 
-Each joint has its own plant, non-idealities, environment and noise seed; the control period
-and the number of sub-steps are common. A sub-step updates the states of all joints with the
-single actuator's arithmetic term by term, in the same order (the sum of eq. (1)-(2)'s ZOH
-products, friction, amplifier, hand, torque profile), so the two agree to rounding: exactly,
-where numpy's exp, tanh, sin and cos round as the C library does.
+Each joint has its own plant, non-idealities, environment and noise seed (one generator per
+joint, drawn in the single actuator's blocks); the control period and the number of sub-steps
+are common. A sub-step updates all joints with the single actuator's arithmetic term by term,
+in the same order (eq. (1)-(2)'s ZOH sums, friction, amplifier, hand, torque profile): the
+linear part is bit for bit the same. numpy's tanh and exp round differently from the C
+library's in the last bit for some arguments, so with friction the two agree to rounding.
 
 Not vectorized (refused with a one-line error): the ``mass_drop`` profile and profiles with
 ``torque_duration`` or ``torque_period`` (the windows and the matrix switch of a dropped mass
