@@ -5,6 +5,8 @@
   loop topics' QoS, ``SingleThreadedExecutor``), median and p99 round trip;
 - the controller's compute time per tick (sea_core, median and p99) and the simulated
   actuator's per step;
+- ``many_joints``: the tick time per sample of sea_core's ControllerBank for N = 1, 5, 25
+  and 100 joints (issue 9), and the step time of its ActuatorBank, in-process;
 - closed-loop steps per second in lockstep at 5 kHz between the two processes: every topic
   every step, the monitoring topics every 10th step (``monitor_decimation``,
   ``state_decimation``), and every step with ``sea_record`` beside the nodes (as
@@ -73,7 +75,9 @@ from std_msgs.msg import Header
 
 from sea_core.actuator import (EnvironmentConfig, NonIdealities, SimulatedActuator,
                                environment_from_mapping, nonidealities_from_mapping)
+from sea_core.actuator_bank import ActuatorBank
 from sea_core.controller import DobImpedanceController
+from sea_core.controller_bank import ControllerBank
 from sea_core.params import (ControllerConfig, PlantParameters,
                              controller_from_mapping, load_parameter_file, plant_from_mapping)
 from sea_msgs.msg import ControllerState, ImpedanceReference, MotorCurrentCommand
@@ -123,6 +127,62 @@ def compute_times(ticks: int = 50000) -> list[str]:
         lines.append(f'actuator step, 10 sub-steps ({name}):'.ljust(43)
                      + _percentiles(times[:ticks // 5]))
     return lines
+
+
+#: The joint counts of the many_joints section (issue 9: a limb to a Valkyrie and beyond).
+JOINT_COUNTS = (1, 5, 25, 100)
+
+
+def many_joints(ticks: int = 20000) -> tuple[list[str], dict]:
+    """The ControllerBank's tick time per sample, all N joints, in-process, per N.
+
+    Joints of three plants, inputs varying from tick to tick; every DOB on (as the compute
+    section's single controller), then every other DOB off (the tick's masked branch). Then
+    the ActuatorBank's step + measurement, 10 sub-steps at 5 kHz, ideal and with friction,
+    noise and hand (as the compute section's SimulatedActuator). Returns the lines and
+    ``{str(N): {'tick_us', 'tick_us_half_dob_off', 'sim_step_us',
+    'sim_step_us_friction_noise_hand'}}``, medians [us].
+    """
+    plants = (PlantParameters(), PlantParameters(k=2.0e4, N=160.0, kt=0.1),
+              PlantParameters(Jm=1.0e-5, k=200.0, N=50.0, kt=0.02))
+    clock = time.perf_counter_ns
+    lines, results = [], {}
+    for n in JOINT_COUNTS:
+        phase = np.arange(n)
+        results[str(n)] = {}
+        for key, label in (('tick_us', 'DOB on'), ('tick_us_half_dob_off', 'half DOB off')):
+            bank = ControllerBank([ControllerConfig(nominal=plants[j % 3],
+                                                    dob_enabled=key == 'tick_us' or j % 2 == 0)
+                                   for j in range(n)])
+            times = np.empty(ticks, dtype=np.int64)
+            for k in range(ticks):
+                theta = 0.05 * np.sin(k * 1e-3 + phase)
+                torque = 1.0 + theta
+                start = clock()
+                bank.step(theta, torque, 0.05)
+                times[k] = clock() - start
+            tick = results[str(n)][key] = float(np.median(times)) / 1000.0
+            lines.append(f'controller bank tick, {n:3d} joints, {label}:'.ljust(48)
+                         + _percentiles(times) + f' ({tick / n:.2f} us per joint)')
+        # The simulator's side: ActuatorBank step + measurement, as compute_times times one.
+        for key, label, nonideal, env in (
+                ('sim_step_us', 'ideal', NonIdealities(), EnvironmentConfig()),
+                ('sim_step_us_friction_noise_hand', 'friction, noise, hand',
+                 NonIdealities(motor_coulomb=0.01, output_coulomb=1.0, torque_noise_std=0.05),
+                 EnvironmentConfig(hand_enabled=True))):
+            sim = ActuatorBank([plants[j % 3] for j in range(n)], 2e-4, 10,
+                               [nonideal] * n, [env] * n)
+            command = np.full(n, 0.1)
+            times = np.empty(ticks // 5, dtype=np.int64)
+            for k in range(ticks // 5):
+                start = clock()
+                sim.step(command)
+                sim.measurement()
+                times[k] = clock() - start
+            step = results[str(n)][key] = float(np.median(times)) / 1000.0
+            lines.append(f'actuator bank step, {n:3d} joints, {label}:'.ljust(48)
+                         + _percentiles(times) + f' ({step / n:.2f} us per joint)')
+    return lines, results
 
 
 # -- the ping-pong yardstick -----------------------------------------------------------------
@@ -1024,8 +1084,8 @@ def map_speed(params_file: str, gain_sets: int) -> tuple[list[str], dict]:
     return lines, results
 
 
-SECTIONS = ('pingpong', 'compute', 'lockstep', 'realtime', 'analysis', 'recorder', 'soak',
-            'fuzz', 'faults', 'map')
+SECTIONS = ('pingpong', 'compute', 'many_joints', 'lockstep', 'realtime', 'analysis',
+            'recorder', 'soak', 'fuzz', 'faults', 'map')
 #: [Hz] The realtime section's rates.
 REALTIME_RATES = (1000.0, 2000.0, 5000.0)
 
@@ -1083,7 +1143,9 @@ def main(argv=None) -> int:
                              '(analysis); '
                              'cpu_per_step_us (by run: lockstep, lockstep_recorded, '
                              'realtime_1000, realtime_1000_recorded, ..., soak) (lockstep, '
-                             'realtime, recorder, soak); soak; fuzz; faults; '
+                             'realtime, recorder, soak); many_joints (by joint count, "25": '
+                             'tick_us, tick_us_half_dob_off, sim_step_us, '
+                             'sim_step_us_friction_noise_hand); soak; fuzz; faults; '
                              'map_gain_sets_per_s (the continuous verdict, the slower DOB '
                              'case) and map (each part\'s rate per DOB case) (map)')
     parser.add_argument('--sections', default=','.join(SECTIONS),
@@ -1136,6 +1198,10 @@ def main(argv=None) -> int:
         if 'compute' in sections:
             for line in compute_times():
                 print(line, flush=True)
+        if 'many_joints' in sections:
+            # tick_us only: the lockstep and realtime figures of issue 9 need the N-joint nodes.
+            lines, numbers['many_joints'] = many_joints()
+            print('\n'.join(lines), flush=True)
         recorded = {}   # the recorded runs the recorder section shows: 'lockstep', 'realtime'
         if 'lockstep' in sections:
             runs = {}
