@@ -1,7 +1,8 @@
 """``sea_analyze <bag folder> [--output-dir DIR]``: the step metrics of a recorded run.
 
 Reads the bag without ROS (:mod:`sea_analysis.bag`), finds the segments and computes their
-metrics (:mod:`sea_analysis.segments`), and writes ``metrics.json``, ``report.md`` and
+metrics (:mod:`sea_analysis.segments`; windows moved from outside: :mod:`sea_analysis.windows`,
+or, in a torque chirp run, :mod:`sea_analysis.impedance`'s frequency responses), and writes ``metrics.json``, ``report.md`` and
 ``analysis.png`` (:mod:`sea_analysis.report`) into the output folder, by default the run folder
 that holds the bag folder. The comparison table is printed last.
 
@@ -32,7 +33,10 @@ UNITS = {
     'samples': '-', 'saturated_ticks': '-', 'overshoot_percent': '%',
     'model_overshoot_percent': '%', 'parameters': 'see parameter_units',
     'controller_warnings': 'time_s [s], level (rcl_interfaces/Log: 30 WARN, 40 ERROR)',
-    'suffixes': '_s [s], _rad [rad], _N_m [N*m], _percent [%]',
+    'segments_averaged': '-', 'coherence_threshold': '-',
+    'frequency_response': 'frequency_hz [Hz], coherence [-], *_magnitude_db [dB re 1 rad/(N*m)], '
+                          '*_phase_deg [deg]',
+    'suffixes': '_s [s], _rad [rad], _N_m [N*m], _percent [%], _hz [Hz], _db [dB], _deg [deg]',
 }
 
 
@@ -93,6 +97,7 @@ def analyse(path: str, namespace: str = '', joint: str | None = None) -> dict:
     from .report import PAPER_HEADER, paper_rows, table_rows
     from .runconfig import CONTROLLER_NODE, SIMULATOR_NODE, plant_for
     from .segments import find_segments, find_steps, segment_metrics
+    from .impedance import chirp_for, chirp_window_metrics
     from .windows import find_windows, hand_for, window_metrics
     # Start parameters: experiment.yaml's, else the recorder's snapshot in the bag.
     controller, simulator, source = info.controller, info.simulator, 'experiment.yaml'
@@ -108,7 +113,13 @@ def analyse(path: str, namespace: str = '', joint: str | None = None) -> dict:
         windows = find_windows(run, find_steps(run), resolved=controller, labels=info.labels,
                                resolved_source=source)
         hand, hand_source = hand_for(simulator, run, source) if windows else (None, 'not needed')
-        results += [window_metrics(run, window, plant, hand) for window in windows]
+        chirp, chirp_source = chirp_for(simulator, run, source) if windows else \
+            (None, 'not needed')
+        if chirp is not None:
+            # A torque chirp moves the output: each window is a frequency response.
+            results += [chirp_window_metrics(run, window, plant, chirp) for window in windows]
+        else:
+            results += [window_metrics(run, window, plant, hand) for window in windows]
     except SeaParameterError as error:
         raise BagError(f'parameters of the run are not valid: {error}') from None
     warnings = run.warnings + info.warnings
@@ -146,6 +157,7 @@ def analyse(path: str, namespace: str = '', joint: str | None = None) -> dict:
         'plant': {name: getattr(plant, name) for name in plant.__dataclass_fields__},
         'plant_source': plant_source,
         'hand_source': hand_source,
+        'chirp_source': chirp_source,
         'title': info.title,
         'label_rule': label_rule,
         'parameter_rule': _parameter_rule(segments + windows, source if controller else None),
@@ -192,7 +204,8 @@ def main(argv=None) -> int:
         prog='sea_analyze',
         description='Step metrics of a recorded SEA run (a rosbag2 MCAP bag, read without ROS) '
                     'against the desired impedance (12)-(13) and the closed-loop model '
-                    '(14)-(15); writes metrics.json, report.md and analysis.png.')
+                    '(14)-(15), or the frequency response of a torque chirp run; writes '
+                    'metrics.json, report.md and analysis.png.')
     parser.add_argument('bag', help='bag folder (metadata.yaml + .mcap), or an .mcap file')
     parser.add_argument('--output-dir', default=None,
                         help='folder for the outputs (default: the folder that holds the bag '

@@ -9,6 +9,8 @@ per impedance (Kpi, Kdi) of the reference steps::
 closed-loop model (15)/(14) with the controller's derivative filters for the segment's
 parameters, and the last column the paper's filter-free model. The paper's value is given
 where the segment is one of Fig. 5's (see :func:`sea_analysis.segments.segment_metrics`).
+A chirp run's cases (:mod:`sea_analysis.impedance`) give their fidelity bandwidth, the model's
+beside it, and a figure of magnitude, phase and coherence against frequency.
 """
 
 from __future__ import annotations
@@ -21,7 +23,8 @@ from typing import Any, Sequence
 import numpy as np
 
 __all__ = ['HEADER', 'PAPER_HEADER', 'table_rows', 'paper_rows', 'markdown_table',
-           'report_markdown', 'json_ready', 'plot_segments', 'plot_run']
+           'report_markdown', 'json_ready', 'plot_segments', 'plot_run',
+           'plot_frequency_responses']
 
 HEADER = ('experiment', 'metric', 'paper', 'ours without DOB', 'ours with DOB',
           'model prediction', 'model, no filters (paper\'s eqs.)')
@@ -54,8 +57,21 @@ _WINDOW_METRICS = (
 PAPER_HEADER = ('experiment', 'metric', 'paper: no DOB / DOB', 'ours without DOB',
                 'ours with DOB', 'model: no DOB / DOB')
 
+#: Frequency responses (a chirp run): metric name, key, format; the model column holds
+#: ``model_<key>`` where there is one.
+_RESPONSE_METRICS = (
+    ('fidelity bandwidth, 1 dB and 10 deg of the desired (12) [Hz]', 'fidelity_bandwidth_hz',
+     '{:.1f}'),
+    ('largest error to the model (14) where coherent [dB]', 'max_error_to_model_db', '{:.2f}'),
+    ('largest error to the model (14) where coherent [deg]', 'max_error_to_model_deg',
+     '{:.1f}'),
+    ('ticks with the current saturated', 'saturated_ticks', '{:.0f}'),
+)
+
 # Display unit, scale and format of a metric by the suffix of its key.
-_UNITS = (('_percent', '%', 1.0, '{:.1f}'), ('_N_m_per_rad', 'N*m/rad', 1.0, '{:.1f}'),
+_UNITS = (('_hz', 'Hz', 1.0, '{:.1f}'), ('_db', 'dB', 1.0, '{:.2f}'),
+          ('_deg', 'deg', 1.0, '{:.1f}'),
+          ('_percent', '%', 1.0, '{:.1f}'), ('_N_m_per_rad', 'N*m/rad', 1.0, '{:.1f}'),
           ('_N_m', 'N*m', 1.0, '{:.2f}'), ('_rad', 'mrad', 1e3, '{:.2f}'),
           ('_s', 'ms', 1e3, '{:.1f}'))
 
@@ -72,6 +88,15 @@ def _cell(value, scale: float = 1.0, fmt: str = '{:.1f}') -> str:
         return '-'
     text = fmt.format(value * scale)
     return text[1:] if text.startswith('-') and not text.strip('-0.') else text   # no '-0.0'
+
+
+def _value(result: dict, key: str, scale: float = 1.0, fmt: str = '{:.1f}') -> str:
+    # A fidelity bandwidth of None with a measured band: already outside at its lowest
+    # frequency, i.e. below it.
+    if key.endswith('fidelity_bandwidth_hz') and result.get(key) is None and \
+            result.get('fidelity_from_hz') is not None and key in result:
+        return f'< {result["fidelity_from_hz"]:g}'
+    return _cell(result.get(key), scale, fmt)
 
 
 def _describe(name: str, result: dict) -> str:
@@ -126,7 +151,19 @@ def table_rows(name: str, results: Sequence[dict]) -> list[tuple[str, ...]]:
                      _cell(result.get('paper_desired_rise_time_s'), 1e3), '-', '-',
                      _cell(result['desired_rise_time_s'], 1e3), '-'))
     for result in results:
-        if result['kind'] == 'interaction':
+        if result['kind'] != 'frequency_response':
+            continue
+        dob = bool(result['parameters'].get('dob_enabled'))
+        experiment = (f'{name}: {result["label"]} (chirp, {result["start_s"]:.3f}-'
+                      f'{result["end_s"]:.3f} s)')
+        for metric, key, fmt in _RESPONSE_METRICS:
+            if key not in result:
+                continue
+            ours = _value(result, key, 1.0, fmt)
+            rows.append((experiment, metric, '-', '-' if dob else ours, ours if dob else '-',
+                         _value(result, 'model_' + key, 1.0, fmt), '-'))
+    for result in results:
+        if result['kind'] in ('interaction', 'frequency_response'):
             continue
         experiment = _describe(name, result)
         dob = bool(result['parameters'].get('dob_enabled'))
@@ -175,10 +212,10 @@ def paper_rows(title: str, spec: Sequence[dict], results: Sequence[dict]
         key = row['metric']
         unit, scale, fmt = _unit(key)
         sides = {side: by_label.get(row.get(side)) for side in ('without', 'with')}
-        ours = {side: (_cell(result.get(key), scale, fmt) if result is not None else
+        ours = {side: (_value(result, key, scale, fmt) if result is not None else
                        ('not found' if row.get(side) else '-'))
                 for side, result in sides.items()}
-        model = ' / '.join(_cell(result.get('model_' + key), scale, fmt)
+        model = ' / '.join(_value(result, 'model_' + key, scale, fmt)
                            if result is not None else '-' for result in sides.values())
         if key.startswith('desired_'):
             # The desired impedance is a model, not a measurement: in the model column.
@@ -225,6 +262,16 @@ def report_markdown(summary: dict, rows: Sequence[Sequence[str]], plot_name: str
         f'{summary["parameter_rule"]}',
         '',
     ]
+    responses = [r for r in summary['segments'] if r['kind'] == 'frequency_response']
+    if responses:
+        first = responses[0]
+        lines += [f'Frequency responses: theta_L / tau_ext = Pxy / Pxx (scipy.signal, one '
+                  f'segment per period of the repeated chirp) with the coherence; the fidelity '
+                  f'bandwidth is the band from the lowest frequency up to where the measured '
+                  f'response first leaves {first["tolerance_db"]:g} dB and '
+                  f'{first["tolerance_deg"]:g} degrees of the desired (12), counting only '
+                  f'frequencies with a coherence of at least {first["coherence_threshold"]:g} '
+                  '("< f": outside already at the lowest frequency f).', '']
     if summary.get('paper_table'):
         lines += ['## Against the paper', '',
                   'Rows from the experiment file\'s `report`: the segments compared (DOB off, '
@@ -280,6 +327,11 @@ def plot_run(results: Sequence[dict], path: str, title: str) -> None:
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
+    responses = [r for r in results if r['kind'] == 'frequency_response'
+                 and r.get('curves') is not None]
+    if responses:
+        plot_frequency_responses(responses, path, title)
+        return
     steps = [r for r in results if r['kind'] != 'interaction' and r.get('curves') is not None]
     windows = [r for r in results if r['kind'] == 'interaction' and r.get('curves') is not None]
     if not windows:
@@ -293,6 +345,67 @@ def plot_run(results: Sequence[dict], path: str, title: str) -> None:
         _plot_steps(ax, [r for r in steps if r['kind'] == kind], kind)
     _plot_windows(axes[len(kinds):, 0], windows)
     fig.suptitle(textwrap.fill(title, 90), fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def plot_frequency_responses(results: Sequence[dict], path: str, title: str) -> None:
+    """PNG of a chirp run: one column per case, magnitude, phase and coherence against frequency.
+
+    Measured (solid, only where the coherence reaches the threshold; the other bands shaded
+    and named), model (14) (dashed) and desired (12) (dotted); a vertical line at the
+    fidelity bandwidth.
+    """
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(3, len(results), figsize=(3.6 * len(results), 7.5), dpi=120,
+                             squeeze=False, sharex=True, sharey='row')
+    for column, result in enumerate(results):
+        curves = result['curves']
+        f, coherence = curves['frequency_hz'], curves['coherence']
+        threshold = result['coherence_threshold']
+        shown = np.where(coherence >= threshold, 1.0, np.nan)
+        ax_mag, ax_phase, ax_coh = axes[:, column]
+        for name, style, color in (('desired', ':', 'k'), ('model', '--', 'C1'),
+                                   ('measured', '-', 'C0')):
+            response = curves[name]
+            if response is None:
+                continue
+            mask = shown if name == 'measured' else 1.0
+            label = {'desired': 'desired (12)', 'model': 'model (14), filters',
+                     'measured': 'measured'}[name]
+            width = 2.0 if name == 'measured' else 1.2
+            ax_mag.semilogx(f, 20.0 * np.log10(np.abs(response)) * mask, style, color=color,
+                            linewidth=width, label=label)
+            ax_phase.semilogx(f, np.degrees(np.unwrap(np.angle(response))) * mask, style,
+                              color=color, linewidth=width, label=label)
+        ax_coh.semilogx(f, coherence, color='C0')
+        ax_coh.axhline(threshold, color='k', linestyle=':', linewidth=1.0)
+        for n, (low, high) in enumerate(result.get('low_coherence_bands_hz', [])):
+            for ax in (ax_mag, ax_phase, ax_coh):
+                ax.axvspan(low, high, color='0.85', zorder=0,
+                           label=f'coherence < {threshold:g}: not measured' if n == 0 and
+                           ax is ax_mag else None)
+        bandwidth = result.get('fidelity_bandwidth_hz')
+        if bandwidth is not None:
+            for ax in (ax_mag, ax_phase):
+                ax.axvline(bandwidth, color='C2', linewidth=1.0,
+                           label=f'fidelity bandwidth {bandwidth:.1f} Hz' if ax is ax_mag
+                           else None)
+        ax_mag.set_title(f'{result["label"]}\nfidelity bandwidth '
+                         f'{_value(result, "fidelity_bandwidth_hz")} Hz', fontsize=8)
+        ax_coh.set_xlabel('frequency [Hz]')
+        ax_coh.set_ylim(0.0, 1.05)
+        for ax in (ax_mag, ax_phase, ax_coh):
+            ax.grid(True, which='both', alpha=0.3)
+        ax_mag.legend(fontsize=6, loc='lower left')
+    axes[0, 0].set_ylabel(r'$|\theta_L / \tau_{ext}|$ [dB re 1 rad/(N*m)]')
+    axes[1, 0].set_ylabel('phase [deg]')
+    axes[2, 0].set_ylabel('coherence [-]')
+    fig.suptitle(textwrap.fill(title, 110), fontsize=9)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
