@@ -71,6 +71,18 @@ class Parameters:
         self.client = AsyncParameterClient(test_node.node, remote)
         if not self.client.wait_for_services(timeout_sec=30.0):
             raise AssertionError(f'parameter services of {remote} did not appear')
+        # A service shows as available once its request topic matched; the response topic
+        # can match later, and a response sent before that is dropped (rmw_fastrtps: "failed
+        # to send response (timeout)"). A read-only call answered shows the response side
+        # matched too; the node's other parameter services come in the same discovery
+        # exchange (seen once in a loaded `make test`: the first set_parameters timed out).
+        for attempt in range(3):
+            try:
+                self._result(self.client.list_parameters(), timeout=3.0)
+                break
+            except AssertionError:
+                if attempt == 2:
+                    raise AssertionError(f'parameter services of {remote} never answered')
 
     @staticmethod
     def _result(future, timeout=10.0):
