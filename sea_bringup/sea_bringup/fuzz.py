@@ -451,7 +451,8 @@ def fault_campaign(client, start_controller, start_simulator, rng: random.Random
         Per node (``controller``, ``simulator``): ``kills``, ``zero_delays_s`` (kill to zero
         current, one per kill, None where it never came), ``late_answers`` (per kill: what
         came after it stamped before it, a backlog still being worked through), ``resumed``
-        (restarts after which control resumed).
+        (restarts after which control resumed), and per kill ``samples_after`` (how many
+        samples stamped after it came) and ``last_value`` (the last one's current [A]).
     """
     from sea_msgs.msg import PlantGroundTruth
     from sea_ros_common import interfaces as io
@@ -471,7 +472,8 @@ def fault_campaign(client, start_controller, start_simulator, rng: random.Random
     client.node.create_subscription(PlantGroundTruth, GROUND_TRUTH_TOPIC, on_truth, KEEP_ALL)
     client.node.create_subscription(MotorCurrentCommand, io.MOTOR_CURRENT_COMMAND, on_command,
                                     KEEP_ALL)
-    result = {name: {'kills': 0, 'zero_delays_s': [], 'late_answers': [], 'resumed': 0}
+    result = {name: {'kills': 0, 'zero_delays_s': [], 'late_answers': [], 'resumed': 0,
+                     'samples_after': [], 'last_value': []}
               for name in ('controller', 'simulator')}
     processes = {'controller': start_controller(), 'simulator': start_simulator()}
     starts = {'controller': start_controller, 'simulator': start_simulator}
@@ -524,6 +526,10 @@ def fault_campaign(client, start_controller, start_simulator, rng: random.Random
                 zero_from = t
             result[victim]['zero_delays_s'].append(
                 None if zero_from is None else zero_from - killed)
+            # Where no zero came: were there samples after the kill at all (a survivor
+            # stalled), and what did the last one carry?
+            result[victim]['samples_after'].append(len(after))
+            result[victim]['last_value'].append(after[-1][1] if after else None)
             processes[victim].stop()
             processes[victim] = starts[victim]()
             if wait_running(time.time()):
