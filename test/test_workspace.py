@@ -128,9 +128,24 @@ def test_package_found_in_ament_index(package):
     assert (share / 'package.xml').is_file()
 
 
-def test_sea_fig5_is_where_ros2_run_looks():
+def _console_scripts():
+    """(package, executable) of every console_scripts entry of the workspace's setup.py files."""
+    found = []
+    for setup in sorted(REPO.glob('*/setup.py')):
+        for name in re.findall(r"'([A-Za-z_][\w]*) *= *[\w.]+:\w+'", setup.read_text()):
+            found.append((setup.parent.name, name))
+    return found
+
+
+def test_every_package_has_its_executables():
+    assert ('sea_core', 'sea_fig5') in _console_scripts()
+    assert ('sea_analysis', 'sea_map') in _console_scripts()
+
+
+@pytest.mark.parametrize('package, executable', _console_scripts())
+def test_executable_is_where_ros2_run_looks(package, executable):
     from ament_index_python.packages import get_package_prefix
-    exe = pathlib.Path(get_package_prefix('sea_core')) / 'lib' / 'sea_core' / 'sea_fig5'
+    exe = pathlib.Path(get_package_prefix(package)) / 'lib' / package / executable
     assert exe.is_file() and os.access(exe, os.X_OK), exe
 
 
