@@ -112,21 +112,22 @@ class _OutputSpec(TextSpec):
 
 #: Parameters of the recorder (all read-only: they shape the bag).
 NODE_TABLE = (
-    _OutputSpec('output', str, '', '-', read_only=True,
-                description='bag folder to create (it must not exist, its parent must); '
-                'empty: rosbag2_YYYY_MM_DD-HH_MM_SS in the working folder, as ros2 bag '
-                'record names it'),
-    ParameterSpec('chunk_size', int, DEFAULT_CHUNK_SIZE, 'B', 1024, 2 ** 30, True,
-                  'MCAP chunk size: a chunk is written out once it holds this much; a kill -9 '
-                  'loses at most the chunk being filled'),
-    ParameterSpec('chunk_max_age', float, 0.5, 's', 0.01, 3600.0, True,
-                  'a chunk that has held data this long is written out even if not full'),
-    ParameterSpec('discovery_period', float, 0.05, 's', 0.005, 10.0, True,
-                  'period of the look at the ROS graph for topics not recorded yet'),
-    ParameterSpec('drain_timeout', float, 3.0, 's', 0.0, 60.0, True,
-                  'on SIGINT/SIGTERM keep taking the messages already delivered, until none '
-                  'came for 0.1 s, for at most this long (the whole time if the stack still '
-                  'publishes); then close the bag'),
+    _OutputSpec('output', str, default='', unit='-', read_only=True,
+                description='bag folder to create (it must not exist, its parent must); empty: '
+                'rosbag2_YYYY_MM_DD-HH_MM_SS in the working folder, as ros2 bag record names it'),
+    ParameterSpec('chunk_size', int, default=DEFAULT_CHUNK_SIZE, unit='B', low=1024, high=2 ** 30,
+                  read_only=True, description='MCAP chunk size: a chunk is written out once it '
+                  'holds this much; a kill -9 loses at most the chunk being filled'),
+    ParameterSpec('chunk_max_age', float, default=0.5, unit='s', low=0.01, high=3600.0,
+                  read_only=True, description='a chunk that has held data this long is written '
+                  'out even if not full'),
+    ParameterSpec('discovery_period', float, default=0.05, unit='s', low=0.005, high=10.0,
+                  read_only=True, description='period of the look at the ROS graph for topics '
+                  'not recorded yet'),
+    ParameterSpec('drain_timeout', float, default=3.0, unit='s', low=0.0, high=60.0,
+                  read_only=True, description='on SIGINT/SIGTERM keep taking the messages '
+                  'already delivered, until none came for 0.1 s, for at most this long (the '
+                  'whole time if the stack still publishes); then close the bag'),
     EXECUTOR_SPEC,
 )
 

@@ -44,32 +44,34 @@ __all__ = ['SeaControlNode', 'NODE_TABLE', 'main']
 
 #: Parameters of the node's plumbing (the control law's are sea_core's CONTROLLER_TABLE).
 NODE_TABLE = (
-    TextSpec('joint_name', str, 'sea_joint', '-', read_only=True,
+    TextSpec('joint_name', str, default='sea_joint', unit='-', read_only=True,
              description='name of the output joint in joint_states'),
-    ParameterSpec('sensor_timeout', float, 0.1, 's', 1e-3, 10.0, False,
-                  'no valid measurement for this long sends zero current'),
-    ParameterSpec('pair_timeout', float, 0.02, 's', 1e-5, 1.0, False,
-                  'wait for the second message of a sample (joint state or spring torque) '
-                  'before ticking with the last valid value of the missing one; a newer '
+    ParameterSpec('sensor_timeout', float, default=0.1, unit='s', low=1e-3, high=10.0,
+                  description='no valid measurement for this long sends zero current'),
+    ParameterSpec('pair_timeout', float, default=0.02, unit='s', low=1e-5, high=1.0,
+                  description='wait for the second message of a sample (joint state or spring '
+                  'torque) before ticking with the last valid value of the missing one; a newer '
                   'sample arriving first ends the wait at once'),
-    ParameterSpec('diagnostics_period', float, 1.0, 's', 0.05, 60.0, True,
-                  'period of the /diagnostics status'),
-    ParameterSpec('state_decimation', int, 1, '-', 1, 100000, False,
-                  'publish controller_state every this many ticks (1: every tick, as '
-                  'experiments record); the command goes every tick'),
+    ParameterSpec('diagnostics_period', float, default=1.0, unit='s', low=0.05, high=60.0,
+                  read_only=True, description='period of the /diagnostics status'),
+    ParameterSpec('state_decimation', int, default=1, unit='-', low=1, high=100000,
+                  description='publish controller_state every this many ticks (1: every tick, '
+                  'as experiments record); the command goes every tick'),
     *REALTIME_TABLE,
     # What the actuator can be: a finite measurement outside is a sensor fault, treated like
     # a NaN (counted, warned once, never used), and a reference outside is dropped.
-    ParameterSpec('position_min', float, -math.pi, 'rad', -1.0e4, 1.0e4, False,
-                  'lower joint limit: a measured position or a reference below it is not used'),
-    ParameterSpec('position_max', float, math.pi, 'rad', -1.0e4, 1.0e4, False,
-                  'upper joint limit: a measured position or a reference above it is not used; '
-                  'must be > position_min'),
-    ParameterSpec('velocity_limit', float, 100.0, 'rad/s', 1e-3, 1.0e5, False,
-                  'largest plausible output velocity magnitude (measured or referenced)'),
-    ParameterSpec('torque_sensor_range', float, 1000.0, 'N*m', 1e-3, 1.0e6, False,
-                  'range of the spring torque sensor: a larger measured magnitude, or a '
-                  'larger feed-forward torque, is not used'),
+    ParameterSpec('position_min', float, default=-math.pi, unit='rad', low=-1.0e4, high=1.0e4,
+                  description='lower joint limit: a measured position or a reference below it '
+                  'is not used'),
+    ParameterSpec('position_max', float, default=math.pi, unit='rad', low=-1.0e4, high=1.0e4,
+                  description='upper joint limit: a measured position or a reference above it '
+                  'is not used; must be > position_min'),
+    ParameterSpec('velocity_limit', float, default=100.0, unit='rad/s', low=1e-3, high=1.0e5,
+                  description='largest plausible output velocity magnitude (measured or '
+                  'referenced)'),
+    ParameterSpec('torque_sensor_range', float, default=1000.0, unit='N*m', low=1e-3, high=1.0e6,
+                  description='range of the spring torque sensor: a larger measured magnitude, '
+                  'or a larger feed-forward torque, is not used'),
 )
 
 #: Reaction times kept per /diagnostics report (the newest, when more ticks come).

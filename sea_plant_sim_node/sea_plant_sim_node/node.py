@@ -59,40 +59,44 @@ __all__ = ['SeaPlantSimNode', 'NODE_TABLE', 'main']
 
 #: Parameters of the simulator's plumbing (the physics are sea_core's tables).
 NODE_TABLE = (
-    TextSpec('joint_name', str, 'sea_joint', '-', read_only=True,
+    TextSpec('joint_name', str, default='sea_joint', unit='-', read_only=True,
              description='name of the output joint in joint_states'),
-    ChoiceSpec('time_mode', str, 'lockstep', '-', read_only=True,
+    ChoiceSpec('time_mode', str, default='lockstep', unit='-', read_only=True,
                description='lockstep: the simulator owns time and waits for each command; '
                'realtime: steps on the wall clock', choices=('lockstep', 'realtime')),
-    ParameterSpec('rate_hz', float, 5000.0, 'Hz', 10.0, 100000.0, True,
-                  'step rate; the controller ticks once per step'),
-    ParameterSpec('substeps', int, 10, '-', 1, 1000, True,
-                  'integration sub-steps per step (friction and the hand are evaluated at each)'),
-    ParameterSpec('seed', int, 0, '-', 0, 2 ** 31 - 1, True, 'seed of the sensor noise'),
-    ParameterSpec('command_timeout', float, 2.0, 's', 1e-4, 60.0, False,
-                  'lockstep: wait this long for a step\'s command before going on with the last '
-                  '(long: on a loaded machine a live controller can take 0.5 s)'),
-    ParameterSpec('start_retry', float, 0.1, 's', 1e-3, 10.0, True,
-                  'lockstep: re-send step 0 this often until a controller answers'),
-    ParameterSpec('wait_for_subscribers', int, 1, '-', 1, 1000, True,
-                  'lockstep: start once this many subscribers are matched on joint_states '
-                  '(the controller, plus a recorder or a test that must see step 0)'),
-    ParameterSpec('command_watchdog', float, 0.05, 's', 0.0, 10.0, False,
-                  'amplifier watchdog: no valid command for this long (wall clock) and the '
-                  'amplifier applies zero current until the next one, in both time modes '
-                  '(0: off)'),
-    ParameterSpec('real_time_factor', float, 0.0, '-', 0.0, 1000.0, False,
-                  'lockstep: 0 steps as fast as the controller answers; r > 0 never lets sim '
-                  'time run ahead of r times the wall time (1: as Gazebo does)'),
-    ParameterSpec('monitor_decimation', int, 1, '-', 1, 100000, False,
-                  'publish external_torque, ground_truth and /clock every this many steps '
-                  '(1: every step, as experiments record; joint_states and spring_torque '
+    ParameterSpec('rate_hz', float, default=5000.0, unit='Hz', low=10.0, high=100000.0,
+                  read_only=True, description='step rate; the controller ticks once per step'),
+    ParameterSpec('substeps', int, default=10, unit='-', low=1, high=1000, read_only=True,
+                  description='integration sub-steps per step (friction and the hand are '
+                  'evaluated at each)'),
+    ParameterSpec('seed', int, default=0, unit='-', low=0, high=2 ** 31 - 1, read_only=True,
+                  description='seed of the sensor noise'),
+    ParameterSpec('command_timeout', float, default=2.0, unit='s', low=1e-4, high=60.0,
+                  description='lockstep: wait this long for a step\'s command before going on '
+                  'with the last (long: on a loaded machine a live controller can take 0.5 s)'),
+    ParameterSpec('start_retry', float, default=0.1, unit='s', low=1e-3, high=10.0, read_only=True,
+                  description='lockstep: re-send step 0 this often until a controller answers'),
+    ParameterSpec('wait_for_subscribers', int, default=1, unit='-', low=1, high=1000,
+                  read_only=True, description='lockstep: start once this many subscribers are '
+                  'matched on joint_states (the controller, plus a recorder or a test that must '
+                  'see step 0)'),
+    ParameterSpec('command_watchdog', float, default=0.05, unit='s', low=0.0, high=10.0,
+                  description='amplifier watchdog: no valid command for this long (wall clock) '
+                  'and the amplifier applies zero current until the next one, in both time '
+                  'modes (0: off)'),
+    ParameterSpec('real_time_factor', float, default=0.0, unit='-', low=0.0, high=1000.0,
+                  description='lockstep: 0 steps as fast as the controller answers; r > 0 never '
+                  'lets sim time run ahead of r times the wall time (1: as Gazebo does)'),
+    ParameterSpec('monitor_decimation', int, default=1, unit='-', low=1, high=100000,
+                  description='publish external_torque, ground_truth and /clock every this many '
+                  'steps (1: every step, as experiments record; joint_states and spring_torque '
                   'always go every step)'),
     *REALTIME_TABLE,
-    ParameterSpec('duration', float, 0.0, 's', 0.0, 1.0e6, True,
-                  'simulated time after which the node ends by itself; 0 runs until stopped'),
-    ParameterSpec('diagnostics_period', float, 1.0, 's', 0.05, 60.0, True,
-                  'period of the /diagnostics status'),
+    ParameterSpec('duration', float, default=0.0, unit='s', low=0.0, high=1.0e6, read_only=True,
+                  description='simulated time after which the node ends by itself; 0 runs until '
+                  'stopped'),
+    ParameterSpec('diagnostics_period', float, default=1.0, unit='s', low=0.05, high=60.0,
+                  read_only=True, description='period of the /diagnostics status'),
 )
 
 

@@ -19,13 +19,13 @@ _PR_SET_TIMERSLACK = 29     # prctl(2), linux/prctl.h
 
 #: Rows both nodes declare for their control thread.
 REALTIME_TABLE = (
-    ParameterSpec('realtime_priority', int, 0, '-', 0, 99, True,
-                  'SCHED_FIFO priority of the control thread (the simulator\'s in realtime '
-                  'mode only; 0: the default scheduler); where the process may not, a '
+    ParameterSpec('realtime_priority', int, default=0, unit='-', low=0, high=99, read_only=True,
+                  description='SCHED_FIFO priority of the control thread (the simulator\'s in '
+                  'realtime mode only; 0: the default scheduler); where the process may not, a '
                   'warning and the default scheduler'),
-    ParameterSpec('cpu_core', int, -1, '-', -1, 1023, True,
-                  'pin the control thread to this CPU core (the simulator\'s in realtime mode '
-                  'only; -1: any core)'),
+    ParameterSpec('cpu_core', int, default=-1, unit='-', low=-1, high=1023, read_only=True,
+                  description='pin the control thread to this CPU core (the simulator\'s in '
+                  'realtime mode only; -1: any core)'),
 )
 
 

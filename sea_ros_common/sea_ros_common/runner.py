@@ -26,11 +26,11 @@ __all__ = ['run_node', 'EXECUTOR_SPEC']
 #: it. The two control nodes always take the EventsExecutor: their loop runs in a HotPath
 #: thread, and rclpy's Python SingleThreadedExecutor beside such a thread slowed the lockstep
 #: loop from about 1,800 to 36 steps/s here.
-EXECUTOR_SPEC = ChoiceSpec(
-    'executor', str, 'events', '-', read_only=True,
-    description='rclpy executor: events (rclpy.experimental.EventsExecutor, about twice the '
-    'lockstep rate here) or single_threaded (rclpy\'s SingleThreadedExecutor)',
-    choices=('events', 'single_threaded'))
+EXECUTOR_SPEC = ChoiceSpec('executor', str, default='events', unit='-', read_only=True,
+                           description='rclpy executor: events '
+                           '(rclpy.experimental.EventsExecutor, about twice the lockstep rate '
+                           'here) or single_threaded (rclpy\'s SingleThreadedExecutor)',
+                           choices=('events', 'single_threaded'))
 
 
 def _executor(node: Node):
