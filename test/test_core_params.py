@@ -1,12 +1,16 @@
 """Parameters: Table I defaults, the ROS parameter-file format, and errors that name the value."""
 
+import dataclasses
 import math
 import os
 
 import pytest
 
-from sea_core.params import (CONTROLLER_TABLE, PLANT_TABLE, ControllerConfig, PlantParameters,
-                             SeaParameterError, controller_from_mapping, load_parameter_file,
+from sea_core.actuator import (ACTUATOR_TABLE, ENVIRONMENT_TABLE, EnvironmentConfig,
+                               NonIdealities)
+from sea_core.params import (CONTROLLER_TABLE, PLANT_TABLE, ChoiceSpec, ControllerConfig,
+                             ParameterSpec, PlantParameters, SeaParameterError, TableConfig,
+                             TextSpec, controller_from_mapping, load_parameter_file,
                              plant_from_mapping)
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -123,3 +127,65 @@ def test_foreign_names_are_refused_or_ignored_as_asked():
         controller_from_mapping({**values, 'Kpi': -1.0}, others='ignore')
     with pytest.raises(ValueError, match=r"others = 'skip': must be 'refuse' or 'ignore'"):
         controller_from_mapping(values, others='skip')
+
+
+#: Each frozen config and its table; the fields a config has beyond its rows, and why.
+CONFIGS = [
+    (PlantParameters, PLANT_TABLE, ()),
+    (ControllerConfig, CONTROLLER_TABLE, ('nominal',)),   # a PlantParameters, nominal.<row>
+    (NonIdealities, ACTUATOR_TABLE, ()),
+    (EnvironmentConfig, ENVIRONMENT_TABLE, ()),
+]
+
+
+@pytest.mark.parametrize('config, table, extra', CONFIGS,
+                         ids=[config.__name__ for config, _, _ in CONFIGS])
+def test_config_fields_are_the_table_rows(config, table, extra):
+    fields = dataclasses.fields(config)
+    assert [f.name for f in fields] == [spec.name for spec in table] + list(extra)
+    rows = {spec.name: spec for spec in table}
+    for f in fields:
+        assert f.kw_only
+        if f.name in rows:
+            assert f.default == rows[f.name].default
+            assert type(f.default) is rows[f.name].type
+            assert getattr(config(), f.name) == rows[f.name].default
+    assert config.TABLE == table
+
+
+def test_configs_keep_their_public_api():
+    cfg = ControllerConfig(Kpi=50.0, nominal=PlantParameters(k=3000.0))
+    assert cfg.replace(Kpi=50.0) == cfg and cfg != ControllerConfig()
+    assert hash(cfg) == hash(cfg.replace())
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        cfg.Kpi = 1.0
+    with pytest.raises(SeaParameterError, match=r'^Kpi = -1.0 is out of range \[0, 100000\]'):
+        cfg.replace(Kpi=-1.0)
+    with pytest.raises(SeaParameterError, match=r'^nonideal.torque_bias = 5000.0 is out of range'):
+        NonIdealities(torque_bias=5000.0)
+    with pytest.raises(SeaParameterError, match=r"^environment.torque_profile = 'jolt' must be one"):
+        EnvironmentConfig().replace(torque_profile='jolt')
+    # Keyword construction only: a positional value cannot land in the wrong field.
+    with pytest.raises(TypeError, match='positional'):
+        PlantParameters(0.0002)
+
+
+def test_rows_take_keywords_after_name_and_type():
+    spec = ParameterSpec('rate', float, default=1.0, unit='Hz', low=0.5, high=2.0, read_only=True)
+    assert (spec.default, spec.read_only, spec.description) == (1.0, True, '')
+    for kind, extra in ((ParameterSpec, {}), (TextSpec, {}), (ChoiceSpec, {'choices': ('a',)})):
+        with pytest.raises(TypeError, match='positional'):
+            kind('x', str, 'a', '-', **extra)
+    with pytest.raises(TypeError, match='positional'):
+        ChoiceSpec('x', str, ('a',), default='a', unit='-')
+
+
+def test_a_config_cannot_write_a_row_again():
+    table = (ParameterSpec('gain', float, default=2.0, unit='-'),)
+    config = type('Gain', (TableConfig,), {}, table=table, prefix='gain.')
+    assert config().gain == 2.0 and config(gain=3.0).gain == 3.0
+    with pytest.raises(SeaParameterError, match=r'^gain.gain = True must be a number'):
+        config(gain=True)
+    with pytest.raises(TypeError, match=r'Twice: field\(s\) gain are table rows'):
+        type('Twice', (TableConfig,), {'__annotations__': {'gain': float}, 'gain': 1.0},
+             table=table)

@@ -72,10 +72,6 @@ __all__ = [
 ]
 
 
-def _spec(*args, **kwargs) -> ParameterSpec:
-    return ParameterSpec(*args, **kwargs)
-
-
 #: Smoothing velocity of the friction sign [rad/s]. Friction is explicit (evaluated at the
 #: start of a sub-step, held over it), so its slope at standstill, (Fc + Fs)/v_s, must not stop
 #: and reverse the shaft within one sub-step h: (Fc + Fs) h / (J v_s) <= 1, or it chatters.
@@ -88,38 +84,51 @@ DEFAULT_SMOOTHING_VELOCITY = 0.02
 
 #: Non-idealities of the simulated actuator, as ``nonideal.<name>``; every default is "off".
 ACTUATOR_TABLE: tuple[ParameterSpec, ...] = (
-    _spec('motor_coulomb', float, 0.0, 'N*m', 0.0, 100.0, True,
-          'Coulomb friction Fc on the motor shaft (motor side of the gear)'),
-    _spec('motor_stribeck', float, 0.0, 'N*m', 0.0, 100.0, True,
-          'Stribeck breakaway excess Fs on the motor shaft (breakaway = Fc + Fs)'),
-    _spec('motor_stribeck_velocity', float, 1.0, 'rad/s', 0.0, 1.0e4, True,
-          'Stribeck velocity v_st of the motor friction, motor side', low_open=True),
-    _spec('motor_viscous', float, 0.0, 'N*m*s/rad', 0.0, 100.0, True,
-          'viscous friction Fv on the motor shaft, on top of plant.bm'),
-    _spec('output_coulomb', float, 0.0, 'N*m', 0.0, 1.0e4, True,
-          'Coulomb friction at the output bearing (outside the spring torque sensor)'),
-    _spec('output_viscous', float, 0.0, 'N*m*s/rad', 0.0, 1.0e4, True,
-          'viscous friction at the output bearing, on top of plant.bL'),
-    _spec('friction_smoothing_velocity', float, DEFAULT_SMOOTHING_VELOCITY, 'rad/s', 0.0, 1.0e3,
-          True, 'v_s of the smooth friction sign tanh(w/v_s), at each shaft; '
-          '(Fc + Fs) h / (J v_s) must stay <= 1', low_open=True),
-    _spec('torque_noise_std', float, 0.0, 'N*m', 0.0, 1.0e3, True,
-          'standard deviation of the Gaussian noise on the spring torque sensor'),
-    _spec('torque_bias', float, 0.0, 'N*m', -1.0e3, 1.0e3, True,
-          'bias of the spring torque sensor'),
-    _spec('torque_quantization', float, 0.0, 'N*m', 0.0, 1.0e3, True,
-          'quantization step of the spring torque sensor (0: none)'),
-    _spec('torque_hysteresis', float, 0.0, 'N*m', 0.0, 1.0e3, True,
-          'width b of the spring torque sensor\'s hysteresis band (play): the reading moves '
-          'only once the true torque is b/2 away from it (0: none)'),
-    _spec('encoder_resolution', float, 0.0, 'rad', 0.0, 1.0, True,
-          'quantization step of the output encoder (0: none)'),
-    _spec('amplifier_current_limit', float, 1.0e5, 'A', 0.0, 1.0e5, True,
-          'largest current magnitude the amplifier applies', low_open=True),
-    _spec('amplifier_bandwidth_hz', float, 0.0, 'Hz', 0.0, 1.0e6, True,
-          'first-order bandwidth of the current loop (0: applied current = command)'),
-    _spec('measurement_delay_steps', int, 0, '-', 0, 1000, True,
-          'sensors report the values of this many periods ago'),
+    ParameterSpec('motor_coulomb', float, default=0.0, unit='N*m', low=0.0, high=100.0,
+                  read_only=True, description='Coulomb friction Fc on the motor shaft (motor '
+                  'side of the gear)'),
+    ParameterSpec('motor_stribeck', float, default=0.0, unit='N*m', low=0.0, high=100.0,
+                  read_only=True, description='Stribeck breakaway excess Fs on the motor shaft '
+                  '(breakaway = Fc + Fs)'),
+    ParameterSpec('motor_stribeck_velocity', float, default=1.0, unit='rad/s', low=0.0, high=1.0e4,
+                  read_only=True, description='Stribeck velocity v_st of the motor friction, '
+                  'motor side', low_open=True),
+    ParameterSpec('motor_viscous', float, default=0.0, unit='N*m*s/rad', low=0.0, high=100.0,
+                  read_only=True, description='viscous friction Fv on the motor shaft, on top '
+                  'of plant.bm'),
+    ParameterSpec('output_coulomb', float, default=0.0, unit='N*m', low=0.0, high=1.0e4,
+                  read_only=True, description='Coulomb friction at the output bearing (outside '
+                  'the spring torque sensor)'),
+    ParameterSpec('output_viscous', float, default=0.0, unit='N*m*s/rad', low=0.0, high=1.0e4,
+                  read_only=True, description='viscous friction at the output bearing, on top '
+                  'of plant.bL'),
+    ParameterSpec('friction_smoothing_velocity', float, default=DEFAULT_SMOOTHING_VELOCITY,
+                  unit='rad/s', low=0.0, high=1.0e3, read_only=True,
+                  description='v_s of the smooth friction sign tanh(w/v_s), at each shaft; (Fc '
+                  '+ Fs) h / (J v_s) must stay <= 1', low_open=True),
+    ParameterSpec('torque_noise_std', float, default=0.0, unit='N*m', low=0.0, high=1.0e3,
+                  read_only=True, description='standard deviation of the Gaussian noise on the '
+                  'spring torque sensor'),
+    ParameterSpec('torque_bias', float, default=0.0, unit='N*m', low=-1.0e3, high=1.0e3,
+                  read_only=True, description='bias of the spring torque sensor'),
+    ParameterSpec('torque_quantization', float, default=0.0, unit='N*m', low=0.0, high=1.0e3,
+                  read_only=True, description='quantization step of the spring torque sensor '
+                  '(0: none)'),
+    ParameterSpec('torque_hysteresis', float, default=0.0, unit='N*m', low=0.0, high=1.0e3,
+                  read_only=True, description='width b of the spring torque sensor\'s '
+                  'hysteresis band (play): the reading moves only once the true torque is b/2 '
+                  'away from it (0: none)'),
+    ParameterSpec('encoder_resolution', float, default=0.0, unit='rad', low=0.0, high=1.0,
+                  read_only=True, description='quantization step of the output encoder (0: none)'),
+    ParameterSpec('amplifier_current_limit', float, default=1.0e5, unit='A', low=0.0, high=1.0e5,
+                  read_only=True, description='largest current magnitude the amplifier applies',
+                  low_open=True),
+    ParameterSpec('amplifier_bandwidth_hz', float, default=0.0, unit='Hz', low=0.0, high=1.0e6,
+                  read_only=True, description='first-order bandwidth of the current loop (0: '
+                  'applied current = command)'),
+    ParameterSpec('measurement_delay_steps', int, default=0, unit='-', low=0, high=1000,
+                  read_only=True, description='sensors report the values of this many periods '
+                  'ago'),
 )
 
 #: Values of ``environment.torque_profile``.
@@ -127,52 +136,64 @@ TORQUE_PROFILES = ('none', 'step', 'ramp', 'sine', 'chirp', 'mass_drop')
 
 #: Environment at the output, as ``environment.<name>``; by default nothing is applied.
 ENVIRONMENT_TABLE: tuple[ParameterSpec, ...] = (
-    ChoiceSpec('torque_profile', str, 'none', '-', read_only=True,
+    ChoiceSpec('torque_profile', str, default='none', unit='-', read_only=True,
                description='external torque profile at the output', choices=TORQUE_PROFILES),
-    _spec('torque_amplitude', float, 0.0, 'N*m', -1.0e4, 1.0e4, True,
-          'amplitude of the step, ramp, sine and chirp profiles (positive along theta_L)'),
-    _spec('torque_start', float, 0.0, 's', 0.0, 1.0e6, True,
-          'time the profile starts (the mass drops); the first start if torque_period > 0'),
-    _spec('torque_duration', float, 0.0, 's', 0.0, 1.0e6, True,
-          'the profile is removed (the mass lifted) this long after each start '
-          '(0: never)'),
-    _spec('torque_period', float, 0.0, 's', 0.0, 1.0e6, True,
-          'the profile starts again (the mass drops again) every torque_period from '
-          'torque_start (0: once); needs 0 < torque_duration < torque_period'),
-    _spec('torque_ramp_time', float, 1.0, 's', 0.0, 1.0e6, True,
-          'ramp: time from 0 to the amplitude (0: a step)'),
-    _spec('torque_frequency_hz', float, 1.0, 'Hz', 0.0, 1.0e5, True,
-          'sine: frequency'),
-    _spec('chirp_start_hz', float, 0.1, 'Hz', 0.0, 1.0e5, True,
-          'chirp: frequency at torque_start (linear sweep)'),
-    _spec('chirp_end_hz', float, 10.0, 'Hz', 0.0, 1.0e5, True,
-          'chirp: frequency at torque_start + chirp_duration'),
-    _spec('chirp_duration', float, 10.0, 's', 0.0, 1.0e6, True,
-          'chirp: sweep length; the torque is 0 after it', low_open=True),
-    _spec('drop_mass', float, 1.8, 'kg', 0.0, 1000.0, True,
-          'mass_drop: mass dropped on the lever (Fig. 7: 1.8 kg)'),
-    _spec('drop_arm_length', float, 0.25, 'm', 0.0, 100.0, True,
-          'mass_drop: lever arm, horizontal at theta_L = 0 (Fig. 7: 0.25 m)'),
-    _spec('gravity', float, 9.81, 'm/s^2', 0.0, 100.0, True,
-          'mass_drop: gravitational acceleration'),
-    _spec('hand_enabled', bool, False, '-', read_only=True,
-          description='a hand (spring-damper) pulls the output along a sinusoid (Figs. 8-9)'),
-    _spec('hand_stiffness', float, 1000.0, 'N*m/rad', 0.0, 1.0e6, True,
-          'hand: stiffness K_h between the trajectory and the output'),
-    _spec('hand_damping', float, 10.0, 'N*m*s/rad', 0.0, 1.0e4, True,
-          'hand: damping B_h between the trajectory and the output'),
-    _spec('hand_amplitude', float, 0.3, 'rad', 0.0, 10.0, True,
-          'hand: amplitude of the trajectory theta_h (Fig. 9: +-30 N*m at Kpi = 100 N*m/rad)'),
-    _spec('hand_frequency_hz', float, 0.6, 'Hz', 0.0, 100.0, True,
-          'hand: frequency of the trajectory (Fig. 8: about 0.6 Hz)'),
-    _spec('hand_start', float, 0.0, 's', 0.0, 1.0e6, True,
-          'hand: time it grips the output and starts moving (no torque before)'),
+    ParameterSpec('torque_amplitude', float, default=0.0, unit='N*m', low=-1.0e4, high=1.0e4,
+                  read_only=True, description='amplitude of the step, ramp, sine and chirp '
+                  'profiles (positive along theta_L)'),
+    ParameterSpec('torque_start', float, default=0.0, unit='s', low=0.0, high=1.0e6,
+                  read_only=True, description='time the profile starts (the mass drops); the '
+                  'first start if torque_period > 0'),
+    ParameterSpec('torque_duration', float, default=0.0, unit='s', low=0.0, high=1.0e6,
+                  read_only=True, description='the profile is removed (the mass lifted) this '
+                  'long after each start (0: never)'),
+    ParameterSpec('torque_period', float, default=0.0, unit='s', low=0.0, high=1.0e6,
+                  read_only=True, description='the profile starts again (the mass drops again) '
+                  'every torque_period from torque_start (0: once); needs 0 < torque_duration < '
+                  'torque_period'),
+    ParameterSpec('torque_ramp_time', float, default=1.0, unit='s', low=0.0, high=1.0e6,
+                  read_only=True, description='ramp: time from 0 to the amplitude (0: a step)'),
+    ParameterSpec('torque_frequency_hz', float, default=1.0, unit='Hz', low=0.0, high=1.0e5,
+                  read_only=True, description='sine: frequency'),
+    ParameterSpec('chirp_start_hz', float, default=0.1, unit='Hz', low=0.0, high=1.0e5,
+                  read_only=True, description='chirp: frequency at torque_start (linear sweep)'),
+    ParameterSpec('chirp_end_hz', float, default=10.0, unit='Hz', low=0.0, high=1.0e5,
+                  read_only=True, description='chirp: frequency at torque_start + chirp_duration'),
+    ParameterSpec('chirp_duration', float, default=10.0, unit='s', low=0.0, high=1.0e6,
+                  read_only=True, description='chirp: sweep length; the torque is 0 after it',
+                  low_open=True),
+    ParameterSpec('drop_mass', float, default=1.8, unit='kg', low=0.0, high=1000.0, read_only=True,
+                  description='mass_drop: mass dropped on the lever (Fig. 7: 1.8 kg)'),
+    ParameterSpec('drop_arm_length', float, default=0.25, unit='m', low=0.0, high=100.0,
+                  read_only=True, description='mass_drop: lever arm, horizontal at theta_L = 0 '
+                  '(Fig. 7: 0.25 m)'),
+    ParameterSpec('gravity', float, default=9.81, unit='m/s^2', low=0.0, high=100.0,
+                  read_only=True, description='mass_drop: gravitational acceleration'),
+    ParameterSpec('hand_enabled', bool, default=False, unit='-', read_only=True,
+                  description='a hand (spring-damper) pulls the output along a sinusoid (Figs. '
+                  '8-9)'),
+    ParameterSpec('hand_stiffness', float, default=1000.0, unit='N*m/rad', low=0.0, high=1.0e6,
+                  read_only=True, description='hand: stiffness K_h between the trajectory and '
+                  'the output'),
+    ParameterSpec('hand_damping', float, default=10.0, unit='N*m*s/rad', low=0.0, high=1.0e4,
+                  read_only=True, description='hand: damping B_h between the trajectory and the '
+                  'output'),
+    ParameterSpec('hand_amplitude', float, default=0.3, unit='rad', low=0.0, high=10.0,
+                  read_only=True, description='hand: amplitude of the trajectory theta_h (Fig. '
+                  '9: +-30 N*m at Kpi = 100 N*m/rad)'),
+    ParameterSpec('hand_frequency_hz', float, default=0.6, unit='Hz', low=0.0, high=100.0,
+                  read_only=True, description='hand: frequency of the trajectory (Fig. 8: about '
+                  '0.6 Hz)'),
+    ParameterSpec('hand_start', float, default=0.0, unit='s', low=0.0, high=1.0e6, read_only=True,
+                  description='hand: time it grips the output and starts moving (no torque '
+                  'before)'),
 )
 
 
-@dataclass(frozen=True)
-class NonIdealities(TableConfig):
+class NonIdealities(TableConfig, table=ACTUATOR_TABLE, prefix='nonideal.'):
     """Non-idealities of the simulated actuator (:data:`ACTUATOR_TABLE`); defaults are off.
+
+    The fields, their defaults and ranges are the rows of :data:`ACTUATOR_TABLE`.
 
     Attributes
     ----------
@@ -224,30 +245,11 @@ class NonIdealities(TableConfig):
     tau_ext, keep that band: the DOB sees only the reading and cannot remove it.
     """
 
-    TABLE = ACTUATOR_TABLE    # no annotation: a class attribute, not a field
-    PREFIX = 'nonideal.'
 
-    motor_coulomb: float = 0.0
-    motor_stribeck: float = 0.0
-    motor_stribeck_velocity: float = 1.0
-    motor_viscous: float = 0.0
-    output_coulomb: float = 0.0
-    output_viscous: float = 0.0
-    friction_smoothing_velocity: float = DEFAULT_SMOOTHING_VELOCITY
-    torque_noise_std: float = 0.0
-    torque_bias: float = 0.0
-    torque_quantization: float = 0.0
-    torque_hysteresis: float = 0.0
-    encoder_resolution: float = 0.0
-    amplifier_current_limit: float = 1.0e5
-    amplifier_bandwidth_hz: float = 0.0
-    measurement_delay_steps: int = 0
-
-
-
-@dataclass(frozen=True)
-class EnvironmentConfig(TableConfig):
+class EnvironmentConfig(TableConfig, table=ENVIRONMENT_TABLE, prefix='environment.'):
     """What the environment does at the output (:data:`ENVIRONMENT_TABLE`); default nothing.
+
+    The fields, their defaults and ranges are the rows of :data:`ENVIRONMENT_TABLE`.
 
     Attributes
     ----------
@@ -305,28 +307,6 @@ class EnvironmentConfig(TableConfig):
     d = 0. The hand is not windowed: it follows ``hand_start`` alone.
     """
 
-    TABLE = ENVIRONMENT_TABLE    # no annotation: a class attribute, not a field
-    PREFIX = 'environment.'
-
-    torque_profile: str = 'none'
-    torque_amplitude: float = 0.0
-    torque_start: float = 0.0
-    torque_duration: float = 0.0
-    torque_period: float = 0.0
-    torque_ramp_time: float = 1.0
-    torque_frequency_hz: float = 1.0
-    chirp_start_hz: float = 0.1
-    chirp_end_hz: float = 10.0
-    chirp_duration: float = 10.0
-    drop_mass: float = 1.8
-    drop_arm_length: float = 0.25
-    gravity: float = 9.81
-    hand_enabled: bool = False
-    hand_stiffness: float = 1000.0
-    hand_damping: float = 10.0
-    hand_amplitude: float = 0.3
-    hand_frequency_hz: float = 0.6
-    hand_start: float = 0.0
 
     def __post_init__(self):
         super().__post_init__()

@@ -45,6 +45,10 @@ class SeaParameterError(ValueError):
 class ParameterSpec:
     """One row of the parameter table.
 
+    Everything after ``name`` and ``type`` is a keyword argument, so a row reads as
+    ``ParameterSpec('rate_hz', float, default=5000.0, unit='Hz', low=10.0, high=1e5,
+    read_only=True, description=...)``, never as a row of bare numbers and booleans.
+
     Parameters
     ----------
     name : str
@@ -65,6 +69,7 @@ class ParameterSpec:
 
     name: str
     type: type
+    _: dataclasses.KW_ONLY
     default: Any
     unit: str
     low: float = -math.inf
@@ -111,7 +116,7 @@ class ParameterSpec:
         return int(number) if self.type is int else number
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class ChoiceSpec(ParameterSpec):
     """A string parameter with a fixed set of values (a row of the parameter table).
 
@@ -143,7 +148,7 @@ class ChoiceSpec(ParameterSpec):
         return value
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class TextSpec(ParameterSpec):
     """A free string parameter (a joint name): ``type`` is ``str``, any non-empty value."""
 
@@ -158,52 +163,50 @@ class TextSpec(ParameterSpec):
         return value
 
 
-def _spec(*args, **kwargs) -> ParameterSpec:
-    return ParameterSpec(*args, **kwargs)
-
-
 #: Physical parameters of the SEA (Table I, left). The simulator uses them as ``plant.<name>``,
 #: the controller's nominal model (Pn^-1, eq. 9) as ``nominal.<name>``. The ranges span what
 #: an SEA can be (a small servo to a large joint), closed at both ends: inside them the
 #: stability check's polynomials stay finite (an open (0, ...] range let wq = 1e-300 through,
 #: whose 1/wq^2 is inf).
 PLANT_TABLE: tuple[ParameterSpec, ...] = (
-    _spec('Jm', float, 0.00013, 'kg*m^2', 1.0e-7, 1.0, True,
-          'motor inertia J_m, motor side of the gear'),
-    _spec('bm', float, 0.0076, 'N*m*s/rad', 0.0, 10.0, True,
-          'motor viscous damping b_m, motor side of the gear'),
-    _spec('JL', float, 0.15, 'kg*m^2', 1.0e-4, 1000.0, True,
-          'load (output) inertia J_L'),
-    _spec('bL', float, 0.0, 'N*m*s/rad', 0.0, 1000.0, True,
-          'load (output) viscous damping b_L'),
-    _spec('k', float, 3700.0, 'N*m/rad', 10.0, 1.0e6, True,
-          'series spring rate k'),
-    _spec('kt', float, 0.05, 'N*m/A', 1.0e-3, 10.0, True,
-          'motor torque constant k_t'),
-    _spec('N', float, 120.0, '-', 1.0, 1000.0, True,
-          'gear ratio N (motor angle / output angle)'),
+    ParameterSpec('Jm', float, default=0.00013, unit='kg*m^2', low=1.0e-7, high=1.0,
+                  read_only=True, description='motor inertia J_m, motor side of the gear'),
+    ParameterSpec('bm', float, default=0.0076, unit='N*m*s/rad', low=0.0, high=10.0,
+                  read_only=True, description='motor viscous damping b_m, motor side of the gear'),
+    ParameterSpec('JL', float, default=0.15, unit='kg*m^2', low=1.0e-4, high=1000.0,
+                  read_only=True, description='load (output) inertia J_L'),
+    ParameterSpec('bL', float, default=0.0, unit='N*m*s/rad', low=0.0, high=1000.0, read_only=True,
+                  description='load (output) viscous damping b_L'),
+    ParameterSpec('k', float, default=3700.0, unit='N*m/rad', low=10.0, high=1.0e6, read_only=True,
+                  description='series spring rate k'),
+    ParameterSpec('kt', float, default=0.05, unit='N*m/A', low=1.0e-3, high=10.0, read_only=True,
+                  description='motor torque constant k_t'),
+    ParameterSpec('N', float, default=120.0, unit='-', low=1.0, high=1000.0, read_only=True,
+                  description='gear ratio N (motor angle / output angle)'),
 )
 
 #: Parameters of the DOB impedance controller of Fig. 4 (Table I right, Fig. 5 impedance gains).
 CONTROLLER_TABLE: tuple[ParameterSpec, ...] = (
-    _spec('Kpi', float, 100.0, 'N*m/rad', 0.0, 1.0e5, False,
-          'impedance stiffness K_pi of I(s), eq. (11)'),
-    _spec('Kdi', float, 7.36, 'N*m*s/rad', 0.0, 1.0e4, False,
-          'impedance damping K_di of I(s), eq. (11)'),
-    _spec('Kpt', float, 1.0, 'A/(N*m)', 0.0, 1000.0, False,
-          'torque-loop proportional gain K_pt of T(s), eq. (8)'),
-    _spec('Kdt', float, 0.0143, 'A*s/(N*m)', 0.0, 100.0, False,
-          'torque-loop derivative gain K_dt of T(s), eq. (8)'),
-    _spec('wq', float, 188.5, 'rad/s', 0.1, 1.0e6, False,
-          'cutoff of the DOB low-pass Q(s), eq. (10); must stay below pi*control_rate_hz'),
-    _spec('dob_enabled', bool, True, '-', description='disturbance observer on (bumpless switch)'),
-    _spec('derivative_cutoff_hz', float, 250.0, 'Hz', 0.1, 1.0e5, False,
-          'cutoff of the first-order filters on the derivative terms of I(s) and T(s); '
-          'must stay below control_rate_hz/2'),
-    _spec('current_limit', float, 30.0, 'A', 1.0e-3, 1.0e5, False,
-          'largest motor current command magnitude'),
-    _spec('control_rate_hz', float, 5000.0, 'Hz', 10.0, 100000.0, True,
-          'controller tick rate (the paper runs at 5 kHz)'),
+    ParameterSpec('Kpi', float, default=100.0, unit='N*m/rad', low=0.0, high=1.0e5,
+                  description='impedance stiffness K_pi of I(s), eq. (11)'),
+    ParameterSpec('Kdi', float, default=7.36, unit='N*m*s/rad', low=0.0, high=1.0e4,
+                  description='impedance damping K_di of I(s), eq. (11)'),
+    ParameterSpec('Kpt', float, default=1.0, unit='A/(N*m)', low=0.0, high=1000.0,
+                  description='torque-loop proportional gain K_pt of T(s), eq. (8)'),
+    ParameterSpec('Kdt', float, default=0.0143, unit='A*s/(N*m)', low=0.0, high=100.0,
+                  description='torque-loop derivative gain K_dt of T(s), eq. (8)'),
+    ParameterSpec('wq', float, default=188.5, unit='rad/s', low=0.1, high=1.0e6,
+                  description='cutoff of the DOB low-pass Q(s), eq. (10); must stay below '
+                  'pi*control_rate_hz'),
+    ParameterSpec('dob_enabled', bool, default=True, unit='-',
+                  description='disturbance observer on (bumpless switch)'),
+    ParameterSpec('derivative_cutoff_hz', float, default=250.0, unit='Hz', low=0.1, high=1.0e5,
+                  description='cutoff of the first-order filters on the derivative terms of '
+                  'I(s) and T(s); must stay below control_rate_hz/2'),
+    ParameterSpec('current_limit', float, default=30.0, unit='A', low=1.0e-3, high=1.0e5,
+                  description='largest motor current command magnitude'),
+    ParameterSpec('control_rate_hz', float, default=5000.0, unit='Hz', low=10.0, high=100000.0,
+                  read_only=True, description='controller tick rate (the paper runs at 5 kHz)'),
 )
 
 
@@ -229,23 +232,39 @@ def _validated(table: Iterable[ParameterSpec], values: Mapping[str, Any],
 
 
 class TableConfig:
-    """Base of the frozen dataclasses whose fields are the rows of one parameter table.
+    """Base of the frozen configs whose fields are the rows of one parameter table.
 
-    A subclass sets ``TABLE`` (its :class:`ParameterSpec` rows) and ``PREFIX`` (how a
-    message names a field, e.g. ``'nonideal.'``); every instance is validated against the
-    table when it is made, also by :meth:`replace`.
+    A subclass names its table and message prefix in the class statement,
+    ``class PlantParameters(TableConfig, table=PLANT_TABLE)``; each row becomes a keyword-only
+    dataclass field whose type and default are the row's, so a default is written once, in
+    the table (the way generate_parameter_library builds a struct from its YAML). Fields the
+    subclass annotates itself (``ControllerConfig.nominal``) come after the rows. Every
+    instance is validated against the table when it is made, also by :meth:`replace`.
     """
 
     TABLE: ClassVar[tuple[ParameterSpec, ...]] = ()
     PREFIX: ClassVar[str] = ''
 
+    def __init_subclass__(cls, *, table: Iterable[ParameterSpec], prefix: str = '', **kwargs):
+        super().__init_subclass__(**kwargs)
+        cls.TABLE, cls.PREFIX = tuple(table), prefix
+        own = cls.__dict__.get('__annotations__', {})
+        twice = sorted(set(own) & {spec.name for spec in cls.TABLE})
+        if twice:
+            raise TypeError(f'{cls.__name__}: field(s) {", ".join(twice)} are table rows; '
+                            'their type and default come from the table')
+        cls.__annotations__ = {**{spec.name: spec.type for spec in cls.TABLE}, **own}
+        for spec in cls.TABLE:
+            setattr(cls, spec.name, spec.default)
+        dataclass(frozen=True, kw_only=True)(cls)
+
     def __post_init__(self):
-        values = _validated(self.TABLE, dataclasses.asdict(self), self.PREFIX)
-        for name, value in values.items():
+        rows = {spec.name: getattr(self, spec.name) for spec in self.TABLE}
+        for name, value in _validated(self.TABLE, rows, self.PREFIX).items():
             object.__setattr__(self, name, value)
 
     def replace(self, **changes):
-        """Return a copy with some fields changed (validated)."""
+        """Return a copy with some fields changed (validated as a whole)."""
         return dataclasses.replace(self, **changes)
 
     @classmethod
@@ -261,9 +280,10 @@ class TableConfig:
         return cls(**_validated(cls.TABLE, inside, group + '.'))
 
 
-@dataclass(frozen=True)
-class PlantParameters(TableConfig):
+class PlantParameters(TableConfig, table=PLANT_TABLE):
     """Physical SEA parameters of eqs. (1)-(2), SI units (Table I defaults).
+
+    The fields, their defaults and ranges are the rows of :data:`PLANT_TABLE`.
 
     Attributes
     ----------
@@ -283,20 +303,12 @@ class PlantParameters(TableConfig):
         Gear ratio [-].
     """
 
-    TABLE = PLANT_TABLE    # no annotation: a class attribute, not a field
 
-    Jm: float = 0.00013
-    bm: float = 0.0076
-    JL: float = 0.15
-    bL: float = 0.0
-    k: float = 3700.0
-    kt: float = 0.05
-    N: float = 120.0
-
-
-@dataclass(frozen=True)
-class ControllerConfig:
+class ControllerConfig(TableConfig, table=CONTROLLER_TABLE):
     """Frozen configuration of the DOB impedance controller (Fig. 4).
+
+    The fields, their defaults and ranges are the rows of :data:`CONTROLLER_TABLE`, then
+    ``nominal``.
 
     Attributes
     ----------
@@ -322,22 +334,11 @@ class ControllerConfig:
         Nominal plant the DOB inverts (Pn^-1, eq. 9) and feed-forward FF = 1/(N kt) uses.
     """
 
-    Kpi: float = 100.0
-    Kdi: float = 7.36
-    Kpt: float = 1.0
-    Kdt: float = 0.0143
-    wq: float = 188.5
-    dob_enabled: bool = True
-    derivative_cutoff_hz: float = 250.0
-    current_limit: float = 30.0
-    control_rate_hz: float = 5000.0
+    # Not a row: the nominal plant is a config of its own (PLANT_TABLE, as nominal.<name>).
     nominal: PlantParameters = PlantParameters()
 
     def __post_init__(self):
-        flat = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
-                if f.name != 'nominal'}
-        for name, value in _validated(CONTROLLER_TABLE, flat, '').items():
-            object.__setattr__(self, name, value)
+        super().__post_init__()
         if not isinstance(self.nominal, PlantParameters):
             raise SeaParameterError(
                 f'nominal = {self.nominal!r} must be PlantParameters')
@@ -360,10 +361,6 @@ class ControllerConfig:
     def feedforward(self) -> float:
         """FF = 1/(N kt) of the nominal plant [A/(N*m)], Section II-B."""
         return 1.0 / (self.nominal.N * self.nominal.kt)
-
-    def replace(self, **changes) -> 'ControllerConfig':
-        """Return a copy with some fields changed (validated as a whole)."""
-        return dataclasses.replace(self, **changes)
 
 
 def read_yaml_file(path: str, what: str, error: type = SeaParameterError) -> Any:
