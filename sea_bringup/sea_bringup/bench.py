@@ -232,8 +232,9 @@ def _cpu_line(per_step: dict) -> str:
 # -- lockstep and realtime runs, with or without the recorder -------------------------------
 
 def _sim_rate(params_file: str) -> float:
-    """The simulator's step rate in the params file [Hz] (its default 5 kHz)."""
-    return float(load_parameter_file(params_file, 'sea_plant_sim_node').get('rate_hz', 5000.0))
+    """The simulator's step rate in the params file [Hz] (the table's default if unset)."""
+    default = next(spec.default for spec in SIM_NODE_TABLE if spec.name == 'rate_hz')
+    return float(load_parameter_file(params_file, 'sea_plant_sim_node').get('rate_hz', default))
 
 
 def lockstep_run(params_file: str, log_dir: str, duration: float, record: bool = False,

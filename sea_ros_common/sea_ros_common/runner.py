@@ -35,7 +35,7 @@ EXECUTOR_SPEC = ChoiceSpec('executor', str, default='events', unit='-', read_onl
 
 def _executor(node: Node):
     kind = (node.get_parameter(EXECUTOR_SPEC.name).value
-            if node.has_parameter(EXECUTOR_SPEC.name) else 'events')
+            if node.has_parameter(EXECUTOR_SPEC.name) else EXECUTOR_SPEC.default)
     if kind == 'events':
         from rclpy.experimental import EventsExecutor
         return EventsExecutor()
