@@ -122,6 +122,7 @@ def test_foreign_names_are_refused_or_ignored_as_asked():
         controller_from_mapping(values)
     config = controller_from_mapping(values, others='ignore')
     assert (config.Kpi, config.nominal.kt) == (300.0, 0.05)
+    assert ControllerConfig.from_mapping(values, others='ignore') == config
     # Ignoring foreign names never hides a bad controller value.
     with pytest.raises(SeaParameterError, match=r'Kpi = -1.0 is out of range'):
         controller_from_mapping({**values, 'Kpi': -1.0}, others='ignore')

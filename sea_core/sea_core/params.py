@@ -362,6 +362,12 @@ class ControllerConfig(TableConfig, table=CONTROLLER_TABLE):
         """FF = 1/(N kt) of the nominal plant [A/(N*m)], Section II-B."""
         return 1.0 / (self.nominal.N * self.nominal.kt)
 
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any], *,
+                     others: str = 'refuse') -> 'ControllerConfig':
+        """Same as :func:`controller_from_mapping` (its rows have no group; ``nominal.*``)."""
+        return controller_from_mapping(values, others=others)
+
 
 def read_yaml_file(path: str, what: str, error: type = SeaParameterError) -> Any:
     """The YAML document in ``path``, or ``error`` with one line naming ``what`` and the path.
