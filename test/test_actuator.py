@@ -15,7 +15,7 @@ from sea_core.actuator import (ACTUATOR_TABLE, ENVIRONMENT_TABLE, TORQUE_PROFILE
 from sea_core.controller import DobImpedanceController
 from sea_core.params import ControllerConfig, ParameterSpec, PlantParameters, SeaParameterError
 from sea_core.plant import SeaPlant, state_space
-from sea_core.simulate import simulate, step_signal
+from sea_core.closed_loop import simulate, step_signal
 
 PLANT = PlantParameters()
 PERIOD = 2e-4  # [s], the paper's 5 kHz
@@ -88,7 +88,7 @@ def test_ideal_profile_reproduces_seaplant_sample_for_sample():
      lambda t: step_signal(t, 3.0, 0.05)),
 ], ids=['no environment', 'step torque'])
 def test_closed_loop_matches_simulate(environment, tau_ext):
-    """The controller ticking on measurement()/step() is sea_core.simulate's loop."""
+    """The controller ticking on measurement()/step() is sea_core.closed_loop.simulate's loop."""
     cfg = ControllerConfig()
     run = simulate(PLANT, cfg, 0.2, theta_ref=0.05, tau_ext=tau_ext, substeps=SUBSTEPS)
     actuator = _actuator(environment=environment)

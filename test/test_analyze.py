@@ -7,8 +7,8 @@ Two kinds of bags:
   minute), and ``sea_analyze`` runs on it as a user runs it, found where ``ros2 run`` looks
   (``SEA_TEST_FIG5_RUN=<run folder>`` takes a copy of an earlier recording instead);
 - small synthetic bags written here (sea_bagfile's writer, messages serialized by rclpy) from the
-  discrete closed loop of sea_core.simulate: a reference step, an external-torque step and a
-  DOB switch in one run, and the malformed bags of the error cases.
+  discrete closed loop of sea_core.closed_loop.simulate: a reference step, an external-torque
+  step and a DOB switch in one run, and the malformed bags of the error cases.
 
 The Fig. 5 rise times are checked against the paper's values (sea_core.fig5.PAPER_RISE_TIMES)
 within 3 % (the issue's acceptance). fig5.yaml runs the derivative filters at 500 Hz, nearer
@@ -285,13 +285,13 @@ SYNTHETIC = {'duration': 1.5, 'ref': [(0.05, 0.05), (1.1, 0.0)], 'torque': (0.6,
 
 
 def _synthetic_bag(folder, topics=None, duration=None):
-    """Write a bag of the discrete closed loop (sea_core.simulate); return the folder."""
+    """Write a bag of the discrete closed loop (sea_core.closed_loop.simulate); return the folder."""
     from geometry_msgs.msg import WrenchStamped
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
 
     from sea_core.params import ControllerConfig, PlantParameters
-    from sea_core.simulate import simulate
+    from sea_core.closed_loop import simulate
     from sea_msgs.msg import ControllerState, ImpedanceReference
     spec = SYNTHETIC
     (t1, r1), (t2, r2) = spec['ref']
@@ -333,7 +333,7 @@ def _synthetic_bag(folder, topics=None, duration=None):
         state = ControllerState(
             time_step=PERIOD, reference_position=float(run.theta_ref[k]),
             position=float(run.theta_L[k]), current_command=float(run.current[k]),
-            disturbance_estimate=float(run.disturbance_estimate[k]),
+            disturbance_estimate=float(run.d_hat[k]),
             saturated=bool(run.saturated[k]), dob_enabled=bool(run.dob_enabled[k]),
             kpi=config.Kpi, kdi=config.Kdi)
         _stamp(state.header, ns)

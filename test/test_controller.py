@@ -12,7 +12,7 @@ from sea_core.controller import DobImpedanceController
 from sea_core.filters import DiscreteFilter
 from sea_core.model import ClosedLoopModel, dob_filter, plant_transfer_functions, pn_inverse
 from sea_core.params import ControllerConfig, PlantParameters
-from sea_core.simulate import simulate, step_signal
+from sea_core.closed_loop import simulate, step_signal
 
 PLANT = PlantParameters()
 STEP = 0.05  # [rad]
@@ -112,7 +112,7 @@ def test_dob_switch_is_bumpless(start_on):
     # Settled before the switch, then every tick-to-tick change below 1 % of the limit.
     assert steps[switch - 100:switch - 1].max() < 1e-4 * cfg.current_limit
     assert steps[switch - 1:].max() < 0.01 * cfg.current_limit
-    estimate = run.disturbance_estimate
+    estimate = run.d_hat
     assert run.dob_enabled[switch] != start_on
     if start_on:   # disabling: the estimate fades over a few 1/wq, not at once
         assert abs(estimate[switch - 1]) > 0.1
@@ -141,13 +141,13 @@ def test_current_limit_and_no_windup(dob):
     assert np.all(np.abs(run.current) <= cfg.current_limit)
     during = (run.time > 0.1) & (run.time < 0.55)
     assert run.saturated[during].all()
-    assert np.max(np.abs(run.impedance_torque[during])) > 90.0   # [N*m] asked for
+    assert np.max(np.abs(run.tau_imp[during])) > 90.0   # [N*m] asked for
     # The DOB sees tau_k lag tau_d for half a second. Fed the unrealisable command, its
     # estimate would integrate ~90 N*m of error; fed the realised one, it stays within the
     # torque the limited current can make.
     reachable = cfg.current_limit * PLANT.N * PLANT.kt   # [N*m]
-    assert np.max(np.abs(run.disturbance_estimate)) < reachable
-    assert np.max(np.abs(run.torque_command)) < reachable
+    assert np.max(np.abs(run.d_hat)) < reachable
+    assert np.max(np.abs(run.tau_d)) < reachable
     # Released, it comes back to rest, out of saturation.
     assert not run.saturated[run.time > 1.3].any()
     assert abs(run.theta_L[-1]) < 0.05 * np.max(np.abs(run.theta_L))

@@ -36,13 +36,13 @@ def recorded(offline, kpi, kdi, position=None) -> RecordedRun:
     t = offline.time
     empty = {'time': np.array([]), 'position': np.array([])}
     return RecordedRun(
-        joint_states={'time': t, 'position': offline.position if position is None else position},
-        controller_state={'time': t, 'reference_position': offline.reference,
+        joint_states={'time': t, 'position': offline.theta_L if position is None else position},
+        controller_state={'time': t, 'reference_position': offline.theta_ref,
                           'kpi': np.full_like(t, kpi), 'kdi': np.full_like(t, kdi),
                           'dob_enabled': offline.dob_enabled,
                           'saturated': np.abs(offline.current) >= 30.0 - 1e-9},
         impedance_reference=empty,
-        external_torque={'time': t, 'torque': offline.external_torque},
+        external_torque={'time': t, 'torque': offline.tau_ext},
         parameter_changes=[], log=[], topics={}, joint_name='j', cut_short=False, warnings=[],
         messages_read=0, messages_decoded=0, bytes_read=0, seconds=1.0)
 
@@ -96,7 +96,7 @@ def test_ideal_plant_estimate_matches_the_model(chirp_run):
 
 def test_noise_shows_as_low_coherence_and_is_not_counted(chirp_run):
     experiment, offline, chirp = chirp_run
-    noisy = offline.position + np.random.default_rng(1).normal(0.0, 2e-3, offline.time.size)
+    noisy = offline.theta_L + np.random.default_rng(1).normal(0.0, 2e-3, offline.time.size)
     run = recorded(offline, 100.0, 7.36, position=noisy)
     window = windows_of(run, experiment)[1]
     result = chirp_window_metrics(run, window, PlantParameters(), chirp)

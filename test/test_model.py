@@ -153,7 +153,7 @@ def test_discrete_loop_is_the_controller_as_implemented(dob):
     """discrete_loop() (python-control interconnect) and simulate() (controller + plant
     stepping) share only the block definitions: their step responses agree to rounding."""
     from sea_core.model import discrete_loop
-    from sea_core.simulate import simulate
+    from sea_core.closed_loop import simulate
     cfg = ControllerConfig(dob_enabled=dob, current_limit=1e5)
     run = simulate(PLANT, cfg, 0.5, theta_ref=STEP)
     u = np.vstack([np.full_like(run.time, STEP), np.zeros_like(run.time)])

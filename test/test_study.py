@@ -143,5 +143,5 @@ def test_recorded_run_equals_the_offline_player(study):
     js = run.joint_states
     count = offline.time.size
     assert js['time'][:count] == pytest.approx(offline.time, abs=1e-9)
-    np.testing.assert_allclose(js['position'][:count], offline.position, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(js['effort'][:count], offline.spring_torque, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(js['position'][:count], offline.theta_L, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(js['effort'][:count], offline.tau_k, rtol=0, atol=1e-6)

@@ -144,8 +144,8 @@ def _fig9_widths(band):
     widths = []
     for start, end in ((0.0, switch), (switch, fig9.duration)):
         inside = (run.time >= start + 0.25) & (run.time < end)
-        widths.append(loop_width_at_zero(run.position[inside],
-                                         run.external_torque[inside])['width_N_m'])
+        widths.append(loop_width_at_zero(run.theta_L[inside],
+                                         run.tau_ext[inside])['width_N_m'])
     return widths
 
 

@@ -46,7 +46,7 @@ def fig9_width(experiment, coulomb: float) -> float:
     end = _first_window_end(experiment)
     run = play_offline(experiment, {'nonideal.motor_coulomb': coulomb}, duration=end)
     inside = _window(run, 0.0, end)
-    width = loop_width_at_zero(run.position[inside], run.external_torque[inside])['width_N_m']
+    width = loop_width_at_zero(run.theta_L[inside], run.tau_ext[inside])['width_N_m']
     return float('nan') if width is None else float(width)
 
 
@@ -56,8 +56,8 @@ def fig8_peak(experiment, coulomb: float, amplitude: float) -> float:
     run = play_offline(experiment, {'nonideal.motor_coulomb': coulomb,
                                     'environment.hand_amplitude': amplitude}, duration=end)
     inside = _window(run, 0.0, end)
-    return felt_torque_metrics(run.time[inside], run.position[inside],
-                               run.external_torque[inside])['peak_abs_torque_N_m']
+    return felt_torque_metrics(run.time[inside], run.theta_L[inside],
+                               run.tau_ext[inside])['peak_abs_torque_N_m']
 
 
 def main(argv=None) -> int:

@@ -102,7 +102,7 @@ def widths(experiment, overrides: dict) -> dict:
     for name, key, start, end in (('DOB off', 'no_dob', 0.0, switch),
                                   ('DOB on', 'dob', switch, experiment.duration)):
         inside = (run.time >= start + SETTLE) & (run.time < end)
-        position, torque = run.position[inside], run.external_torque[inside]
+        position, torque = run.theta_L[inside], run.tau_ext[inside]
         width = loop_width_at_zero(position, torque)['width_N_m']
         if width is None:
             raise SweepError(f'{name} window [{start:g}, {end:g}) s with {overrides}: the '

@@ -76,6 +76,7 @@ from std_msgs.msg import Header
 from sea_core.actuator import (EnvironmentConfig, NonIdealities, SimulatedActuator,
                                environment_from_mapping, nonidealities_from_mapping)
 from sea_core.actuator_bank import ActuatorBank
+from sea_core.closed_loop import Event, run_closed_loop, tick_at
 from sea_core.controller import DobImpedanceController
 from sea_core.controller_bank import ControllerBank
 from sea_core.params import (ControllerConfig, PlantParameters,
@@ -484,11 +485,10 @@ def analysis_references(duration: float) -> list[tuple[float, float]]:
 def synthesize_bag(folder: str, params_file: str, duration: float) -> dict:
     """Write the bag of a lockstep run of ``duration`` s as sea_record would have recorded it.
 
-    The closed loop is the two nodes' without ROS: per step the simulator's measurement and
-    ground truth (``SimulatedActuator``, the params file's ``sea_plant_sim_node`` section),
-    the controller's tick on it (``DobImpedanceController``, primed at the first tick as the
-    node primes it, references applied from their stamps), the current held over the step.
-    Every message is filled field by field as ``sea_plant_sim_node`` and ``sea_control_node``
+    The closed loop is :func:`sea_core.closed_loop.run_closed_loop` (``SimulatedActuator``
+    from the params file's ``sea_plant_sim_node`` section, ``DobImpedanceController`` primed
+    as the node primes it, references applied from their stamps); its per-tick hook writes
+    the step's messages. Every message is filled field by field as ``sea_plant_sim_node`` and ``sea_control_node``
     fill theirs and serialized by ``rclpy.serialization.serialize_message``; the recorder's
     ``BagWriter`` writes them with the recorder's times (log time: the newest /clock, i.e. the
     step's time; publish time: the header stamp; sequence: per-topic count from 1), the
@@ -538,52 +538,43 @@ def synthesize_bag(folder: str, params_file: str, duration: float) -> dict:
         sequence[topic] += 1
         writer.write(topic, log_time, publish_time, serialize_message(msg), sequence[topic])
 
-    references = []
+    events = []
     for at, position in analysis_references(duration):
         ns = int(round(at * 1e9))
         msg = ImpedanceReference(position=float(position), velocity=0.0, feedforward_torque=0.0)
         msg.header.stamp = _time_msg(ns)
         write('/impedance_reference', 0, ns, msg)
-        references.append((ns, float(position), 0.0, 0.0))
-    references.sort()
-    reference = (0.0, 0.0, 0.0)
-    primed = False
+        # Applied from its stamp on: the first tick at or after it.
+        events.append(Event(tick_at(at, period), reference=(float(position), 0.0, 0.0)))
+
+    def write_tick(k, sample, out, reference):
+        # sea_plant_sim_node._publish_step (the actuator is not stepped yet), then
+        # sea_control_node._tick's messages.
+        ns = round(k * period * 1e9)
+        stamp = _time_msg(ns)
+        write('/clock', ns, ns, ClockMsg(clock=stamp))
+        joint_state, spring, external, truth = step_messages(
+            actuator, Header(stamp=stamp, frame_id=joint), joint)
+        write('/joint_states', ns, ns, joint_state)
+        write('/spring_torque', ns, ns, spring)
+        write('/external_torque', ns, ns, external)
+        write(GROUND_TRUTH_TOPIC, ns, ns, truth)
+        theta_ref, omega_ref, _ = reference
+        write('/motor_current_command', ns, ns, MotorCurrentCommand(
+            header=Header(stamp=stamp, frame_id=joint), current=float(out.current)))
+        write('/controller_state', ns, ns, ControllerState(
+            header=Header(stamp=stamp, frame_id=joint), time_step=config.period,
+            reference_position=theta_ref, reference_velocity=omega_ref,
+            position=sample.position, velocity=sample.velocity,
+            spring_torque=sample.spring_torque, position_error=out.position_error,
+            impedance_torque=out.impedance_torque,
+            disturbance_estimate=out.disturbance_estimate,
+            torque_command=out.torque_command, current_command=out.current,
+            current_unlimited=out.current_unlimited, saturated=out.saturated,
+            dob_enabled=out.dob_enabled, kpi=config.Kpi, kdi=config.Kdi))
+
     try:
-        for k in range(steps):
-            # sea_plant_sim_node._publish_step
-            ns = round(k * period * 1e9)
-            stamp = _time_msg(ns)
-            header = Header(stamp=stamp, frame_id=joint)
-            write('/clock', ns, ns, ClockMsg(clock=stamp))
-            joint_state, spring, external, truth = step_messages(actuator, header, joint)
-            write('/joint_states', ns, ns, joint_state)
-            write('/spring_torque', ns, ns, spring)
-            write('/external_torque', ns, ns, external)
-            write(GROUND_TRUTH_TOPIC, ns, ns, truth)
-            sample = actuator.measurement()
-            # sea_control_node._tick
-            while references and references[0][0] <= ns:
-                reference = references.pop(0)[1:]
-            theta_ref, omega_ref, tau_ff = reference
-            if not primed:
-                controller.prime(sample.position, sample.spring_torque, theta_ref, tau_ff)
-                primed = True
-            out = controller.step(sample.position, sample.spring_torque, theta_ref, omega_ref,
-                                  tau_ff)
-            write('/motor_current_command', ns, ns, MotorCurrentCommand(
-                header=Header(stamp=stamp, frame_id=joint), current=float(out.current)))
-            write('/controller_state', ns, ns, ControllerState(
-                header=Header(stamp=stamp, frame_id=joint), time_step=config.period,
-                reference_position=theta_ref, reference_velocity=omega_ref,
-                position=sample.position, velocity=sample.velocity,
-                spring_torque=sample.spring_torque, position_error=out.position_error,
-                impedance_torque=out.impedance_torque,
-                disturbance_estimate=out.disturbance_estimate,
-                torque_command=out.torque_command, current_command=out.current,
-                current_unlimited=out.current_unlimited, saturated=out.saturated,
-                dob_enabled=out.dob_enabled, kpi=config.Kpi, kdi=config.Kdi))
-            # sea_plant_sim_node._advance: the command held over the step
-            actuator.step(out.current)
+        run_closed_loop(controller, actuator, steps, events, hook=write_tick)
     finally:
         writer.close()
     size = sum(os.path.getsize(os.path.join(folder, name)) for name in os.listdir(folder))

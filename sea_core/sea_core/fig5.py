@@ -30,7 +30,7 @@ from .model import (ClosedLoopModel, desired_reference_response, kdt_for_damping
                     torque_loop_damping)
 from .params import (ControllerConfig, PlantParameters, SeaParameterError, controller_from_mapping,
                      load_parameter_file, plant_from_mapping)
-from .simulate import simulate
+from .closed_loop import simulate
 
 __all__ = ['PAPER_RISE_TIMES', 'Fig5Case', 'fig5_cases', 'run_study', 'main']
 
