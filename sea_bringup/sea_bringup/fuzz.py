@@ -452,7 +452,8 @@ def fault_campaign(client, start_controller, start_simulator, rng: random.Random
         current, one per kill, None where it never came), ``late_answers`` (per kill: what
         came after it stamped before it, a backlog still being worked through), ``resumed``
         (restarts after which control resumed), and per kill ``samples_after`` (how many
-        samples stamped after it came) and ``last_value`` (the last one's current [A]).
+        samples stamped after it came), ``last_value`` (the last one's current [A]) and
+        ``stall_s`` (the survivor's longest silence from the kill to its zero).
     """
     from sea_msgs.msg import PlantGroundTruth
     from sea_ros_common import interfaces as io
@@ -473,7 +474,7 @@ def fault_campaign(client, start_controller, start_simulator, rng: random.Random
     client.node.create_subscription(MotorCurrentCommand, io.MOTOR_CURRENT_COMMAND, on_command,
                                     KEEP_ALL)
     result = {name: {'kills': 0, 'zero_delays_s': [], 'late_answers': [], 'resumed': 0,
-                     'samples_after': [], 'last_value': []}
+                     'samples_after': [], 'last_value': [], 'stall_s': []}
               for name in ('controller', 'simulator')}
     processes = {'controller': start_controller(), 'simulator': start_simulator()}
     starts = {'controller': start_controller, 'simulator': start_simulator}
@@ -530,6 +531,13 @@ def fault_campaign(client, start_controller, start_simulator, rng: random.Random
             # stalled), and what did the last one carry?
             result[victim]['samples_after'].append(len(after))
             result[victim]['last_value'].append(after[-1][1] if after else None)
+            # The survivor's own longest silence from the kill to its zero [s]: a survivor
+            # stalled in a Fast DDS publish (0.3-3 s, see ``settle``) shows as a gap here.
+            until_zero = [stamp for stamp, _ in after
+                          if zero_from is None or stamp <= zero_from]
+            edges = [killed, *until_zero]
+            result[victim]['stall_s'].append(
+                max(b - a for a, b in zip(edges, edges[1:])) if until_zero else None)
             processes[victim].stop()
             processes[victim] = starts[victim]()
             if wait_running(time.time()):
