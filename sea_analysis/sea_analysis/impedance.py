@@ -30,12 +30,12 @@ from typing import Any, Mapping
 import numpy as np
 import scipy.signal
 
-from sea_core.actuator import EnvironmentConfig, environment_from_mapping
+from sea_core.actuator import EnvironmentConfig
 from sea_core.model import ClosedLoopModel, desired_external_torque_response, frequency_response
 from sea_core.params import PlantParameters, SeaParameterError, controller_from_mapping
 
 from .bag import RecordedRun
-from .runconfig import CONTROLLER_NODE, MODEL_PARAMETERS, sample_period, simulator_values
+from .runconfig import CONTROLLER_NODE, environment_for, sample_period
 from .windows import Window
 
 __all__ = ['FrequencyResponse', 'estimate_response', 'fidelity_bandwidth', 'low_coherence_bands',
@@ -236,14 +236,12 @@ def chirp_for(resolved_simulator: Mapping[str, Any] | None, run: RecordedRun,
         None unless ``environment.torque_profile`` is ``chirp``.
     source : str
     """
-    values, source = simulator_values(
-        resolved_simulator, run, 'environment.', resolved_source,
+    environment, source = environment_for(
+        resolved_simulator, run, resolved_source,
         'none: no environment.* parameters in experiment.yaml or the bag')
-    try:
-        environment = environment_from_mapping(values)
-    except SeaParameterError as error:
-        return None, f'not valid: {error}'
-    return (environment if environment.torque_profile == 'chirp' else None), source
+    if environment is None or environment.torque_profile != 'chirp':
+        return None, source
+    return environment, source
 
 
 def _curve(response: np.ndarray) -> dict[str, np.ndarray]:
@@ -320,8 +318,7 @@ def chirp_window_metrics(run: RecordedRun, window: Window, plant: PlantParameter
     desired = frequency_response(desired_external_torque_response(plant.JL, kpi, kdi), w)
     model = None
     try:
-        config = controller_from_mapping({k: v for k, v in params.items()
-                                          if k in MODEL_PARAMETERS})
+        config = controller_from_mapping(params, others='ignore')
         model = frequency_response(ClosedLoopModel(plant, config, derivative_filters=True)
                                    .external_torque_response(), w)
     except SeaParameterError as error:

@@ -11,13 +11,15 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from sea_core.params import CONTROLLER_TABLE, PLANT_TABLE, PlantParameters, plant_from_mapping
+from sea_core.actuator import EnvironmentConfig, environment_from_mapping
+from sea_core.params import (CONTROLLER_TABLE, PLANT_TABLE, PlantParameters, SeaParameterError,
+                             plant_from_mapping)
 
 from .bag import RecordedRun
 
 __all__ = ['CONTROLLER_NODE', 'SIMULATOR_NODE', 'MODEL_PARAMETERS', 'controller_defaults',
            'sample_period', 'controller_changes', 'parameter_change_times', 'parameters_at',
-           'start_parameters', 'plant_for', 'simulator_values']
+           'start_parameters', 'plant_for', 'environment_for', 'simulator_values']
 
 CONTROLLER_NODE = 'sea_control_node'
 SIMULATOR_NODE = 'sea_plant_sim_node'
@@ -134,3 +136,22 @@ def simulator_values(resolved_simulator: Mapping[str, Any] | None, run: Recorded
         values.update(found)
         source = resolved_source
     return values, source
+
+
+def environment_for(resolved_simulator: Mapping[str, Any] | None, run: RecordedRun,
+                    resolved_source: str, missing: str) -> tuple[EnvironmentConfig | None, str]:
+    """The simulated environment of the run (hand, torque profile) and where it came from.
+
+    Returns
+    -------
+    environment : EnvironmentConfig or None
+        None when the values found are not valid (the source then says why).
+    source : str
+        One line: experiment.yaml, the simulator's declared parameters, or ``missing``.
+    """
+    values, source = simulator_values(resolved_simulator, run, 'environment.', resolved_source,
+                                      missing)
+    try:
+        return environment_from_mapping(values), source
+    except SeaParameterError as error:
+        return None, f'not valid: {error}'

@@ -28,15 +28,15 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from sea_core.actuator import EnvironmentConfig, environment_from_mapping
+from sea_core.actuator import EnvironmentConfig
 from sea_core.model import ClosedLoopModel, desired_external_torque_response
 from sea_core.params import PlantParameters, SeaParameterError, controller_from_mapping
 
 from .bag import RecordedRun
 from .interaction import felt_torque_metrics, hand_loop_prediction, loop_width_at_zero, \
     stiffness_fit
-from .runconfig import (CONTROLLER_NODE, controller_changes, parameter_change_times,
-                        parameters_at, sample_period, simulator_values, start_parameters)
+from .runconfig import (CONTROLLER_NODE, controller_changes, environment_for,
+                        parameter_change_times, parameters_at, sample_period, start_parameters)
 from .segments import Step, label_for
 
 __all__ = ['Window', 'find_windows', 'window_metrics', 'hand_for', 'LABEL_TOLERANCE']
@@ -130,14 +130,12 @@ def hand_for(resolved_simulator: Mapping[str, Any] | None, run: RecordedRun,
         None when neither source has ``environment.hand_enabled`` true.
     source : str
     """
-    values, source = simulator_values(
-        resolved_simulator, run, 'environment.', resolved_source,
+    environment, source = environment_for(
+        resolved_simulator, run, resolved_source,
         'none: no environment.hand_* parameters in experiment.yaml or the bag')
-    try:
-        environment = environment_from_mapping(values)
-    except SeaParameterError as error:
-        return None, f'not valid: {error}'
-    return (environment if environment.hand_enabled else None), source
+    if environment is None or not environment.hand_enabled:
+        return None, source
+    return environment, source
 
 
 def _predicted(system, hand: EnvironmentConfig, grid: np.ndarray) -> dict[str, np.ndarray]:
