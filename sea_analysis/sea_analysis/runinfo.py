@@ -34,6 +34,8 @@ from typing import Any
 
 import yaml
 
+from sea_core.params import flatten
+
 __all__ = ['RunInfo', 'load_run_info']
 
 _RUN_FOLDER = re.compile(r'^(?P<name>.+)_\d{8}_\d{6}$')
@@ -72,16 +74,8 @@ class RunInfo:
     warnings: list[str] = field(default_factory=list)
 
 
-def _flat(tree: Any, prefix: str = '') -> dict[str, Any]:
-    if not isinstance(tree, dict):
-        return {}
-    flat: dict[str, Any] = {}
-    for key, value in tree.items():
-        if isinstance(value, dict):
-            flat.update(_flat(value, f'{prefix}{key}.'))
-        else:
-            flat[f'{prefix}{key}'] = value
-    return flat
+def _mapping(tree: Any) -> dict:
+    return tree if isinstance(tree, dict) else {}
 
 
 def _from_file(path: str, info: RunInfo) -> None:
@@ -108,8 +102,8 @@ def _from_file(path: str, info: RunInfo) -> None:
                    if isinstance(row, dict) and isinstance(row.get('metric'), str)]
     resolved = document.get('resolved') or {}
     if isinstance(resolved, dict):
-        info.controller = _flat(resolved.get('sea_control_node'))
-        info.simulator = _flat(resolved.get('sea_plant_sim_node'))
+        info.controller = flatten(_mapping(resolved.get('sea_control_node')))
+        info.simulator = flatten(_mapping(resolved.get('sea_plant_sim_node')))
 
 
 def load_run_info(bag_folder: str | None, mcap_path: str) -> RunInfo:

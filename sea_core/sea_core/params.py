@@ -32,6 +32,7 @@ __all__ = [
     'ControllerConfig',
     'load_parameter_file',
     'read_yaml_file',
+    'flatten',
     'plant_from_mapping',
     'controller_from_mapping',
 ]
@@ -430,7 +431,7 @@ def load_parameter_file(path: str | os.PathLike, node: str) -> dict[str, Any]:
             raise SeaParameterError(
                 f'parameter file {path!r}: section {key!r} has no "ros__parameters" map')
         found = True
-        flat.update(_flatten(section['ros__parameters'] or {}, ''))
+        flat.update(flatten(section['ros__parameters'] or {}))
     if not found:
         raise SeaParameterError(
             f'parameter file {path!r} has no section for node {node!r} '
@@ -438,12 +439,14 @@ def load_parameter_file(path: str | os.PathLike, node: str) -> dict[str, Any]:
     return flat
 
 
-def _flatten(tree: Mapping[str, Any], prefix: str) -> dict[str, Any]:
+def flatten(tree: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
+    """Nested mappings as one level of dotted names (``{'plant': {'k': 1}}`` ->
+    ``{'plant.k': 1}``), as ROS 2 parameter files nest them."""
     flat: dict[str, Any] = {}
     for key, value in tree.items():
         name = f'{prefix}{key}'
         if isinstance(value, dict):
-            flat.update(_flatten(value, name + '.'))
+            flat.update(flatten(value, name + '.'))
         else:
             flat[name] = value
     return flat
