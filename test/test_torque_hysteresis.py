@@ -1,11 +1,8 @@
 """The torque sensor's hysteresis band (nonideal.torque_hysteresis): off by default, a play of
 width b when on, and a hysteresis that the DOB leaves in Fig. 9's loop (issue 10, part 3)."""
 
-import importlib.util
 import math
 import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -14,14 +11,15 @@ from ros_harness import ROOT
 from sea_analysis.interaction import loop_width_at_zero
 from sea_bringup.experiment import load_experiment
 from sea_bringup.offline import play_offline
+import sea_core.actuator
 from sea_core.actuator import (EnvironmentConfig, NonIdealities, SimulatedActuator,
                                nonidealities_from_mapping)
 from sea_core.params import PlantParameters, SeaParameterError
 
 PLANT = PlantParameters()
 PERIOD = 2e-4  # [s], the paper's 5 kHz
-#: The last commit before the band existed: its actuator is "today's" for the identity test.
-BEFORE = '61b6670b06d6525a7d19d2007e71e768afa1bdb1'
+#: The samples of _samples() before the band existed (see the identity test).
+GOLDEN = os.path.join(ROOT, 'test', 'data', 'actuator_default_samples.npy')
 
 # No torque quantization: it would round a changed last bit of the reading away.
 FULL = dict(motor_coulomb=0.05, motor_stribeck=0.02, motor_viscous=0.001, output_coulomb=2.0,
@@ -49,31 +47,12 @@ def _samples(module, steps=600):
     return rows
 
 
-def _actuator_before():
-    """sea_core.actuator as it was at BEFORE, on today's sea_core.params and plant."""
-    try:
-        source = subprocess.run(['git', '-C', ROOT, 'show',
-                                 f'{BEFORE}:sea_core/sea_core/actuator.py'],
-                                check=True, capture_output=True, text=True).stdout
-    except (OSError, subprocess.CalledProcessError) as error:
-        pytest.skip(f'no git history with commit {BEFORE}: {error}')
-    spec = importlib.util.spec_from_loader('sea_core._actuator_before_hysteresis', loader=None)
-    module = importlib.util.module_from_spec(spec)
-    module.__package__ = 'sea_core'
-    sys.modules[spec.name] = module   # dataclasses look their module up by name
-    try:
-        exec(compile(source, f'{BEFORE}:actuator.py', 'exec'), module.__dict__)
-    finally:
-        del sys.modules[spec.name]
-    return module
-
-
-@pytest.mark.process
 def test_off_by_default_gives_the_samples_of_before_bit_for_bit():
-    import sea_core.actuator as now
     assert NonIdealities().torque_hysteresis == 0.0
-    # Every other non-ideality on, noise included: the same floats, sample for sample.
-    assert _samples(now) == _samples(_actuator_before())
+    # Every other non-ideality on, noise included: the same floats, sample for sample, as
+    # GOLDEN, recorded from the actuator before the band existed (commit 61b6670; the file was
+    # written at 3400b44, whose actuator gave 61b6670's samples bit for bit).
+    assert np.array_equal(np.array(_samples(sea_core.actuator)), np.load(GOLDEN))
 
 
 def _slow_sweep(band, cycles=3, steps_per_cycle=4000, peak_current=20.0):
