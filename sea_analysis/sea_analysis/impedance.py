@@ -1,23 +1,9 @@
 """The impedance a run rendered, measured: theta_L / tau_ext from a recorded torque chirp.
 
-Over one window of a run the output position (``joint_states``) and the external torque (the
-load cell, ``external_torque``) are resampled on one uniform grid and their spectra estimated
-with Welch's method (scipy.signal): ``H1 = Pxy / Pxx`` with x = tau_ext, y = theta_L, and the
-magnitude-squared coherence. A chirp that repeats (``environment.torque_period``) is cut into
-its periods, one rectangular segment each: a periodic input has its power at the harmonics of
-the period, where such segments have no leakage. Beside it the desired impedance (12),
-``1 / (JL s^2 + Kdi s + Kpi)``, and the closed-loop model (14) with the controller's
-derivative filters, for the parameters in force.
-
-The coherence measures what does not repeat from segment to segment (noise); a nonlinearity
-that repeats with the input (friction) keeps it near 1 and shows only as a difference from
-the model (``max_error_to_model_db``).
-
-The *fidelity bandwidth* is the band from the lowest estimated frequency up to the last one
-before the measured response first leaves 1 dB and 10 degrees of the desired, counting only
-frequencies whose coherence reaches a threshold (0.9): where it is lower the estimate is noise
-or nonlinearity, and the result says so instead of measuring it.
-
+Over one window of a run the measured response (:func:`estimate_response`, Welch's method)
+is set beside the desired impedance (12), ``1 / (JL s^2 + Kdi s + Kpi)``, and the closed-loop
+model (14) with the controller's derivative filters, for the parameters in force
+(:func:`chirp_window_metrics`); :func:`fidelity_bandwidth` says how far up they agree.
 Frequencies [Hz], magnitudes [rad/(N*m)] or dB of them, phases [deg], times [s].
 """
 
@@ -86,6 +72,17 @@ def estimate_response(run: RecordedRun, start: float, end: float, segment_s: flo
                       band_hz: tuple[float, float] | None = None,
                       periodic: bool = False) -> FrequencyResponse:
     """theta_L / tau_ext over ``[start, end)`` of a run, with its coherence.
+
+    The output position (``joint_states``) and the external torque (the load cell,
+    ``external_torque``) are resampled on one uniform grid and their spectra estimated with
+    Welch's method (scipy.signal): ``H1 = Pxy / Pxx`` with x = tau_ext, y = theta_L, and the
+    magnitude-squared coherence. A chirp that repeats (``environment.torque_period``,
+    ``periodic``) is cut into its periods, one rectangular segment each: a periodic input has
+    its power at the harmonics of the period, where such segments have no leakage.
+
+    The coherence measures what does not repeat from segment to segment (noise); a
+    nonlinearity that repeats with the input (friction) keeps it near 1 and shows only as a
+    difference from the model (``max_error_to_model_db`` of :func:`chirp_window_metrics`).
 
     Parameters
     ----------
@@ -162,6 +159,12 @@ def fidelity_bandwidth(frequency_hz: np.ndarray, response: np.ndarray, desired: 
                        coherent: np.ndarray | None = None, tolerance_db: float = TOLERANCE_DB,
                        tolerance_deg: float = TOLERANCE_DEG) -> dict[str, Any]:
     """Where ``response`` stays within the tolerances of ``desired``, from the lowest frequency.
+
+    The *fidelity bandwidth* is the band from the lowest estimated frequency up to the last
+    one before the measured response first leaves 1 dB and 10 degrees of the desired
+    (``tolerance_db``, ``tolerance_deg``), counting only frequencies whose coherence reaches
+    a threshold (0.9, ``coherent``): where it is lower the estimate is noise or
+    nonlinearity, and the result says so instead of measuring it.
 
     Parameters
     ----------

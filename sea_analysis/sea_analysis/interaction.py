@@ -1,30 +1,10 @@
 """Interaction metrics of Figs. 8-9: a person moves the output while the SEA renders an impedance.
 
 In the paper's interaction experiments (Section III-C and III-D) a person moves a lever at the
-actuator output while the controller renders an impedance (Kpi, Kdi):
-
-- Fig. 8, transparency (Kpi = Kdi = 0): the peak torque magnitude felt at the output (the
-  paper: 4.8 N*m without the DOB, 1.0 N*m with it), :func:`felt_torque_metrics`;
-- Fig. 9, a virtual spring (Kpi = 100 N*m/rad): the external load cell's torque against the
-  output position. The width of that hysteresis loop at zero position (the paper: 11 N*m
-  without the DOB, 5 N*m with it), :func:`loop_width_at_zero`, and the stiffness a straight
-  line through it gives (ideal: Kpi), :func:`stiffness_fit`.
-
-The person is modelled as the simulator's hand (``environment.hand_*`` of
-:mod:`sea_core.actuator`): a spring-damper K_h, B_h pulling the output toward the trajectory
-theta_h(t) = A sin(2 pi f (t - t_start)) from t_start on, no torque before. The torque it
-exerts, tau_ext = K_h (theta_h - theta_L) + B_h (omega_h - omega_L), is what an external load
-cell reads, positive along theta_L. :func:`hand_loop_prediction` predicts that experiment
-from a linear closed-loop model theta_L / tau_ext (eq. 14 of the paper).
-
-Sign convention of the loop width: with the actuator rendering tau_ext = Kpi theta_L + Kdi
-omega_L, the torque is higher while the position increases (omega_L > 0) than while it
-decreases, so ``width = mean torque at increasing crossings - mean torque at decreasing
-crossings = 2 Kdi |omega_L|`` is positive. A positive width is a loop traversed clockwise in
-the (position, torque) plane, whose area ``\\oint tau_ext d theta_L`` is the energy the hand
-puts into (and the actuator dissipates) per cycle; a negative width is a loop that gives
-energy back to the hand.
-
+actuator output while the controller renders an impedance (Kpi, Kdi): Fig. 8's transparency
+(Kpi = Kdi = 0, :func:`felt_torque_metrics`) and Fig. 9's virtual spring (Kpi = 100 N*m/rad,
+:func:`loop_width_at_zero`, :func:`stiffness_fit`). :func:`hand_loop_prediction` predicts
+either from the linear closed-loop model theta_L / tau_ext (eq. (14)) and the simulator's hand.
 All functions are vectorized numpy (no Python loop over samples) and use SI units: positions
 [rad], velocities [rad/s], torques [N*m], times [s], frequencies [Hz].
 """
@@ -114,6 +94,9 @@ def loop_width_at_zero(position, torque, centre: float = 0.0,
                        band: float | None = None) -> dict[str, Any]:
     """Width of a torque-position loop where the position passes ``centre`` (Fig. 9).
 
+    In Fig. 9 the torque is the external load cell's against the output position, and the
+    width at zero position is 11 N*m without the DOB, 5 N*m with it (the paper).
+
     Parameters
     ----------
     position : array_like, shape (n,)
@@ -136,7 +119,7 @@ def loop_width_at_zero(position, torque, centre: float = 0.0,
             Mean torque at the crossings while the position increases minus the mean torque
             at the crossings while it decreases [N*m]. Positive for a dissipative loop (the
             torque leads, as a damper's: tau = Kpi theta + Kdi omega gives 2 Kdi |omega|);
-            see the module notes.
+            see Notes.
         ``increasing_crossings``, ``decreasing_crossings`` : int
             Number of crossings of each direction.
         ``torque_range_N_m`` : float or None
@@ -147,6 +130,16 @@ def loop_width_at_zero(position, torque, centre: float = 0.0,
 
         The two torque values are None unless there is at least one crossing of each
         direction.
+
+    Notes
+    -----
+    Sign convention of the width: with the actuator rendering tau_ext = Kpi theta_L + Kdi
+    omega_L, the torque is higher while the position increases (omega_L > 0) than while it
+    decreases, so ``width = mean torque at increasing crossings - mean torque at decreasing
+    crossings = 2 Kdi |omega_L|`` is positive. A positive width is a loop traversed clockwise
+    in the (position, torque) plane, whose area ``\\oint tau_ext d theta_L`` is the energy the
+    hand puts into (and the actuator dissipates) per cycle; a negative width is a loop that
+    gives energy back to the hand.
 
     Notes
     -----
@@ -185,6 +178,8 @@ def loop_width_at_zero(position, torque, centre: float = 0.0,
 
 def stiffness_fit(position, torque) -> dict[str, float | None]:
     """Least-squares line ``torque = stiffness * position + offset`` (Fig. 9's rendered stiffness).
+
+    The ideal stiffness is the rendered Kpi.
 
     Parameters
     ----------
@@ -389,6 +384,12 @@ def hand_loop_prediction(closed_loop_tf, hand_stiffness: float, hand_damping: fl
 
     Notes
     -----
+    The person is modelled as the simulator's hand (``environment.hand_*`` of
+    :mod:`sea_core.actuator`): a spring-damper K_h, B_h pulling the output toward the
+    trajectory theta_h(t) = A sin(2 pi f (t - t_start)) from t_start on, no torque before.
+    The torque it exerts, tau_ext = K_h (theta_h - theta_L) + B_h (omega_h - omega_L), is
+    what an external load cell reads, positive along theta_L.
+
     With H(s) = K_h + B_h s, theta_L = G H / (1 + G H) theta_h and tau_ext = H / (1 + G H)
     theta_h. H is improper, so it is not formed as a transfer function: G is realised as a
     (balanced) state space ``x' = A x + B tau``, ``theta_L = C x + D tau``, whose velocity is

@@ -2,27 +2,8 @@
 
 The bag has the topics, not the experiment file: the labels of its events and the parameters
 given at start (``-p current_limit:=100000.0``) never change, so no ``/parameter_events``
-message carries them. Two sources fill this in:
-
-1. ``experiment.yaml`` in the bag folder or in the run folder above it, when present. This is
-   the file the experiment runner (``sea_bringup.experiment``) writes::
-
-       experiment:                 # the experiment file's map as loaded: name, title,
-         name: fig5                # duration, seed, events (with their labels)
-         events:
-           - {at: 0.1, reference: 0.05, label: "no DOB"}
-           - {at: 1.3, set: {dob_enabled: true}}
-         report:                   # the rows of the paper comparison (see report.py)
-           - {metric: rise_time_s, without: "no DOB", with: "DOB", paper: {...}}
-       resolved:                   # every parameter of each node at start: the params_file
-         sea_control_node: {Kpi: 100.0, ..., current_limit: 100000.0, nominal.Jm: 0.00013}
-         sea_plant_sim_node: {plant.Jm: 0.00013, ..., nonideal.motor_coulomb: 0.0}
-
-   Flat names (``nominal.Jm``) or nested maps (``nominal: {Jm: ...}``) are both read.
-2. Otherwise the run folder's name, ``<experiment>_<YYYYmmdd>_<HHMMSS>`` as ``sea_experiment``
-   names it, gives the experiment's name; labels are derived from the parameters in force
-   (:func:`sea_analysis.segments.label_for`), and parameters never changed take the
-   defaults of :mod:`sea_core.params`.
+message carries them. :func:`load_run_info` fills them in from ``experiment.yaml`` or, without
+one, from the run folder's name.
 """
 
 from __future__ import annotations
@@ -108,6 +89,28 @@ def _from_file(path: str, info: RunInfo) -> None:
 
 def load_run_info(bag_folder: str | None, mcap_path: str) -> RunInfo:
     """Look for ``experiment.yaml`` beside the bag, else name the run from its folders.
+
+    Two sources, in this order:
+
+    1. ``experiment.yaml`` in the bag folder or in the run folder above it, when present. This is
+       the file the experiment runner (``sea_bringup.experiment``) writes::
+
+           experiment:                 # the experiment file's map as loaded: name, title,
+             name: fig5                # duration, seed, events (with their labels)
+             events:
+               - {at: 0.1, reference: 0.05, label: "no DOB"}
+               - {at: 1.3, set: {dob_enabled: true}}
+             report:                   # the rows of the paper comparison (see report.py)
+               - {metric: rise_time_s, without: "no DOB", with: "DOB", paper: {...}}
+           resolved:                   # every parameter of each node at start: the params_file
+             sea_control_node: {Kpi: 100.0, ..., current_limit: 100000.0, nominal.Jm: 0.00013}
+             sea_plant_sim_node: {plant.Jm: 0.00013, ..., nonideal.motor_coulomb: 0.0}
+
+       Flat names (``nominal.Jm``) or nested maps (``nominal: {Jm: ...}``) are both read.
+    2. Otherwise the run folder's name, ``<experiment>_<YYYYmmdd>_<HHMMSS>`` as ``sea_experiment``
+       names it, gives the experiment's name; labels are derived from the parameters in force
+       (:func:`sea_analysis.segments.label_for`), and parameters never changed take the
+       defaults of :mod:`sea_core.params`.
 
     Parameters
     ----------

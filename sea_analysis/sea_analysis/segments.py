@@ -1,40 +1,9 @@
 """Steps, segments and their metrics: the numbers of a recorded run (no ROS, no file access).
 
-A *step* is a change of the reference position (an ``impedance_reference`` that applies from
-its stamp, with a position other than the one before) or a step of the external torque (a jump
-after which the torque holds for at least ``min_hold``; a torque that changes at every sample,
-e.g. a hand or a sine, is an input but not a step). A *segment* starts at a step and ends at
-the next event (step, or a change of a controller parameter) or at the end of the recording.
-
-Each segment carries the controller parameters in force at its step:
-
-1. the defaults of :mod:`sea_core.params` (Table I),
-2. overlaid with the run's start parameters: an ``experiment.yaml``'s, else the recorder's
-   snapshot of the controller's parameters in the bag (MCAP Metadata ``sea_parameters``),
-3. with every ``/parameter_events`` change of the controller node up to the step,
-4. and Kpi, Kdi and dob_enabled as the controller reported them in ``controller_state`` at
-   the step's tick.
-
-Where 2 is missing (a bag of another recorder), a parameter set only at the start
-(``-p current_limit:=...``) and never changed is not in the bag, and the default is used;
-``sources`` says where each value came from. The model responses do not depend on the current limit (they are linear), but they do on
-every gain, wq, the derivative cutoff and the plant.
-
-Per segment (all arrays vectorized; the python-control calls simulate the LTI responses):
-
-- the output is referred to ``base``, the equilibrium of the inputs before the step
-  (``theta_ref + tau_ext / Kpi``), and the *target* is the equilibrium after it: the step's
-  reference, plus the external torque over Kpi (the desired impedance (12)-(13) at DC);
-- rise time 10-90 %, overshoot and settling time (2 %) by ``control.step_info`` on the
-  measured output with ``final_output`` the target;
-- steady-state error: mean of the last 10 % of the segment minus the target [rad], and the
-  rise time to that settled value (``rise_time_to_settled_s``: an output stopped short by
-  friction never reaches 90 % of the target);
-- RMS error to the desired impedance ((13) driven by the recorded reference, plus (12) driven
-  by the recorded external torque, by ``control.forced_response``), and the same for the
-  closed-loop model ((15) and (14) of :class:`sea_core.model.ClosedLoopModel` with the
-  controller's derivative filters), each with its own rise time; the paper's filter-free model
-  is given beside it.
+A recorded run is cut at its input steps (:func:`find_steps`) into segments
+(:func:`find_segments`), each with the controller parameters in force at its step, and each
+segment is measured against the desired impedance (eqs. (12)-(13)) and the closed-loop model
+(eqs. (14)-(15)) by :func:`segment_metrics`.
 """
 
 from __future__ import annotations
@@ -140,6 +109,11 @@ def find_steps(run: RecordedRun, min_hold: float = 0.02,
                torque_tolerance: float | None = None) -> list[Step]:
     """Reference and external-torque steps of a run, in time order.
 
+    A *step* is a change of the reference position (an ``impedance_reference`` that applies
+    from its stamp, with a position other than the one before) or a step of the external
+    torque (a jump after which the torque holds for at least ``min_hold``; a torque that
+    changes at every sample, e.g. a hand or a sine, is an input but not a step).
+
     Parameters
     ----------
     run : RecordedRun
@@ -204,6 +178,23 @@ def find_segments(run: RecordedRun, resolved: Mapping[str, Any] | None = None,
                   labels: Mapping[float, str] | None = None,
                   resolved_source: str = 'experiment.yaml', **step_options) -> list[Segment]:
     """The segments of a run with the controller parameters in force at each step.
+
+    A *segment* starts at a step and ends at the next event (step, or a change of a
+    controller parameter) or at the end of the recording. Its parameters are, in this order:
+
+    1. the defaults of :mod:`sea_core.params` (Table I),
+    2. overlaid with the run's start parameters (``resolved``): an ``experiment.yaml``'s,
+       else the recorder's snapshot of the controller's parameters in the bag (MCAP
+       Metadata ``sea_parameters``),
+    3. with every ``/parameter_events`` change of the controller node up to the step,
+    4. and Kpi, Kdi and dob_enabled as the controller reported them in ``controller_state``
+       at the step's tick.
+
+    Where 2 is missing (a bag of another recorder), a parameter set only at the start
+    (``-p current_limit:=...``) and never changed is not in the bag, and the default is
+    used; ``sources`` says where each value came from. The model responses do not depend on
+    the current limit (they are linear), but they do on every gain, wq, the derivative
+    cutoff and the plant.
 
     Parameters
     ----------
@@ -314,7 +305,24 @@ def _model(plant: PlantParameters, parameters: Mapping[str, Any], filters: bool)
 
 
 def segment_metrics(run: RecordedRun, segment: Segment, plant: PlantParameters) -> dict:
-    """Every number of one segment (see the module docstring); keys carry their units.
+    """Every number of one segment; keys carry their units.
+
+    All arrays vectorized; the python-control calls simulate the LTI responses:
+
+    - the output is referred to ``base``, the equilibrium of the inputs before the step
+      (``theta_ref + tau_ext / Kpi``), and the *target* is the equilibrium after it: the
+      step's reference, plus the external torque over Kpi (the desired impedance (12)-(13)
+      at DC);
+    - rise time 10-90 %, overshoot and settling time (2 %) by ``control.step_info`` on the
+      measured output with ``final_output`` the target;
+    - steady-state error: mean of the last 10 % of the segment minus the target [rad], and
+      the rise time to that settled value (``rise_time_to_settled_s``: an output stopped
+      short by friction never reaches 90 % of the target);
+    - RMS error to the desired impedance ((13) driven by the recorded reference, plus (12)
+      driven by the recorded external torque, by ``control.forced_response``), and the same
+      for the closed-loop model ((15) and (14) of :class:`sea_core.model.ClosedLoopModel`
+      with the controller's derivative filters), each with its own rise time; the paper's
+      filter-free model is given beside it.
 
     Returns
     -------

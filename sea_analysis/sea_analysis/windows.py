@@ -1,24 +1,9 @@
 """Interaction windows: stretches of a run in which something moves the output (Figs. 8-9).
 
-A hand pulling the output has no step: its torque changes a little at every sample. The
-run is then cut at the controller's parameter changes (the DOB switched on, a new Kpi) into
-*windows*; a window that holds no step of the reference or of the external torque, lasts at
-least ``min_length`` and whose external torque varies (peak-to-peak above 1e-3 N*m) is
-measured. Its first ``settle`` seconds are left out of every metric: the hand gripping the
-output at rest, the DOB fading in.
-
-Per window (:mod:`sea_analysis.interaction`): the peak and RMS torque the person feels (the
-external torque: the load cell between hand and output), the width of the torque-position
-loop at zero position and the stiffness a straight line through it gives, the motion's
-amplitude and frequency. Beside them, two linear predictions of the same hand against
-
-- the desired impedance (12), ``1 / (JL s^2 + Kdi s + Kpi)`` (``desired_*``), and
-- the closed-loop model (14) with the controller's derivative filters (``model_*``),
-
-both driven from the hand's start by the hand's trajectory (its ``environment.hand_*``
-parameters: experiment.yaml, else the simulator's declared parameters in the bag), and
-measured over the same window. ``rms_error_vs_desired_N_m`` is the RMS difference between the
-felt torque and the desired impedance's.
+A hand pulling the output has no step: its torque changes a little at every sample. So the
+run is cut at the controller's parameter changes into windows (:func:`find_windows`), each
+measured with :mod:`sea_analysis.interaction` against the desired impedance (12) and the
+closed-loop model (14) (:func:`window_metrics`).
 """
 
 from __future__ import annotations
@@ -76,7 +61,12 @@ class Window:
 def find_windows(run: RecordedRun, steps: list[Step], resolved: Mapping[str, Any] | None = None,
                  labels: Mapping[float, str] | None = None, min_length: float = 0.5,
                  resolved_source: str = 'experiment.yaml') -> list[Window]:
-    """The interaction windows of a run (see the module docstring).
+    """The interaction windows of a run.
+
+    The run is cut at the controller's parameter changes (the DOB switched on, a new Kpi)
+    into *windows*; a window that holds no step of the reference or of the external torque,
+    lasts at least ``min_length`` and whose external torque varies (peak-to-peak above 1e-3
+    N*m) is measured.
 
     Parameters
     ----------
@@ -161,7 +151,22 @@ def _measures(time: np.ndarray, position: np.ndarray, torque: np.ndarray) -> dic
 
 def window_metrics(run: RecordedRun, window: Window, plant: PlantParameters,
                    hand: EnvironmentConfig | None, settle: float = 0.25) -> dict:
-    """Every number of one window; keys carry their units (see the module docstring).
+    """Every number of one window; keys carry their units.
+
+    The first ``settle`` seconds [s] are left out of every metric: the hand gripping the
+    output at rest, the DOB fading in. Per window (:mod:`sea_analysis.interaction`): the peak
+    and RMS torque the person feels (the external torque: the load cell between hand and
+    output), the width of the torque-position loop at zero position and the stiffness a
+    straight line through it gives, the motion's amplitude and frequency. Beside them, two
+    linear predictions of the same hand (``hand``) against
+
+    - the desired impedance (12), ``1 / (JL s^2 + Kdi s + Kpi)`` (``desired_*``), and
+    - the closed-loop model (14) with the controller's derivative filters (``model_*``),
+
+    both driven from the hand's start by the hand's trajectory (its ``environment.hand_*``
+    parameters: experiment.yaml, else the simulator's declared parameters in the bag), and
+    measured over the same window. ``rms_error_vs_desired_N_m`` is the RMS difference between
+    the felt torque and the desired impedance's.
 
     Returns
     -------
