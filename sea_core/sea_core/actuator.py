@@ -2,48 +2,12 @@
 
 :class:`SimulatedActuator` is what ``sea_plant_sim_node`` runs: the SEA of eqs. (1)-(2)
 integrated exactly (zero-order hold, :class:`~sea_core.plant.SeaPlant`) with the
-non-idealities the paper's model leaves out, and the environment its experiments put at the
-output. One :meth:`~SimulatedActuator.step` per control period holds the current command;
-:meth:`~SimulatedActuator.measurement` is what the encoder and the torque sensor report,
-:meth:`~SimulatedActuator.ground_truth` what really happened.
-
-Non-idealities (:data:`ACTUATOR_TABLE`, ``nonideal.<name>``; all off by default, so
-``NonIdealities()`` is the ideal profile):
-
-- motor-side friction on the motor shaft, before the gear [N*m at the motor]:
-  ``tau_fm = -(Fc + Fs exp(-(w/v_st)^2)) tanh(w/v_s) - Fv w``;
-- output-side friction at the output bearing: ``tau_fL = -Fc_L tanh(w_L/v_s) - Fv_L w_L``.
-  It acts on the load, outside the spring, so the spring-torque sensor does not see it directly
-  (Fig. 9's hysteresis is read by an external load cell);
-- spring-torque sensor: a hysteresis band (play) between the spring and its reading, bias,
-  Gaussian noise, quantization; encoder: quantization of theta_L, velocity as the backward
-  difference of the quantized angle. The band is a source of hysteresis the DOB cannot see: the
-  loop closes on the reading, so the true torque (what a load cell feels) is off by up to half
-  the band, whichever way the torque last moved (Fig. 9's residual with the DOB; see
-  :class:`NonIdealities`);
-- amplifier: current limit and a first-order bandwidth;
-- a measurement delay of whole periods.
-
-Environment at the output (:data:`ENVIRONMENT_TABLE`, ``environment.<name>``; nothing by
-default): an external torque profile (step, ramp, sine, linear chirp, or Fig. 7's mass dropped
-on a lever), and Fig. 8/9's person as a spring-damper pulling the output along a sinusoid.
-Positive tau_ext acts along positive theta_L. The external torque reported (``tau_ext``) is
-the sum of the profile and the hand: what an external load cell would read.
-
-The profile starts at ``torque_start`` [s]. With ``torque_duration`` > 0 [s] it is removed
-that long after the start (the mass is lifted off the lever: theta_L and omega_L kept, the
-plant back to the bare lever, no gravity torque); with ``torque_period`` > 0 [s] it starts
-again every ``torque_period``, its own time restarted (the ramp rises again, sine and chirp
-restart at phase 0, the mass drops again). Fig. 7 in one run: drop, lift, switch the DOB on,
-drop again. Both 0 (the default): on from the start to the end of the run. Each edge of a
-window, like every time threshold here, is taken at the first sub-step whose time is at or
-past it (less a tolerance of 1e-6 sub-steps).
-
-How the sub-steps are integrated: viscous terms are linear and go into the exact ZOH matrices
-(plant with ``bm + motor_viscous``, ``bL + output_viscous``, and ``JL + m L^2`` while a mass is
-on the lever). Everything else (Coulomb/Stribeck friction, hand, gravity of the dropped mass, the
-torque profile) is evaluated at the start of each of the ``substeps`` sub-steps and held over
-it, the way ``SeaPlant.step``'s ``disturbance`` callback is.
+non-idealities the paper's model leaves out (:class:`NonIdealities`, all off by default),
+and the environment its experiments put at the output (:class:`EnvironmentConfig`: torque
+profiles, Fig. 7's dropped mass, Fig. 8/9's hand). One :meth:`~SimulatedActuator.step` per
+control period holds the current command; :meth:`~SimulatedActuator.measurement` is what
+the encoder and the torque sensor report, :meth:`~SimulatedActuator.ground_truth` what
+really happened.
 """
 
 from __future__ import annotations
@@ -230,6 +194,19 @@ class NonIdealities(TableConfig, table=ACTUATOR_TABLE, prefix='nonideal.'):
 
     Notes
     -----
+    The parameters are ``nonideal.<name>``; ``NonIdealities()`` is the ideal profile.
+
+    - motor-side friction on the motor shaft, before the gear [N*m at the motor]:
+      ``tau_fm = -(Fc + Fs exp(-(w/v_st)^2)) tanh(w/v_s) - Fv w``;
+    - output-side friction at the output bearing: ``tau_fL = -Fc_L tanh(w_L/v_s) - Fv_L w_L``.
+      It acts on the load, outside the spring, so the spring-torque sensor does not see it
+      directly (Fig. 9's hysteresis is read by an external load cell);
+    - spring-torque sensor: a hysteresis band (play, below), bias, Gaussian noise,
+      quantization; encoder: quantization of theta_L, velocity as the backward difference of
+      the quantized angle;
+    - amplifier: current limit and a first-order bandwidth;
+    - a measurement delay of whole periods.
+
     ``torque_hysteresis`` models what the paper names as a hysteresis source of an SEA (Sec.
     III-D): the mounting of the spring and of its deflection sensor. Play or sticking where the
     sensor reads the spring's ends lets the spring deflect a little before the reading follows.
@@ -242,7 +219,9 @@ class NonIdealities(TableConfig, table=ACTUATOR_TABLE, prefix='nonideal.'):
     While tau_k rises the reading lags it by b/2, while it falls it leads by b/2: in a slow
     sweep, measured against true torque is a loop of width b. The controller (with or without
     the DOB) makes the *reading* follow its command, so the true torque, and the load cell's
-    tau_ext, keep that band: the DOB sees only the reading and cannot remove it.
+    tau_ext, keep that band: the DOB sees only the reading and cannot remove it (Fig. 9's
+    residual with the DOB): the true torque is off by up to half the band, whichever way the
+    torque last moved.
     """
 
 
@@ -302,9 +281,18 @@ class EnvironmentConfig(TableConfig, table=ENVIRONMENT_TABLE, prefix='environmen
 
     Notes
     -----
+    The parameters are ``environment.<name>``; the default is nothing at the output. An
+    external torque profile (step, ramp, sine, linear chirp, or Fig. 7's mass dropped on a
+    lever), and Fig. 8/9's person as a spring-damper pulling the output along a sinusoid.
+    Positive tau_ext acts along positive theta_L. The external torque reported
+    (``tau_ext``) is the sum of the profile and the hand: what an external load cell would
+    read. Windows give Fig. 7 in one run: drop, lift, switch the DOB on, drop again.
+
     With ``torque_duration = d`` and ``torque_period = T``, the k-th window (k = 0, 1, ...;
     only k = 0 if T = 0) is ``[torque_start + k T, torque_start + k T + d)``, or open-ended if
-    d = 0. The hand is not windowed: it follows ``hand_start`` alone.
+    d = 0. The hand is not windowed: it follows ``hand_start`` alone. Each edge of a window,
+    like every time threshold of the simulator, is taken at the first sub-step whose time is
+    at or past it (less a tolerance of 1e-6 sub-steps).
     """
 
 
@@ -454,6 +442,13 @@ class SimulatedActuator:
     positive theta_L points down). Lifted off at the end of a ``torque_duration`` window, it
     leaves with the lever's velocity: theta_L and omega_L are kept, the plant is the bare
     lever's again. The hand exerts no torque before ``hand_start``.
+
+    How the sub-steps are integrated: viscous terms are linear and go into the exact ZOH
+    matrices (plant with ``bm + motor_viscous``, ``bL + output_viscous``, and ``JL + m L^2``
+    while a mass is on the lever). Everything else (Coulomb/Stribeck friction, hand, gravity
+    of the dropped mass, the torque profile) is evaluated at the start of each of the
+    ``substeps`` sub-steps and held over it, the way ``SeaPlant.step``'s ``disturbance``
+    callback is.
 
     With the ideal profile and no environment a step is ``SeaPlant.step`` term by term, in
     Python floats: equal to rounding (about 1e-12 relative; numpy's matrix product sums in

@@ -4,28 +4,8 @@ A thin adapter around :class:`sea_core.actuator.SimulatedActuator` (eqs. 1-2 wit
 non-idealities and the environment at the output). Each step it publishes the output joint
 as ``joint_states`` (position, velocity, and the spring torque as effort), the spring torque,
 the external torque and the private ground truth, all stamped with the step's time; then it
-holds the motor current command over the step (zero-order hold).
-
-Two time modes:
-
-- ``lockstep``: the simulator owns time. It publishes ``/clock``, and each step waits for the
-  command stamped with that step's time, so the same inputs and seed give the same run on a
-  busy machine as on an idle one. Until a first command comes it re-sends step 0 (waiting for
-  a controller); afterwards a command that does not come within ``command_timeout`` lets the
-  step proceed with the last command, counted, so a dead controller never hangs it.
-  ``real_time_factor`` > 0 keeps sim time from running ahead of that multiple of wall time.
-- ``realtime``: steps on the wall clock at ``rate_hz``, on absolute deadlines in a thread of
-  its own (optionally pinned and SCHED_FIFO); a command that has not answered the previous
-  step when the next one is due is counted late and the last one is kept.
-
-Only joint_states and spring_torque close the loop; external_torque and the ground truth
-(and /clock) are monitoring and go every ``monitor_decimation`` steps (1: every step, what an
-experiment records).
-
-The amplifier fails safe, as a motor drive does: a command that is not finite or beyond
-``nonideal.amplifier_current_limit`` is an amplifier fault (counted, zero current for it), and
-no valid command for ``command_watchdog`` seconds of wall time (a dead controller) applies
-zero current until a valid one comes, in both modes; both are reported in ``/diagnostics``.
+holds the motor current command over the step (zero-order hold). Time modes, monitoring
+topics and the amplifier's fail-safe: :class:`SeaPlantSimNode`.
 """
 
 from __future__ import annotations
@@ -102,7 +82,31 @@ NODE_TABLE = (
 
 
 class SeaPlantSimNode(HotPathOwner, Node):
-    """The simulator node; see the module docstring."""
+    """The simulator node: one actuator step per period, in lockstep or in realtime.
+
+    Two time modes:
+
+    - ``lockstep``: the simulator owns time. It publishes ``/clock``, and each step waits
+      for the command stamped with that step's time, so the same inputs and seed give the
+      same run on a busy machine as on an idle one. Until a first command comes it re-sends
+      step 0 (waiting for a controller); afterwards a command that does not come within
+      ``command_timeout`` lets the step proceed with the last command, counted, so a dead
+      controller never hangs it. ``real_time_factor`` > 0 keeps sim time from running ahead
+      of that multiple of wall time.
+    - ``realtime``: steps on the wall clock at ``rate_hz``, on absolute deadlines in a thread
+      of its own (optionally pinned and SCHED_FIFO); a command that has not answered the
+      previous step when the next one is due is counted late and the last one is kept.
+
+    Only joint_states and spring_torque close the loop; external_torque and the ground truth
+    (and /clock) are monitoring and go every ``monitor_decimation`` steps (1: every step,
+    what an experiment records).
+
+    The amplifier fails safe, as a motor drive does: a command that is not finite or beyond
+    ``nonideal.amplifier_current_limit`` is an amplifier fault (counted, zero current for
+    it), and no valid command for ``command_watchdog`` seconds of wall time (a dead
+    controller) applies zero current until a valid one comes, in both modes; both are
+    reported in ``/diagnostics``.
+    """
 
     def __init__(self, **kwargs):
         super().__init__('sea_plant_sim_node', **kwargs)
