@@ -4,49 +4,8 @@
 writes ``bags/run1/run1_0.mcap`` and, when stopped with Ctrl-C or SIGTERM,
 ``bags/run1/metadata.yaml``: a bag laid out as rosbag2 on Jazzy writes one, for
 ``ros2 bag info|play``, Foxglove and PlotJuggler (see :mod:`sea_bagfile.writer`).
-
-Topics: the parameter ``topics`` (empty: the stack's, relative names resolved in the
-recorder's namespace: joint_states, spring_torque, motor_current_command, controller_state,
-impedance_reference, external_torque, the simulator's ``sea_plant_sim_node/ground_truth``,
-and ``/clock``, ``/parameter_events``, ``/rosout``, ``/diagnostics``). A timer looks at the ROS
-graph until each has a publisher, takes its type from there and subscribes; a topic that
-appears late is recorded from then on. New topics are subscribed once the graph has stopped
-changing for one look, all together but ``joint_states``, which comes 0.25 s after the rest:
-the lockstep simulator starts when it sees enough ``joint_states`` readers, and by then it
-must know the recorder's other readers too, or their step 0 is gone.
-
-Subscriptions take the serialized message (``raw=True``, no decoding) and ask for what the
-publishers offer, as rosbag2 does: reliable (resp. transient-local) when every publisher is,
-else best-effort (volatile); keep-all, so the reader itself never drops. The channel
-metadata keeps the publishers' offered profiles and the type hash.
-
-Times (ns): log_time is the recorder's ROS time at receive: the system clock, or, with
-``use_sim_time``, the newest ``/clock`` received. The recorder reads that from its own
-``/clock`` subscription (the value rclpy's time source sets the node clock to) because only
-there "no /clock yet" differs from "sim time 0"; messages that come before the first
-``/clock`` are held and written with the first clock's time (Jazzy's rosbag2 waits for
-``/clock`` before it subscribes; in lockstep that would stall the start). publish_time is the
-message's leading stamp (``header.stamp``, ``Clock.clock``, ``Log.stamp``), read from 8 bytes
-of the CDR, when the type starts with one, else log_time. sequence counts the messages
-received on the topic from 1, so a gap would show a message not written.
-
-Messages DDS reports lost before they reached the recorder (a reliable publisher keeps
-only its history depth for a reader that lags) are counted per topic from the subscriptions'
-message-lost events and reported too.
-
-Writing is inline in the callback: about 5 us of CPU a message on an idle core, 10 to 20 us
-in a busy lockstep run, against some 50 us that rclpy and DDS spend delivering it (the last
-log lines give the run's write cost and callback durations). Messages that cannot be written
-(disk full) are counted and reported, and the exit code stays 0.
-On stop the recorder first takes what is already delivered (``drain_timeout``), then closes
-the bag and logs the counts of every topic.
-
-Parameters a node was started with are in no message (``/parameter_events`` carries only
-changes, and its declarations came before the recorder). So the recorder also asks every node
-it sees in the graph, once, for all its parameters (the services ``ros2 param dump`` calls)
-and writes them as an MCAP Metadata record ``sea_parameters`` (node, time, JSON values;
-:meth:`sea_bagfile.writer.BagWriter.add_parameter_snapshot`): with them the bag alone says how
-its run was configured.
+It records serialized messages as they come, with the stamps, QoS and parameters a later
+analysis needs, so that the bag alone says how its run went and was configured.
 """
 
 from __future__ import annotations
@@ -82,7 +41,7 @@ PROGRAM = 'sea_record'
 SIMULATOR_NODE = 'sea_plant_sim_node'
 CLOCK = io.CLOCK
 #: The stack's topics, in the order they are subscribed when found together (joint_states,
-#: of any list, after the rest: see the module docstring). Relative names resolve in the
+#: of any list, after the rest: see SeaRecorder._on_discovery). Relative names resolve in the
 #: recorder's namespace.
 DEFAULT_TOPICS = (
     CLOCK, '/parameter_events', '/rosout', io.DIAGNOSTICS,
@@ -213,7 +172,21 @@ class _Snapshot:
 
 
 class SeaRecorder(Node):
-    """The recorder node; see the module docstring."""
+    """The recorder node: topics from the ROS graph, written inline into a rosbag2 bag.
+
+    Topics: the parameter ``topics`` (empty: the stack's, relative names resolved in the
+    recorder's namespace: joint_states, spring_torque, motor_current_command,
+    controller_state, impedance_reference, external_torque, the simulator's
+    ``sea_plant_sim_node/ground_truth``, and ``/clock``, ``/parameter_events``, ``/rosout``,
+    ``/diagnostics``); see :meth:`_on_discovery` for when each is subscribed.
+
+    Writing is inline in the callback: about 5 us of CPU a message on an idle core, 10 to
+    20 us in a busy lockstep run, against some 50 us that rclpy and DDS spend delivering it
+    (the last log lines give the run's write cost and callback durations). Messages that
+    cannot be written (disk full) are counted and reported, and the exit code stays 0.
+    Times and sequence numbers: :meth:`_write`; losses before the recorder:
+    :meth:`_lost_callback`; parameters: :meth:`_on_parameter_look`; stop: :meth:`stop`.
+    """
 
     def __init__(self, **kwargs):
         super().__init__('sea_recorder', **kwargs)
@@ -287,6 +260,15 @@ class SeaRecorder(Node):
         return self._received
 
     def _on_discovery(self) -> None:
+        """Timer: subscribe to the wanted topics that have a publisher in the graph by now.
+
+        The timer looks at the ROS graph until each topic has a publisher, takes its type
+        from there and subscribes; a topic that appears late is recorded from then on. New
+        topics are subscribed once the graph has stopped changing for one look, all together
+        but ``joint_states``, which comes 0.25 s after the rest: the lockstep simulator starts
+        when it sees enough ``joint_states`` readers, and by then it must know the recorder's
+        other readers too, or their step 0 is gone.
+        """
         missing = [name for name in self._discover
                    if name not in self._topics and name not in self._unrecordable]
         if not missing:
@@ -320,6 +302,15 @@ class SeaRecorder(Node):
     # -- parameter snapshots ------------------------------------------------------------------
 
     def _on_parameter_look(self) -> None:
+        """Timer: ask every node seen in the graph, once, for all its parameters.
+
+        Parameters a node was started with are in no message (``/parameter_events`` carries
+        only changes, and its declarations came before the recorder). So the recorder calls
+        the services ``ros2 param dump`` calls and writes the values as an MCAP Metadata
+        record ``sea_parameters`` (node, time, JSON values;
+        :meth:`sea_bagfile.writer.BagWriter.add_parameter_snapshot`): with them the bag alone
+        says how its run was configured.
+        """
         me = self.get_fully_qualified_name()
         for name, namespace in self.get_node_names_and_namespaces():
             node = namespace.rstrip('/') + '/' + name
@@ -360,6 +351,13 @@ class SeaRecorder(Node):
         self.destroy_client(snapshot.getter)
 
     def _subscribe(self, name: str, types: list, publishers: list) -> None:
+        """Subscribe to ``name`` for the serialized message and add its channel to the bag.
+
+        Subscriptions take the serialized message (``raw=True``, no decoding) and ask for what
+        the publishers offer, as rosbag2 does: reliable (resp. transient-local) when every
+        publisher is, else best-effort (volatile); keep-all, so the reader itself never
+        drops. The channel metadata keeps the publishers' offered profiles and the type hash.
+        """
         type_name = types[0]
         if len(types) > 1:
             self.get_logger().warning(f'{name} has types {types}: recording {type_name}')
@@ -433,6 +431,11 @@ class SeaRecorder(Node):
         return on_clock
 
     def _lost_callback(self, topic: _Topic):
+        """Count, per topic, the messages DDS reports lost before they reached the recorder.
+
+        A reliable publisher keeps only its history depth for a reader that lags; the
+        subscriptions' message-lost events give the count, reported with the others.
+        """
         def on_message_lost(info) -> None:
             topic.lost += info.total_count_change
             self._warn_once(f'lost {topic.name}', f'{topic.name}: {info.total_count_change} '
@@ -441,6 +444,19 @@ class SeaRecorder(Node):
         return on_message_lost
 
     def _write(self, topic: _Topic, log_time: int, data: bytes, sequence: int) -> None:
+        """Write one serialized message with its times [ns] and sequence number.
+
+        log_time is the recorder's ROS time at receive: the system clock, or, with
+        ``use_sim_time``, the newest ``/clock`` received. The recorder reads that from its
+        own ``/clock`` subscription (the value rclpy's time source sets the node clock to)
+        because only there "no /clock yet" differs from "sim time 0"; messages that come
+        before the first ``/clock`` are held and written with the first clock's time
+        (Jazzy's rosbag2 waits for ``/clock`` before it subscribes; in lockstep that would
+        stall the start). publish_time is the message's leading stamp (``header.stamp``,
+        ``Clock.clock``, ``Log.stamp``), read from 8 bytes of the CDR, when the type starts
+        with one, else log_time. ``sequence`` counts the messages received on the topic from
+        1, so a gap would show a message not written.
+        """
         publish_time = log_time
         if topic.stamp_offset is not None:
             stamp = stamp_ns(data, topic.stamp_offset)
@@ -493,7 +509,11 @@ class SeaRecorder(Node):
         super().destroy_node()
 
     def stop(self) -> None:
-        """Close the bag (summary, metadata.yaml) and log what was recorded."""
+        """Close the bag (summary, metadata.yaml) and log what was recorded.
+
+        Before it the recorder takes what is already delivered (``drain_timeout``, in
+        :func:`_drain`); after it, it logs the counts of every topic.
+        """
         if self._bag.closed:
             return
         log = self.get_logger()
