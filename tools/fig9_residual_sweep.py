@@ -2,25 +2,10 @@
 """Fig. 9's residual: which split between a source the DOB cancels and one it cannot see
 gives both of the paper's loop widths (11 N*m without the DOB, 5 N*m with it)?
 
-Plays config/experiments/fig9.yaml offline (sea_bringup.offline: the nodes' loop without ROS)
-over a grid of (nonideal.motor_coulomb, the calibration's value scaled; a DOB-invisible
-source: nonideal.torque_hysteresis, the torque sensor's band, or nonideal.output_coulomb, the
-output bearing's friction), DOB off then on as the experiment switches it, and measures each
-window's loop width at zero position as sea_analyze does (sea_analysis.interaction
-.loop_width_at_zero on position and load-cell torque, the first 0.25 s of a window skipped).
-The widths are close to linear in both magnitudes (the fit's largest residual is printed): a
-plane through the grid gives the split for (11, 5) N*m, which one more run checks.
-
-Each run also gives the RMS of the load-cell torque above 2 Hz (the hand moves at 0.15 Hz or
-slower): a limit cycle ("hunting") shows there. In this simulation the torque sensor's play
-together with motor friction makes one once the DOB is on (a play and a friction in one loop
-with the observer's integral-like action); points that hunt are left out of the fit, as their
-loop width is not the paper's measure.
-
-The paper does not say how fast the person flexed the joint, and the part of the loop that the
-reflected motor damping makes grows with that speed; so the grid is repeated at several hand
-frequencies, the experiment's times scaled with the period (the DOB still switched on after
-1.25 cycles, at a turning point). What comes out is a finding about what the paper's actuator
+Plays config/experiments/fig9.yaml offline over a grid of motor friction and one
+DOB-invisible source (:func:`sweep`), measures each window's loop width at zero as
+sea_analyze does (:func:`widths`), and solves a plane fit for the split (:func:`fit_split`),
+at several hand frequencies. What comes out is a finding about what the paper's actuator
 must contain, not a calibration: no default and no parameter file changes.
 """
 
@@ -65,7 +50,10 @@ def scaled_experiment(experiment, hand_frequency_hz: float):
     """``experiment`` with the hand at ``hand_frequency_hz`` [Hz], all its times scaled.
 
     Duration and event times scale with the hand's period, so the run has as many cycles and
-    the DOB switches at the same phase of the motion.
+    the DOB switches at the same phase of the motion (still after 1.25 cycles, at a turning
+    point). The paper does not say how fast the person flexed the joint, and the part of the
+    loop that the reflected motor damping makes grows with that speed; hence the sweep's
+    several hand frequencies.
     """
     base = float(experiment.simulator['environment.hand_frequency_hz'])
     if not hand_frequency_hz > 0.0:
@@ -79,6 +67,13 @@ def scaled_experiment(experiment, hand_frequency_hz: float):
 
 def widths(experiment, overrides: dict) -> dict:
     """Loop widths at zero and hunting [N*m] of the DOB-off and DOB-on windows of one run.
+
+    The run plays the experiment offline (sea_bringup.offline: the nodes' loop without ROS),
+    DOB off then on as the experiment switches it. Each window's width is measured as
+    sea_analyze does: sea_analysis.interaction.loop_width_at_zero on position and load-cell
+    torque, the first :data:`SETTLE` (0.25 s) of a window skipped. The hunting figure is the
+    RMS of the load-cell torque above 2 Hz (the hand moves at 0.15 Hz or slower): a limit
+    cycle shows there (see :func:`hunts`).
 
     Returns
     -------
@@ -113,12 +108,21 @@ def widths(experiment, overrides: dict) -> dict:
 
 
 def hunts(row: dict) -> bool:
-    """A limit cycle in either window (RMS above the cutoff > :data:`HUNTING_N_M`)."""
+    """A limit cycle in either window (RMS above the cutoff > :data:`HUNTING_N_M`).
+
+    In this simulation the torque sensor's play together with motor friction makes one once
+    the DOB is on (a play and a friction in one loop with the observer's integral-like
+    action); points that hunt are left out of the fit, as their loop width is not the
+    paper's measure.
+    """
     return max(row['hunting_no_dob_N_m'], row['hunting_dob_N_m']) > HUNTING_N_M
 
 
 def fit_split(rows: list[dict]) -> dict:
     """Plane fit of both widths over ``rows`` and the (motor_coulomb, magnitude) for (11, 5).
+
+    The widths are close to linear in both magnitudes (the fit's largest residual is
+    printed): a plane through the grid gives the split for (11, 5) N*m.
 
     Returns
     -------
@@ -146,6 +150,12 @@ def fit_split(rows: list[dict]) -> dict:
 
 def sweep(source: str, frequencies, friction_scales, magnitudes, log=print) -> dict:
     """The grid at each hand frequency, the fitted split and its check run.
+
+    The grid is (nonideal.motor_coulomb, the calibration's value scaled by
+    ``friction_scales``) x (the DOB-invisible ``source``: nonideal.torque_hysteresis, the
+    torque sensor's band, or nonideal.output_coulomb, the output bearing's friction, at
+    ``magnitudes``), repeated at each hand frequency with the experiment's times scaled
+    (:func:`scaled_experiment`). One more run checks each fitted split.
 
     Returns
     -------

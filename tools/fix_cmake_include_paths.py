@@ -1,27 +1,12 @@
 #!/usr/bin/env python3
 """Point the ROS wheels' exported CMake targets at this venv's include dirs.
 
-The ``ros-*`` wheels on PyPI were built in a manylinux container, and their exported
-CMake targets (``share/<pkg>/cmake/*rosidl_generator_pyExport.cmake``) name that
-machine's Python include dir and numpy include dir, e.g.::
-
-    /opt/python/cp311-cp311/include/python3.11
-    /opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include
-
-CMake then stops building any interface package with "Imported target
-builtin_interfaces::builtin_interfaces__rosidl_generator_py includes non-existent
-path". This tool rewrites those two paths, in every ``share/**/*.cmake`` of the venv,
-to the venv interpreter's ``sysconfig.get_paths()['include']`` and
-``numpy.get_include()``. It changes files inside the venv only, and is idempotent: a
-second run changes nothing.
-
-Usage::
+The ``ros-*`` wheels on PyPI were built in a manylinux container, and their exported CMake
+targets name that machine's Python and numpy include dirs, so CMake stops building any
+interface package ("Imported target ... includes non-existent path"). This tool rewrites
+them in the venv (:func:`fix_venv`); ``make venv`` runs it. Usage::
 
     python tools/fix_cmake_include_paths.py [VENV]
-
-VENV defaults to ``$VIRTUAL_ENV``, else to ``.venv`` at the repository root. Exit
-code 0 on success (also when nothing needed a change), 2 when the venv is missing or
-unusable.
 """
 
 import argparse
@@ -101,6 +86,18 @@ def fix_file(path, python_include, numpy_include):
 def fix_venv(venv):
     """Fix every ``share/**/*.cmake`` file of the venv.
 
+    The exported targets (``share/<pkg>/cmake/*rosidl_generator_pyExport.cmake``) name the
+    build machine's Python include dir and numpy include dir, e.g.::
+
+        /opt/python/cp311-cp311/include/python3.11
+        /opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include
+
+    and CMake then stops with "Imported target
+    builtin_interfaces::builtin_interfaces__rosidl_generator_py includes non-existent path".
+    Those two paths become the venv interpreter's ``sysconfig.get_paths()['include']`` and
+    ``numpy.get_include()``. Only files inside the venv change, and it is idempotent: a
+    second run changes nothing.
+
     Returns
     -------
     tuple of int
@@ -117,6 +114,14 @@ def fix_venv(venv):
 
 
 def main(argv=None):
+    """Command line: VENV defaults to ``$VIRTUAL_ENV``, else to ``.venv`` at the repository root.
+
+    Returns
+    -------
+    int
+        0 on success (also when nothing needed a change), 2 when the venv is missing or
+        unusable.
+    """
     repo_root = pathlib.Path(__file__).resolve().parent.parent
     default = os.environ.get('VIRTUAL_ENV') or str(repo_root / '.venv')
     parser = argparse.ArgumentParser(
