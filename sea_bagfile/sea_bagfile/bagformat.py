@@ -1,20 +1,10 @@
 """rosbag2 (Jazzy, metadata version 9) bag metadata: QoS profiles, metadata.yaml, its YAML text.
 
 Field names, order and value forms are those rosbag2_storage writes on Jazzy
-(ros2/rosbag2, branch jazzy: ``rosbag2_storage/include/rosbag2_storage/yaml.hpp``, ``qos.cpp``):
-
-- a QoS profile is a map ``history, depth, reliability, durability, deadline{sec, nsec},
-  lifespan{sec, nsec}, liveliness, liveliness_lease_duration{sec, nsec},
-  avoid_ros_namespace_conventions``, the policies as rmw's strings (``keep_last``,
-  ``reliable``, ``transient_local``, ``automatic``, ``unknown``, ...), infinite durations as
-  ``sec: 9223372036, nsec: 854775807``;
-- in the MCAP channel metadata ``offered_qos_profiles`` is that sequence as a YAML *string*;
-  in metadata.yaml (version 9) it is the YAML sequence itself;
-- metadata.yaml is ``rosbag2_bagfile_information:`` over version, storage_identifier,
-  duration, starting_time, message_count, topics_with_message_count, compression_format,
-  compression_mode, relative_file_paths, files, custom_data, ros_distro.
-
-The text is emitted in yaml-cpp's block layout (what rosbag2's files look like), not PyYAML's.
+(ros2/rosbag2, branch jazzy: ``rosbag2_storage/include/rosbag2_storage/yaml.hpp``, ``qos.cpp``),
+so that ``ros2 bag info|play`` and other tools read the bags as their own: QoS profiles
+(:func:`qos_dict`, :func:`qos_yaml_string`), metadata.yaml (:func:`bag_metadata`) and the
+YAML text in yaml-cpp's block layout (:func:`to_yaml`).
 """
 
 from __future__ import annotations
@@ -46,7 +36,14 @@ def _duration(value) -> dict[str, int]:
 
 
 def qos_dict(profile) -> dict[str, Any]:
-    """One offered QoS profile (an rclpy ``QoSProfile``) as rosbag2 version 9 writes it."""
+    """One offered QoS profile (an rclpy ``QoSProfile``) as rosbag2 version 9 writes it.
+
+    A map ``history, depth, reliability, durability, deadline{sec, nsec}, lifespan{sec,
+    nsec}, liveliness, liveliness_lease_duration{sec, nsec},
+    avoid_ros_namespace_conventions``, the policies as rmw's strings (``keep_last``,
+    ``reliable``, ``transient_local``, ``automatic``, ``unknown``, ...), infinite durations
+    as ``sec: 9223372036, nsec: 854775807``.
+    """
     return {
         'history': _policy(profile.history),
         'depth': int(profile.depth),
@@ -123,7 +120,10 @@ def _seq_lines(items: Sequence, indent: int) -> list[str]:
 
 
 def to_yaml(value, indent: int = 0) -> str:
-    """Block-style YAML of nested dicts/lists/scalars, no trailing newline (``YAML::Dump``)."""
+    """Block-style YAML of nested dicts/lists/scalars, no trailing newline (``YAML::Dump``).
+
+    The text is in yaml-cpp's block layout (what rosbag2's files look like), not PyYAML's.
+    """
     if isinstance(value, dict) and value:
         return '\n'.join(_map_lines(value, indent))
     if isinstance(value, (list, tuple)) and value:
@@ -134,7 +134,11 @@ def to_yaml(value, indent: int = 0) -> str:
 
 
 def qos_yaml_string(profiles: Iterable[Mapping]) -> str:
-    """The channel metadata value ``offered_qos_profiles``: the profiles as a YAML string."""
+    """The channel metadata value ``offered_qos_profiles``: the profiles as a YAML string.
+
+    In the MCAP channel metadata the sequence is a YAML *string*; in metadata.yaml (version
+    9) it is the YAML sequence itself.
+    """
     return to_yaml(list(profiles))
 
 
@@ -170,6 +174,10 @@ class TopicSummary:
 def bag_metadata(topics: Iterable[TopicSummary], relative_file: str, starting_time: int,
                  duration: int, message_count: int) -> dict:
     """The fields of metadata.yaml (without its top-level key), in rosbag2's order.
+
+    metadata.yaml is ``rosbag2_bagfile_information:`` over version, storage_identifier,
+    duration, starting_time, message_count, topics_with_message_count, compression_format,
+    compression_mode, relative_file_paths, files, custom_data, ros_distro.
 
     Parameters
     ----------

@@ -2,21 +2,10 @@
 
 The stack's own messages have a fixed CDR layout once their strings and sequences have a
 fixed length (``JointState`` of one joint, the sea_msgs types, ``WrenchStamped``,
-``Float64``): the offset of every field is then the same in every message. :func:`columns`
-works that layout out from the channel's ros2msg schema and its first message, checks that
-every message has the same length, byte order and string and sequence lengths, and reads all
-messages at once through a numpy structured dtype over their bytes. Any other channel
-(lengths that differ, a type it does not know) is decoded message by message with
-mcap-ros2-support and flattened into the same columns.
-
-CDR (XCDR1, what ROS 2 writes): a 4-byte encapsulation header (its second byte 1 for
-little-endian), then the fields in order, each primitive aligned to its size counted from the
-end of that header; a string is a uint32 length (with its NUL), the bytes and the NUL; a
-sequence a uint32 count, then its elements (an empty one adds no padding).
-
-Column names are field paths: ``header.stamp.sec``, ``wrench.torque.z``. A primitive array or
-sequence is one 2-D column (messages x elements); elements of string or message arrays are
-columns of their own: ``name[0]``. Strings are numpy bytes (``S``) arrays, UTF-8.
+``Float64``): the offset of every field is then the same in every message, and
+:func:`columns` reads all messages at once through a numpy structured dtype over their
+bytes. Any other channel is decoded message by message with mcap-ros2-support and flattened
+into the same columns.
 """
 
 from __future__ import annotations
@@ -112,7 +101,13 @@ def _align(position: int, size: int) -> int:
 
 
 class _Layout:
-    """Offsets of every field in one message; the length fields every message must share."""
+    """Offsets of every field in one message; the length fields every message must share.
+
+    CDR (XCDR1, what ROS 2 writes): a 4-byte encapsulation header (its second byte 1 for
+    little-endian), then the fields in order, each primitive aligned to its size counted
+    from the end of that header; a string is a uint32 length (with its NUL), the bytes and
+    the NUL; a sequence a uint32 count, then its elements (an empty one adds no padding).
+    """
 
     def __init__(self, types: dict[str, list[Field]], root: str, data: bytes, order: str):
         self.types = types
@@ -299,11 +294,18 @@ def _stack(rows: list[dict]) -> dict[str, np.ndarray]:
 
 
 def columns(payloads: Payloads) -> dict[str, np.ndarray]:
-    """Every field of every message of a channel as one array each (see the module docstring).
+    """Every field of every message of a channel as one array each.
 
-    In bulk when :func:`fixed_layout` finds one layout; else through :func:`decode_each`,
-    flattened (a field some messages lack, or a primitive sequence whose length varies, then
-    gives an object array).
+    In bulk when :func:`fixed_layout` finds one layout (worked out from the channel's
+    ros2msg schema and its first message; every message must have the same length, byte
+    order and string and sequence lengths); else (lengths that differ, a type it does not
+    know) through :func:`decode_each` (mcap-ros2-support), flattened (a field some messages
+    lack, or a primitive sequence whose length varies, then gives an object array).
+
+    Column names are field paths: ``header.stamp.sec``, ``wrench.torque.z``. A primitive
+    array or sequence is one 2-D column (messages x elements); elements of string or message
+    arrays are columns of their own: ``name[0]``. Strings are numpy bytes (``S``) arrays,
+    UTF-8.
 
     Raises
     ------

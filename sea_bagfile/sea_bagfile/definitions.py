@@ -1,21 +1,9 @@
 """Message definitions and type hashes of ROS 2 types, read from the installed interfaces.
 
 What rosbag2 on Jazzy stores as an MCAP Schema for a topic type (its
-``LocalMessageDefinitionSource``), rebuilt from the same files:
-
-- encoding ``ros2msg``: the type's own ``share/<pkg>/msg/<Type>.msg`` text first, verbatim;
-  then every type it uses, once each, depth-first, the dependencies of one definition in
-  sorted order. Each is appended as a newline, a line of 80 ``=``, ``MSG: <pkg>/<Type>`` (the
-  name as the field spells it, a bare same-package name with its package prefixed) and that
-  type's .msg text. Primitive types are skipped.
-- encoding ``ros2idl`` when some .msg file is missing: the same with the ``.idl`` files,
-  ``IDL: <pkg>/msg/<Type>`` delimiters (the root included) and the dependencies taken from
-  the ``#include`` lines.
-
-The RIHS01 type hash comes from the ``share/<pkg>/msg/<Type>.json`` file rosidl writes next
-to the .msg (``type_hashes``); "" when there is none.
-
-Only ``ament_index_python`` is needed: no rclpy, no message import.
+``LocalMessageDefinitionSource``), rebuilt from the same files (:func:`message_definition`),
+and the RIHS01 type hash (:func:`type_hash`). Only ``ament_index_python`` is needed: no
+rclpy, no message import.
 """
 
 from __future__ import annotations
@@ -144,6 +132,15 @@ def message_definition(type_name: str) -> MessageDefinition:
 
     Falls back to the .idl files when a .msg is missing, and to an empty ``unknown``
     definition when neither is found.
+
+    - encoding ``ros2msg``: the type's own ``share/<pkg>/msg/<Type>.msg`` text first,
+      verbatim; then every type it uses, once each, depth-first, the dependencies of one
+      definition in sorted order. Each is appended as a newline, a line of 80 ``=``,
+      ``MSG: <pkg>/<Type>`` (the name as the field spells it, a bare same-package name with
+      its package prefixed) and that type's .msg text. Primitive types are skipped.
+    - encoding ``ros2idl`` when some .msg file is missing: the same with the ``.idl`` files,
+      ``IDL: <pkg>/msg/<Type>`` delimiters (the root included) and the dependencies taken
+      from the ``#include`` lines.
     """
     try:
         text, order = _concatenate(type_name, '.msg', 'MSG', _msg_dependencies)
@@ -161,7 +158,11 @@ def message_definition(type_name: str) -> MessageDefinition:
 
 @functools.lru_cache(maxsize=None)
 def type_hash(type_name: str) -> str:
-    """``RIHS01_<64 hex>`` of ``type_name`` from rosidl's .json file, or "" if there is none."""
+    """``RIHS01_<64 hex>`` of ``type_name`` from rosidl's .json file, or "" if there is none.
+
+    The file is ``share/<pkg>/msg/<Type>.json``, which rosidl writes next to the .msg
+    (``type_hashes``).
+    """
     try:
         path = _interface_path(type_name, '.json')
         with open(path, encoding='utf-8') as handle:

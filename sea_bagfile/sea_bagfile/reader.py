@@ -3,15 +3,8 @@
 A bag is a rosbag2 folder (``metadata.yaml`` and the ``.mcap`` files it lists) or a bare
 ``.mcap`` file (:func:`locate_bag`). :func:`read_file` hands over the messages of the channels
 asked for as :class:`Payloads`: their bytes in one numpy buffer, with start, length and times
-as arrays, in file order, for :mod:`sea_bagfile.columnar` to decode in bulk.
-
-- A complete file (it ends with the MCAP magic and its summary reads) is read through the
-  summary: the chunk indexes give the chunks and their message indexes the position of every
-  message of a channel, so no record is parsed one by one in Python.
-- A file a crash cut short (no summary, no footer, the last chunk half written) is read record
-  after record with :class:`sea_bagfile.cutfile.CompleteRecords`, up to its last complete
-  chunk. (mcap's ``make_reader(...).iter_messages()`` reads the footer first and raises on such
-  a file before the first message.)
+as arrays, in file order, for :mod:`sea_bagfile.columnar` to decode in bulk; it reads a
+complete file through its summary and a file a crash cut short record by record.
 """
 
 from __future__ import annotations
@@ -284,6 +277,14 @@ def first_line(error: BaseException) -> str:
 
 def read_file(path: str, topics: Iterable[str] | None = None) -> FileContents:
     """The messages of the channels named ``topics`` (None: all) of one .mcap file.
+
+    - A complete file (it ends with the MCAP magic and its summary reads) is read through
+      the summary: the chunk indexes give the chunks and their message indexes the position
+      of every message of a channel, so no record is parsed one by one in Python.
+    - A file a crash cut short (no summary, no footer, the last chunk half written) is read
+      record after record with :class:`sea_bagfile.cutfile.CompleteRecords`, up to its last
+      complete chunk. (mcap's ``make_reader(...).iter_messages()`` reads the footer first and
+      raises on such a file before the first message.)
 
     Raises
     ------

@@ -1,20 +1,9 @@
 """A rosbag2 bag with MCAP storage, written as rosbag2 on Jazzy writes it (no ROS needed).
 
 ``BagWriter(folder)`` creates ``folder/`` (which must not exist; its parent must) holding
-``<folder name>_0.mcap`` and, on :meth:`BagWriter.close`, ``metadata.yaml``.
-
-The MCAP file: header profile ``ros2``; one Schema per type (name ``pkg/msg/Type``, encoding
-``ros2msg``, the full definition, see :mod:`sea_bagfile.definitions`); one Channel per topic
-(message encoding ``cdr``, metadata ``offered_qos_profiles`` and ``topic_type_hash``);
-messages in chunks without compression, each chunk followed by its message indexes; a
-``rosbag2`` Metadata record (``serialized_metadata``) at open and at close; on close the
-summary (schemas, channels, Statistics, chunk indexes) and the footer.
-
-Crash safety: the file is written unbuffered, a whole chunk (with its message indexes) at a
-time, so after a ``kill -9`` every chunk completed before it is on disk and readable
-(:func:`sea_bagfile.reader.read_messages`); only the chunk being filled is lost. Chunks close when they reach
-``chunk_size`` bytes, and :meth:`BagWriter.close_chunk_if_older` closes one that has held
-data for too long, so a slow topic does not sit in memory for minutes.
+``<folder name>_0.mcap`` and, on :meth:`BagWriter.close`, ``metadata.yaml``. It is the
+recorder's writer, kept free of ROS so that tests and the benchmark write bags the same
+way; the MCAP layout and its crash safety are in :class:`BagWriter`.
 """
 
 from __future__ import annotations
@@ -90,7 +79,22 @@ class _Totals:
 
 
 class BagWriter:
-    """Write one bag; see the module docstring.
+    """Write one bag: ``folder/<folder name>_0.mcap``, and ``metadata.yaml`` on :meth:`close`.
+
+    The MCAP file: header profile ``ros2``; one Schema per type (name ``pkg/msg/Type``,
+    encoding ``ros2msg``, the full definition, see :mod:`sea_bagfile.definitions`); one
+    Channel per topic (message encoding ``cdr``, metadata ``offered_qos_profiles`` and
+    ``topic_type_hash``); messages in chunks without compression, each chunk followed by its
+    message indexes; a ``rosbag2`` Metadata record (``serialized_metadata``) at open and at
+    close; on close the summary (schemas, channels, Statistics, chunk indexes) and the
+    footer.
+
+    Crash safety: the file is written unbuffered, a whole chunk (with its message indexes)
+    at a time, so after a ``kill -9`` every chunk completed before it is on disk and
+    readable (:func:`sea_bagfile.reader.read_messages`); only the chunk being filled is
+    lost. Chunks close when they reach ``chunk_size`` bytes, and
+    :meth:`close_chunk_if_older` closes one that has held data for too long, so a slow topic
+    does not sit in memory for minutes.
 
     Parameters
     ----------
