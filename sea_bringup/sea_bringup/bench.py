@@ -1,57 +1,10 @@
 """sea_bench: the stack's speed on this machine, as numbers (a benchmark, not a test).
 
-- the yardstick (``pingpong``, run first): round trips per second of the bare rclpy
-  ping-pong, two processes with one ``std_msgs/Float64`` each way (``sea_pingpong``, the
-  loop topics' QoS, ``SingleThreadedExecutor``), median and p99 round trip;
-- the controller's compute time per tick (sea_core, median and p99) and the simulated
-  actuator's per step;
-- ``many_joints``: the tick time per sample of sea_core's ControllerBank for N = 1, 5, 25
-  and 100 joints (issue 9), and the step time of its ActuatorBank, in-process;
-- closed-loop steps per second in lockstep at 5 kHz between the two processes: every topic
-  every step, the monitoring topics every 10th step (``monitor_decimation``,
-  ``state_decimation``), and every step with ``sea_record`` beside the nodes (as
-  sea_experiment starts it); each rate also as a share of the ping-pong's;
-- the share of late commands in realtime mode at 1, 2 and 5 kHz over 60 s, each without and
-  with ``sea_record`` beside the nodes, and the controller's reaction time at 1 kHz;
-- for each lockstep and realtime run the CPU time per step of each node process (user +
-  system of ``/proc/<pid>/stat``, over the run's steps: from its first joint state in
-  lockstep, from the simulator's first ``/diagnostics`` in realtime, so that the processes'
-  start-up, some 1.5 s of CPU for the controller, is not counted);
-- the analyser's speed: messages per second of ``sea_analysis.analyze.analyse`` (the reading
-  part alone, and the whole analysis) over a bag of 60 s of sim time at 5 kHz. The bag is
-  synthesized offline, not recorded (a recorded run that long takes some 15 min in lockstep):
-  the ROS-free closed loop (``SimulatedActuator`` + ``DobImpedanceController``, a few
-  reference steps) fills the messages as the two nodes fill them, ``rclpy`` serializes them
-  and the recorder's own writer (``sea_bagfile.writer.BagWriter``) writes the bag, with the
-  schemas, the channels' QoS metadata and the times ``sea_record`` gives them
-  (``--analysis-bag`` reads a given bag instead); beside it the independent readers' rates on
-  the same bag (mcap-ros2-support; ``rosbags`` when it is installed);
-- the recorder's lost messages (goal: none), ``sea_record`` beside the nodes: in lockstep at
-  5 kHz, the distinct per-step stamps of each topic in the bag against the steps the
-  simulator took; in realtime at 1 kHz, the stamps in the bag against the simulator's own
-  step counts (window by window between its ``/diagnostics`` reports) and the controller's
-  tick count; with the recorder's own received / written / lost in transport counts from its
-  final report. These are the bags of the recorded lockstep run and of the recorded 1 kHz
-  realtime run when those sections run (nothing is run twice), else runs of their own
-  (``--recorder-lockstep-seconds``, ``--recorder-realtime-seconds``);
-- ``soak``: 10 min realtime at 1 kHz with the recorder: the resident memory of the three
-  processes every 10 s, the late commands minute by minute, and whether the bag is complete.
-
-- no input stops the loop (``fuzz``): >= 10,000 parameter sets through the parameter
-  services of both nodes and >= 100,000 odd messages at them (sea_bringup.fuzz, the
-  campaigns of test_fuzz.py at length), with the violations counted;
-- faults (``faults``): kill -9 of the controller and of the simulator at random moments of
-  a realtime run at 1 kHz, the time to zero current, and whether control resumes after a
-  restart.
-
-- the stability and passivity map (``map``, sea_core.stability_map): gain sets per second
-  of the continuous verdict over 200,000 random (Kpi, Kdi) of the default map ranges, DOB on
-  and off, and apart from it the continuous poles (batch eigenvalues), the discrete verdict
-  at the control rate and the passivity minimum over the default band; beside them the
-  per-point check (ClosedLoopModel) the batch replaces.
-
-``--sections`` picks some of them; the durations and counts are options; ``--json`` writes
-the numbers of the sections run (see its help for the keys).
+Speed targets live here, never in a timed pass/fail test: each section measures one part of
+the stack (the bare rclpy ping-pong as the yardstick, the controller's compute time, many
+joints, lockstep and realtime loops, the analyser, the recorder's losses, a soak, fuzz,
+faults, the stability map) and prints its numbers; ``--json`` writes them. What each section
+measures and how is in ``sea_bench --help`` (``SECTIONS_HELP`` below).
 """
 
 from __future__ import annotations
@@ -1078,13 +1031,71 @@ def map_speed(params_file: str, gain_sets: int) -> tuple[list[str], dict]:
 
 SECTIONS = ('pingpong', 'compute', 'many_joints', 'lockstep', 'realtime', 'analysis',
             'recorder', 'soak', 'fuzz', 'faults', 'map')
+#: What each section measures (the epilog of ``sea_bench --help``).
+SECTIONS_HELP = '''\
+sections:
+- the yardstick (pingpong, run first): round trips per second of the bare rclpy
+  ping-pong, two processes with one std_msgs/Float64 each way (sea_pingpong, the
+  loop topics' QoS, SingleThreadedExecutor), median and p99 round trip;
+- the controller's compute time per tick (sea_core, median and p99) and the simulated
+  actuator's per step;
+- many_joints: the tick time per sample of sea_core's ControllerBank for N = 1, 5, 25
+  and 100 joints (issue 9), and the step time of its ActuatorBank, in-process;
+- closed-loop steps per second in lockstep at 5 kHz between the two processes: every topic
+  every step, the monitoring topics every 10th step (monitor_decimation,
+  state_decimation), and every step with sea_record beside the nodes (as
+  sea_experiment starts it); each rate also as a share of the ping-pong's;
+- the share of late commands in realtime mode at 1, 2 and 5 kHz over 60 s, each without and
+  with sea_record beside the nodes, and the controller's reaction time at 1 kHz;
+- for each lockstep and realtime run the CPU time per step of each node process (user +
+  system of /proc/<pid>/stat, over the run's steps: from its first joint state in
+  lockstep, from the simulator's first /diagnostics in realtime, so that the processes'
+  start-up, some 1.5 s of CPU for the controller, is not counted);
+- the analyser's speed: messages per second of sea_analysis.analyze.analyse (the reading
+  part alone, and the whole analysis) over a bag of 60 s of sim time at 5 kHz. The bag is
+  synthesized offline, not recorded (a recorded run that long takes some 15 min in lockstep):
+  the ROS-free closed loop (SimulatedActuator + DobImpedanceController, a few
+  reference steps) fills the messages as the two nodes fill them, rclpy serializes them
+  and the recorder's own writer (sea_bagfile.writer.BagWriter) writes the bag, with the
+  schemas, the channels' QoS metadata and the times sea_record gives them
+  (--analysis-bag reads a given bag instead); beside it the independent readers' rates on
+  the same bag (mcap-ros2-support; rosbags when it is installed);
+- the recorder's lost messages (goal: none), sea_record beside the nodes: in lockstep at
+  5 kHz, the distinct per-step stamps of each topic in the bag against the steps the
+  simulator took; in realtime at 1 kHz, the stamps in the bag against the simulator's own
+  step counts (window by window between its /diagnostics reports) and the controller's
+  tick count; with the recorder's own received / written / lost in transport counts from its
+  final report. These are the bags of the recorded lockstep run and of the recorded 1 kHz
+  realtime run when those sections run (nothing is run twice), else runs of their own
+  (--recorder-lockstep-seconds, --recorder-realtime-seconds);
+- soak: 10 min realtime at 1 kHz with the recorder: the resident memory of the three
+  processes every 10 s, the late commands minute by minute, and whether the bag is complete.
+
+- no input stops the loop (fuzz): >= 10,000 parameter sets through the parameter
+  services of both nodes and >= 100,000 odd messages at them (sea_bringup.fuzz, the
+  campaigns of test_fuzz.py at length), with the violations counted;
+- faults (faults): kill -9 of the controller and of the simulator at random moments of
+  a realtime run at 1 kHz, the time to zero current, and whether control resumes after a
+  restart.
+
+- the stability and passivity map (map, sea_core.stability_map): gain sets per second
+  of the continuous verdict over 200,000 random (Kpi, Kdi) of the default map ranges, DOB on
+  and off, and apart from it the continuous poles (batch eigenvalues), the discrete verdict
+  at the control rate and the passivity minimum over the default band; beside them the
+  per-point check (ClosedLoopModel) the batch replaces.
+
+--sections picks some of them; the durations and counts are options; --json writes
+the numbers of the sections run (see its help for the keys).
+'''
 #: [Hz] The realtime section's rates.
 REALTIME_RATES = (1000.0, 2000.0, 5000.0)
 
 
 def main(argv=None) -> int:
     """Command line of ``sea_bench``."""
-    parser = argparse.ArgumentParser(prog='sea_bench', description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog='sea_bench', description=__doc__.splitlines()[0],
+                                     epilog=SECTIONS_HELP,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--params-file', required=True,
                         help='parameter file for both nodes (e.g. config/valkyrie_hip.yaml)')
     parser.add_argument('--pingpong-seconds', type=float, default=10.0,

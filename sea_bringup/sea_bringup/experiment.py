@@ -1,22 +1,8 @@
 """Experiments as declarative files (``config/experiments/*.yaml``): load and validate.
 
-An experiment file holds one map ``experiment:`` with
-
-- ``name`` (str), ``title`` (str), ``params_file`` (a path, or a list of paths applied in
-  order, later ones overriding, relative to the file: the base parameters of both nodes),
-  ``duration`` [s] of sim time, ``seed`` (int);
-- ``controller`` and ``simulator``: parameter overrides at start (``-p name:=value``);
-- ``events``: in sim time, each ``{at: t, reference: theta [rad]}`` (or a map with
-  ``position``, ``velocity``, ``feedforward_torque``), or ``{at: t, set: {name: value}}`` (a
-  parameter change through the controller's parameter service, as ``ros2 param set`` does),
-  with an optional ``label`` naming the segment that starts there; ``{at: t, label: ...}``
-  alone names a segment the simulator starts (e.g. Fig. 7's mass drop);
-- ``report`` (optional): the rows of the study's table, each ``{metric: <key of the
-  analysis>, without: <label>, with: <label>, paper: {without: v, with: v}, name: <text>}``:
-  the segments compared (by label, DOB off and on) and the paper's values in the metric's
-  SI unit (or a short text where the paper gives none).
-
-Nothing about an experiment is hard-coded in Python: the runner only plays the file.
+:func:`load_experiment` reads and checks a file (its keys are listed there),
+:func:`run_experiment` plays it against the two nodes. Nothing about an experiment is
+hard-coded in Python: the runner only plays the file.
 """
 
 from __future__ import annotations
@@ -151,6 +137,22 @@ def _event(where: str, raw, duration: float) -> Event:
 
 def load_experiment(path: str) -> Experiment:
     """Read and validate an experiment file.
+
+    An experiment file holds one map ``experiment:`` with
+
+    - ``name`` (str), ``title`` (str), ``params_file`` (a path, or a list of paths applied in
+      order, later ones overriding, relative to the file: the base parameters of both nodes),
+      ``duration`` [s] of sim time, ``seed`` (int);
+    - ``controller`` and ``simulator``: parameter overrides at start (``-p name:=value``);
+    - ``events``: in sim time, each ``{at: t, reference: theta [rad]}`` (or a map with
+      ``position``, ``velocity``, ``feedforward_torque``), or ``{at: t, set: {name: value}}`` (a
+      parameter change through the controller's parameter service, as ``ros2 param set`` does),
+      with an optional ``label`` naming the segment that starts there; ``{at: t, label: ...}``
+      alone names a segment the simulator starts (e.g. Fig. 7's mass drop);
+    - ``report`` (optional): the rows of the study's table, each ``{metric: <key of the
+      analysis>, without: <label>, with: <label>, paper: {without: v, with: v}, name: <text>}``:
+      the segments compared (by label, DOB off and on) and the paper's values in the metric's
+      SI unit (or a short text where the paper gives none).
 
     Raises
     ------

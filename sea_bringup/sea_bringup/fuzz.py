@@ -1,17 +1,9 @@
 """Fuzz and fault campaigns against the node processes, through the interfaces users have.
 
-- :func:`parameter_cases` and :func:`parameter_fuzz`: every declared parameter of a node
-  with edge values of every parameter type, one by one (``set_parameters``, what
-  ``ros2 param set`` calls) and in atomic batches (``set_parameters_atomically``); after each
-  call every parameter is read back: a refused set must leave every value as it was, an
-  accepted one must read back, and the process must live.
-- :func:`odd_measurements`, :func:`odd_references`, :func:`odd_commands`: seeded streams of
-  messages that no sane sensor, user or controller sends (NaN, +-inf, +-1e308, 5e-324, empty
-  and mismatched arrays, stamps at 0, far in the future or repeated), published with the QoS
-  that ``ros2 topic pub`` uses by default.
-
-The tests run them with a few hundred cases in bounded time; ``sea_bench`` runs the long
-campaigns (tens of thousands) and the fault campaign (kill -9 of either node).
+Parameters through the parameter services (:func:`parameter_fuzz`), odd messages at the
+topics (:func:`odd_measurements`, :func:`odd_references`, :func:`odd_commands`), and kill -9
+of either node (:func:`fault_campaign`). The tests run them with a few hundred cases in
+bounded time; ``sea_bench`` runs the long campaigns (tens of thousands) and the fault campaign.
 """
 
 from __future__ import annotations
@@ -128,6 +120,12 @@ def parameter_fuzz(params, alive, rng: random.Random, batches: int = 0,
                    sets_at_least: int = 0, plausible_share: float = 0.5) -> dict:
     """Fuzz one node's parameters through its parameter services.
 
+    Every declared parameter of a node with edge values of every parameter type
+    (:func:`parameter_cases`), one by one (``set_parameters``, what ``ros2 param set``
+    calls) and in atomic batches (``set_parameters_atomically``); after each call every
+    parameter is read back: a refused set must leave every value as it was, an accepted one
+    must read back, and the process must live.
+
     Parameters
     ----------
     params : sea_bringup.client.Parameters
@@ -239,7 +237,13 @@ def _stamp(msg, rng: random.Random, previous: list[int]) -> None:
 
 
 def odd_measurements(rng: random.Random, joint_name: str, count: int):
-    """``count`` pairs ``(JointState, SpringTorque)`` of odd measurements (seeded)."""
+    """``count`` pairs ``(JointState, SpringTorque)`` of odd measurements (seeded).
+
+    Like :func:`odd_references` and :func:`odd_commands`: messages that no sane sensor, user
+    or controller sends (NaN, +-inf, +-1e308, 5e-324, empty and mismatched arrays, stamps at
+    0, far in the future or repeated); the campaigns publish them with the QoS that
+    ``ros2 topic pub`` uses by default.
+    """
     previous: list[int] = []
     for _ in range(count):
         names = rng.choice(([joint_name], [], ['other'], ['other', joint_name],

@@ -1,17 +1,10 @@
 """sea_pingpong: the bare rclpy ping-pong, the yardstick of the stack's lockstep rate.
 
-Two processes, one ``std_msgs/Float64`` each way: ``--role pong`` echoes every message it
-gets on ``sea_ping`` back at once on ``sea_pong``; ``--role ping`` waits until both topics
-have matched, then runs back-to-back round trips (the next message leaves from the callback
-of the previous echo) for ``--seconds`` or ``--count`` of them, and prints one line and a
-JSON line (``round_trips``, ``seconds``, ``round_trips_per_s``, ``median_us``, ``p99_us``).
-Both spin on rclpy's ``SingleThreadedExecutor``, with the QoS of the stack's loop topics
-(``sea_ros_common.interfaces.LOOP_QOS``: reliable, keep-last 1000, volatile). A lockstep step
-is one such round trip between the simulator and the controller, with bigger messages and
-the control work on top: its rate over this one shows what the stack adds to rclpy's own.
-
-Discovery follows the environment, as for every process of the stack
-(``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` keeps it on this machine).
+Two processes, one ``std_msgs/Float64`` each way (:class:`Pong` echoes, :class:`Ping`
+measures round trips), on rclpy's ``SingleThreadedExecutor`` with the QoS of the stack's
+loop topics. A lockstep step is one such round trip between the simulator and the
+controller, with bigger messages and the control work on top: its rate over this one shows
+what the stack adds to rclpy's own.
 
 ``sea_pingpong --role pong &  sea_pingpong --role ping --seconds 10``
 """
@@ -45,7 +38,7 @@ WARMUP_ROUND_TRIPS = 100
 
 
 class Pong(Node):
-    """Echoes each ping at once."""
+    """``--role pong``: echoes every message it gets on ``sea_ping`` at once on ``sea_pong``."""
 
     def __init__(self):
         super().__init__('sea_pong')
@@ -57,7 +50,12 @@ class Pong(Node):
 
 
 class Ping(Node):
-    """Sends a numbered message and the next one when its echo is back.
+    """Sends a numbered message and the next one when its echo is back (``--role ping``).
+
+    It waits until both topics have matched, then runs back-to-back round trips (the next
+    message leaves from the callback of the previous echo) for ``--seconds`` or ``--count``
+    of them; :func:`main` prints one line and a JSON line (``round_trips``, ``seconds``,
+    ``round_trips_per_s``, ``median_us``, ``p99_us``).
 
     Parameters
     ----------
@@ -151,7 +149,13 @@ def _positive(kind):
 
 
 def main(argv=None) -> int:
-    """Command line of ``sea_pingpong`` (``--ros-args ...`` go to rclpy)."""
+    """Command line of ``sea_pingpong`` (``--ros-args ...`` go to rclpy).
+
+    Both roles spin on rclpy's ``SingleThreadedExecutor``, with the QoS of the stack's loop
+    topics (``sea_ros_common.interfaces.LOOP_QOS``: reliable, keep-last 1000, volatile).
+    Discovery follows the environment, as for every process of the stack
+    (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` keeps it on this machine).
+    """
     argv = list(sys.argv if argv is None else [PROGRAM, *argv])
     parser = argparse.ArgumentParser(prog=PROGRAM, description=__doc__.splitlines()[0])
     parser.add_argument('--role', required=True, choices=('ping', 'pong'),

@@ -1,17 +1,9 @@
 """Node processes started the way ``ros2 run`` starts them, and ended by their id.
 
-Executables are found as ``ros2 run <package> <executable>`` finds them: the package's prefix
-from the ament index, then ``lib/<package>/<executable>``. A process is always ended by its
-own id (SIGINT, then SIGKILL if it hangs), also when the caller fails. Each process leads
-its own process group and the signal goes to that group, as a terminal's Ctrl-C reaches
-``ros2 run`` and the node under it alike. The group stays in this program's session (not
-``start_new_session``): a group in a session of its own is orphaned, and the recorder test
-that stops and continues a node (SIGSTOP, SIGCONT) then hung in 1 of 4 runs.
-
-A process's CPU time and resident memory are read from ``/proc/<pid>`` (the pid is the
-node's own: the executable is a script the kernel runs directly, no shell between);
-:meth:`NodeProcess.wait_ended` waits for its end without reaping it, so that its CPU time
-can still be read.
+Executables are found as ``ros2 run <package> <executable>`` finds them (:func:`executable`):
+the package's prefix from the ament index, then ``lib/<package>/<executable>``. A process is
+always ended by its own id (SIGINT, then SIGKILL if it hangs), also when the caller fails;
+how, and why its group stays in this session, is in :class:`NodeProcess`.
 """
 
 from __future__ import annotations
@@ -36,6 +28,15 @@ def executable(package: str, name: str) -> str:
 
 class NodeProcess:
     """A node started as its own process; use as a context manager.
+
+    Each process leads its own process group and the stop signal goes to that group, as a
+    terminal's Ctrl-C reaches ``ros2 run`` and the node under it alike. The group stays in
+    this program's session (not ``start_new_session``): a group in a session of its own is
+    orphaned, and the recorder test that stops and continues a node (SIGSTOP, SIGCONT) then
+    hung in 1 of 4 runs. CPU time and resident memory are read from ``/proc/<pid>`` (the pid
+    is the node's own: the executable is a script the kernel runs directly, no shell
+    between); :meth:`wait_ended` waits for its end without reaping it, so that its CPU time
+    can still be read.
 
     Parameters
     ----------

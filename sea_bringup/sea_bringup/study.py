@@ -1,16 +1,8 @@
 """sea_study: the paper's study end to end, every experiment recorded and analysed.
 
-For each experiment file (default: every ``config/experiments/*.yaml``, in name order):
-play it in lockstep with the recorder (:func:`sea_bringup.experiment.run_experiment`, with a
-progress line every tenth of the run), then analyse the bag alone
-(:func:`sea_analysis.analyze.analyse`) into the run folder. All files are checked before the
-first run starts. A run that fails is reported and the others still run; the exit code is
-then 1.
-
-Output: ``<output-dir>/study_<time>/`` with one run folder per experiment (``experiment.yaml``,
-``bag/``, the node logs, ``metrics.json``, ``report.md``, ``analysis.png``) and ``report.md``:
-the paper comparison of every experiment in one table, which is printed at the end with the
-paths.
+For each experiment file (default: every ``config/experiments/*.yaml``, in name order): play
+it in lockstep with the recorder, then analyse the bag alone into the run folder
+(:func:`run_study`); one ``report.md`` compares every experiment with the paper in one table.
 """
 
 from __future__ import annotations
@@ -31,6 +23,15 @@ __all__ = ['run_study', 'study_markdown', 'main']
 
 def run_study(experiments, study_dir: str, log=print) -> list[dict]:
     """Run, record and analyse each experiment into ``study_dir/<name>``.
+
+    Each is played in lockstep with the recorder (:func:`sea_bringup.experiment.run_experiment`,
+    with a progress line every tenth of the run), then its bag is analysed alone
+    (:func:`sea_analysis.analyze.analyse`) into the run folder. A run that fails is reported
+    and the others still run (:func:`main` then exits 1; it checks all files before the
+    first run starts). Output: ``<output-dir>/study_<time>/`` with one run folder per
+    experiment (``experiment.yaml``, ``bag/``, the node logs, ``metrics.json``,
+    ``report.md``, ``analysis.png``) and ``report.md``: the paper comparison of every
+    experiment in one table, which is printed at the end with the paths.
 
     Returns
     -------
