@@ -4,14 +4,7 @@ A thin adapter around :class:`sea_core.controller.DobImpedanceController`: it pa
 state and the spring torque of one sample by their stamp, runs one controller tick per pair,
 and publishes the motor current command (stamped with the sample's stamp, which is what lets
 the simulator's lockstep mode match command to step) and the per-tick controller state.
-
-Safety: a measurement that is not finite or not what the actuator can be (outside the joint
-limits, faster than ``velocity_limit``, beyond ``torque_sensor_range``) is never used (the tick
-holds the last valid value and counts it); such a reference is dropped. No valid measurement
-for longer than ``sensor_timeout`` sends zero current and reports it, and control resumes on
-its own, primed without a kick, when valid samples return. The current command is always
-finite and never exceeds ``current_limit``; a parameter set is refused, never a crash, when the
-stability check cannot reach a verdict.
+What it does with bad input and lost sensors: :class:`SeaControlNode`.
 """
 
 from __future__ import annotations
@@ -161,7 +154,16 @@ def _check_stability(config, gains: str) -> None:
 
 
 class SeaControlNode(HotPathOwner, Node):
-    """The controller node; see the module docstring."""
+    """The controller node: one controller tick per stamped measurement pair.
+
+    Safety: a measurement that is not finite or not what the actuator can be (outside the
+    joint limits, faster than ``velocity_limit``, beyond ``torque_sensor_range``) is never
+    used (the tick holds the last valid value and counts it); such a reference is dropped. No
+    valid measurement for longer than ``sensor_timeout`` sends zero current and reports it,
+    and control resumes on its own, primed without a kick, when valid samples return. The
+    current command is always finite and never exceeds ``current_limit``; a parameter set is
+    refused, never a crash, when the stability check cannot reach a verdict.
+    """
 
     def __init__(self, **kwargs):
         super().__init__('sea_control_node', **kwargs)

@@ -1,19 +1,10 @@
 """The impedance controller cascaded with DOB-based torque control (Fig. 4), in discrete time.
 
 One call of :meth:`DobImpedanceController.step` per tick: measurements in (output angle
-theta_L [rad], spring torque tau_k [N*m]) and the impedance reference, motor current out [A].
-
-Per tick, with the paper's symbols:
-
-- impedance (11): ``tau_imp = Kpi e + Kdi de/dt (+ tau_ff)``, ``e = theta_ref - theta_L``;
-- DOB (Fig. 4): ``d_hat = Pn^-1 Q tau_k - Q tau_d`` and ``tau_d = tau_imp - d_hat``, with
-  Pn^-1 of eq. (9) and Q of eq. (10); this loop through Q's feed-through is solved exactly;
-- torque PD (8) plus feed-forward: ``i = FF tau_d + Kpt (tau_d - tau_k) + Kdt d(tau_d - tau_k)/dt``;
-- current limit; while saturated, tau_d is recomputed from the limited current
-  (back-calculation) before it enters Q and the derivative filter, so neither winds up.
-
-Derivative terms use a first-order filter, ``s wf/(s + wf)`` at ``derivative_cutoff_hz``
-(250 Hz in the paper, Section II-B). Every continuous block is discretized with Tustin.
+theta_L [rad], spring torque tau_k [N*m]) and the impedance reference, motor current out [A]:
+the impedance law (11), the DOB of Fig. 4 with Pn^-1 of eq. (9) and Q of eq. (10), the torque
+PD (8) with feed-forward, and the current limit with back-calculation. Every continuous block
+is discretized with Tustin.
 """
 
 from __future__ import annotations
@@ -205,6 +196,21 @@ class DobImpedanceController:
     def step(self, theta_L: float, tau_k: float, theta_ref: float = 0.0,
              omega_ref: float = 0.0, tau_ff: float = 0.0) -> ControllerOutput:
         """Compute one tick.
+
+        Per tick, with the paper's symbols:
+
+        - impedance (11): ``tau_imp = Kpi e + Kdi de/dt (+ tau_ff)``, ``e = theta_ref - theta_L``;
+        - DOB (Fig. 4): ``d_hat = Pn^-1 Q tau_k - Q tau_d`` and ``tau_d = tau_imp - d_hat``,
+          with Pn^-1 of eq. (9) and Q of eq. (10); this loop through Q's feed-through is
+          solved exactly;
+        - torque PD (8) plus feed-forward:
+          ``i = FF tau_d + Kpt (tau_d - tau_k) + Kdt d(tau_d - tau_k)/dt``;
+        - current limit; while saturated, tau_d is recomputed from the limited current
+          (back-calculation) before it enters Q and the derivative filter, so neither winds
+          up.
+
+        Derivative terms use a first-order filter, ``s wf/(s + wf)`` at
+        ``derivative_cutoff_hz`` (250 Hz in the paper, Section II-B), discretized with Tustin.
 
         Parameters
         ----------

@@ -1,15 +1,8 @@
 """The paper's Fig. 5 study: a 0.05 rad reference step with four torque-loop settings.
 
-Cases (Kpi = 100 N*m/rad, Kdi = 7.36 N*m*s/rad): the desired response (13), no DOB, DOB, and
-no DOB with Kpt = 5 A/(N*m) and Kdt raised to keep the torque loop's damping ratio. For each
-case the rise time (10-90 %) is given three ways: the paper's, the analytic model (15) as the
-paper writes it, and the discrete controller of Fig. 4 at the configured rate closed around
-the plant. The model with the controller's derivative filters is listed too, as it is the one
-the discrete loop must match sample by sample.
-
-The paper's simulation is linear: its 0.05 rad step asks for a derivative kick of about 10 kA
-for a few ticks. The study therefore lifts the current limit (``IDEAL_CURRENT_LIMIT``) and
-adds one row with the limit from the parameter file, to show what a real amplifier does.
+For each case (:func:`fig5_cases`) the rise time (10-90 %) is given three ways: the paper's,
+the analytic model (15) as the paper writes it, and the discrete controller of Fig. 4 at the
+configured rate closed around the plant (:func:`run_study`).
 
 Run as ``sea_fig5 --params-file config/valkyrie_hip.yaml --output-dir bags``.
 """
@@ -54,7 +47,15 @@ class Fig5Case:
 
 
 def fig5_cases(base: ControllerConfig) -> list[Fig5Case]:
-    """The four configurations of Fig. 5, derived from ``base`` (torque gains of Table I)."""
+    """The four configurations of Fig. 5, derived from ``base`` (torque gains of Table I).
+
+    Cases (Kpi = 100 N*m/rad, Kdi = 7.36 N*m*s/rad): the desired response (13), no DOB, DOB,
+    and no DOB with Kpt = 5 A/(N*m) and Kdt raised to keep the torque loop's damping ratio.
+    The paper's simulation is linear: its 0.05 rad step asks for a derivative kick of about
+    10 kA for a few ticks. The cases therefore lift the current limit
+    (``IDEAL_CURRENT_LIMIT``); :func:`run_study` adds one row with the limit from the
+    parameter file, to show what a real amplifier does.
+    """
     ideal = base.replace(Kpi=KPI, Kdi=KDI, current_limit=IDEAL_CURRENT_LIMIT)
     zeta = torque_loop_damping(ideal.nominal, ideal.Kpt, ideal.Kdt)
     high = ideal.replace(Kpt=KPT_HIGH, Kdt=kdt_for_damping(ideal.nominal, KPT_HIGH, zeta))
@@ -74,6 +75,10 @@ def _rise_time(time: np.ndarray, y: np.ndarray) -> float:
 
 def run_study(plant: PlantParameters, base: ControllerConfig) -> dict:
     """Compute every curve and rise time of the Fig. 5 study.
+
+    Beside the paper's rise times, the analytic model (15) and the discrete loop, the model
+    with the controller's derivative filters is listed too, as it is the one the discrete
+    loop must match sample by sample.
 
     Returns
     -------

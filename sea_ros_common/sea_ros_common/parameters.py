@@ -1,22 +1,9 @@
 """ROS parameters declared, validated and applied from sea_core's parameter tables.
 
 Each node hands its table rows (``ParameterSpec`` and friends) to :class:`ParameterBinding`,
-which
-
-- declares every row with a descriptor (description with unit, ``FloatingPointRange`` or
-  ``IntegerRange`` so ``ros2 param describe`` shows the bounds, read-only flag);
-- validates every change through the standard parameter services with the table's own
-  messages (name, value, allowed range), before rclpy applies anything: a wrong type, a
-  non-finite or out-of-range value is refused and nothing changes;
-- runs the node's cross-parameter check on the whole candidate set (e.g. closed-loop
-  stability) and refuses the change with its reason;
-- calls the node's ``apply`` with the new values once they are set.
-
-rclpy checks the type against the descriptor before any on-set callback, with a reason that
-does not name the parameter; to give every refusal the table's one-line reason, the pre-set
-callback validates, records a refusal and hands rclpy a placeholder holding the parameter's
-present value, which the on-set callback then refuses. An integer given for a float
-parameter (``ros2 param set /node Kpi 100``) is taken as that float.
+which declares them with descriptors ``ros2 param describe`` shows, refuses a bad change with
+the table's one-line reason before anything changes, and applies an accepted one: the
+tables stay the one definition of every parameter.
 """
 
 from __future__ import annotations
@@ -83,6 +70,23 @@ def _named(error: Exception, spec, name: str) -> str:
 
 class ParameterBinding:
     """Declare table rows as ROS parameters and guard every change.
+
+    The binding
+
+    - declares every row with a descriptor (description with unit, ``FloatingPointRange`` or
+      ``IntegerRange`` so ``ros2 param describe`` shows the bounds, read-only flag);
+    - validates every change through the standard parameter services with the table's own
+      messages (name, value, allowed range), before rclpy applies anything: a wrong type, a
+      non-finite or out-of-range value is refused and nothing changes;
+    - runs the node's cross-parameter ``check`` on the whole candidate set (e.g. closed-loop
+      stability) and refuses the change with its reason;
+    - calls the node's ``apply`` with the new values once they are set.
+
+    rclpy checks the type against the descriptor before any on-set callback, with a reason
+    that does not name the parameter; to give every refusal the table's one-line reason, the
+    pre-set callback validates, records a refusal and hands rclpy a placeholder holding the
+    parameter's present value, which the on-set callback then refuses. An integer given for
+    a float parameter (``ros2 param set /node Kpi 100``) is taken as that float.
 
     Parameters
     ----------
