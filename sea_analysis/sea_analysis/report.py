@@ -1,16 +1,9 @@
 """What ``sea_analyze`` writes: the comparison table, report.md, metrics.json and the plot.
 
-The table has one row per metric of each segment, and one row for the desired response (13)
-per impedance (Kpi, Kdi) of the reference steps::
-
-    | experiment | metric | paper | ours without DOB | ours with DOB | model prediction | ...
-
-"ours" goes in the column of the DOB state the segment ran with; "model prediction" is the
-closed-loop model (15)/(14) with the controller's derivative filters for the segment's
-parameters, and the last column the paper's filter-free model. The paper's value is given
-where the segment is one of Fig. 5's (see :func:`sea_analysis.segments.segment_metrics`).
-A chirp run's cases (:mod:`sea_analysis.impedance`) give their fidelity bandwidth, the model's
-beside it, and a figure of magnitude, phase and coherence against frequency.
+The table (:func:`table_rows`, :func:`paper_rows`) sets each segment's measured metrics
+beside the paper's values and the closed-loop model's prediction (15)/(14); a chirp run's
+cases (:mod:`sea_analysis.impedance`) give their fidelity bandwidth and a figure of
+magnitude, phase and coherence against frequency (:func:`plot_frequency_responses`).
 """
 
 from __future__ import annotations
@@ -109,6 +102,18 @@ def _describe(name: str, result: dict) -> str:
 
 def table_rows(name: str, results: Sequence[dict]) -> list[tuple[str, ...]]:
     """Rows of the per-segment table (strings, :data:`HEADER`'s columns).
+
+    One row per metric of each segment, and one row for the desired response (13) per
+    impedance (Kpi, Kdi) of the reference steps::
+
+        | experiment | metric | paper | ours without DOB | ours with DOB | model prediction | ...
+
+    "ours" goes in the column of the DOB state the segment ran with; "model prediction" is
+    the closed-loop model (15)/(14) with the controller's derivative filters for the
+    segment's parameters, and the last column the paper's filter-free model. The paper's
+    value is given where the segment is one of Fig. 5's (see
+    :func:`sea_analysis.segments.segment_metrics`). A chirp run's cases give their fidelity
+    bandwidth, the model's beside it.
 
     Interaction windows get the desired impedance (12) moved by the same hand as rows of
     their own, in the model column, like the desired (13) of the reference steps.
