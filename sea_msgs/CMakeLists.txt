@@ -8,9 +8,9 @@ find_package(std_msgs REQUIRED)
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ControllerState.msg"
   "msg/ImpedanceReference.msg"
+  "msg/JointTorque.msg"
   "msg/MotorCurrentCommand.msg"
   "msg/PlantGroundTruth.msg"
-  "msg/SpringTorque.msg"
   DEPENDENCIES std_msgs
 )
 
