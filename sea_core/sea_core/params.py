@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import re
 from dataclasses import dataclass
 from typing import Any, ClassVar, Iterable, Mapping
 
@@ -25,6 +26,9 @@ __all__ = [
     'ParameterSpec',
     'ChoiceSpec',
     'TextSpec',
+    'JointNamesSpec',
+    'joint_prefixes',
+    'joint_mappings',
     'PLANT_TABLE',
     'CONTROLLER_TABLE',
     'TableConfig',
@@ -162,6 +166,70 @@ class TextSpec(ParameterSpec):
         if not isinstance(value, str) or not value.strip():
             raise SeaParameterError(f'{self.name} = {value!r} must be {self.range_text()}')
         return value
+
+
+#: A joint name: what may stand before the dot of a per-joint parameter (``knee.Kpi``), as
+#: ROS parameter names allow (letters, digits and underscores, a letter first).
+_JOINT_NAME = re.compile(r'[A-Za-z][A-Za-z0-9_]*')
+
+
+class JointNamesSpec(ParameterSpec):
+    """The joints a node serves, a string array: ``type`` is ``list``; non-empty, unique, each
+    name a letter then letters, digits or underscores (it prefixes the joint's parameters)."""
+
+    def range_text(self) -> str:
+        """What the value may be."""
+        return 'a non-empty list of unique names, each a letter then letters, digits or _'
+
+    def validate(self, value: Any) -> list[str]:
+        """Return ``value`` as a list if it names joints as :meth:`range_text` says, else raise
+        SeaParameterError (naming the offending entry)."""
+        if not isinstance(value, (list, tuple)) or not value:
+            raise SeaParameterError(f'{self.name} = {value!r} must be {self.range_text()}')
+        for name in value:
+            if not isinstance(name, str) or not _JOINT_NAME.fullmatch(name):
+                raise SeaParameterError(f'{self.name}: joint {name!r} is not a valid name '
+                                        '(a letter, then letters, digits or _)')
+        repeated = sorted({name for name in value if list(value).count(name) > 1})
+        if repeated:
+            raise SeaParameterError(f'{self.name}: joint {repeated[0]!r} is named more than once')
+        return list(value)
+
+
+def joint_prefixes(joints: Iterable[str]) -> list[str]:
+    """The prefix of each joint's parameters: ``''`` for a single joint (the plain names, as a
+    one-joint node has always had them), ``'<joint>.'`` for each of several."""
+    joints = list(joints)
+    return [''] if len(joints) == 1 else [f'{joint}.' for joint in joints]
+
+
+def joint_mappings(values: Mapping[str, Any], joints: Iterable[str],
+                   per_joint: Iterable[str]) -> list[dict[str, Any]]:
+    """Each joint's parameters under their plain names, in the order of ``joints``.
+
+    Parameters
+    ----------
+    values : mapping
+        A node's flat parameters: ``<prefix><name>`` for the per-joint names (prefixes from
+        :func:`joint_prefixes`) and the node-wide ones.
+    joints : iterable of str
+        The node's joints.
+    per_joint : iterable of str
+        The plain names that exist once per joint (e.g. ``Kpi``, ``nominal.k``).
+
+    Returns
+    -------
+    list of dict
+        One mapping per joint: the node-wide values, and that joint's per-joint values under
+        their plain names (so ``controller_from_mapping(mapping, others='ignore')`` builds the
+        joint's config as for a one-joint node).
+    """
+    per_joint = list(per_joint)
+    prefixed = {prefix + name for prefix in joint_prefixes(joints) for name in per_joint}
+    shared = {name: value for name, value in values.items() if name not in prefixed}
+    return [{**shared, **{name: values[prefix + name] for name in per_joint
+                          if prefix + name in values}}
+            for prefix in joint_prefixes(joints)]
 
 
 #: Physical parameters of the SEA (Table I, left). The simulator uses them as ``plant.<name>``,

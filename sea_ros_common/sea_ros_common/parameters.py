@@ -16,15 +16,17 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from sea_core.params import SeaParameterError
+from sea_core.params import SeaParameterError, joint_prefixes
 
-__all__ = ['ParameterBinding', 'descriptor_for', 'StartupParameterError', 'table_specs']
+__all__ = ['ParameterBinding', 'descriptor_for', 'StartupParameterError', 'table_specs',
+           'joint_table_specs']
 
 _ROS_TYPES = {
     float: ParameterType.PARAMETER_DOUBLE,
     int: ParameterType.PARAMETER_INTEGER,
     bool: ParameterType.PARAMETER_BOOL,
     str: ParameterType.PARAMETER_STRING,
+    list: ParameterType.PARAMETER_STRING_ARRAY,     # JointNamesSpec
 }
 
 
@@ -41,7 +43,7 @@ def descriptor_for(name: str, spec, read_only: bool | None = None) -> ParameterD
     kind = _spec_type(spec)
     unit = getattr(spec, 'unit', '-')
     text = spec.description
-    if kind is str:
+    if kind in (str, list):
         text = f'{text}; {spec.range_text()}' if hasattr(spec, 'range_text') else text
     elif hasattr(spec, 'range_text'):
         text = f'{text} [{unit}], range {spec.range_text()}'
@@ -201,3 +203,10 @@ class ParameterBinding:
 def table_specs(table: Iterable, prefix: str = '') -> dict[str, Any]:
     """``{prefix + row.name: row}`` for a table."""
     return {prefix + spec.name: spec for spec in table}
+
+
+def joint_table_specs(joints, table: Iterable, prefix: str = '') -> dict[str, Any]:
+    """:func:`table_specs` once per joint: ``{<joint>.<prefix><row>: row}`` for several joints,
+    the plain ``{<prefix><row>: row}`` for one (see ``sea_core.params.joint_prefixes``)."""
+    return {name: spec for joint_prefix in joint_prefixes(joints)
+            for name, spec in table_specs(table, joint_prefix + prefix).items()}
