@@ -243,16 +243,16 @@ def test_reading_speed_over_the_whole_bag(fig5_run, capsys):
 TOPICS = {'/joint_states': 'sensor_msgs/msg/JointState',
           '/controller_state': 'sea_msgs/msg/ControllerState',
           '/impedance_reference': 'sea_msgs/msg/ImpedanceReference',
-          '/external_torque': 'geometry_msgs/msg/WrenchStamped',
+          '/external_torque': 'sea_msgs/msg/JointTorque',
           '/parameter_events': 'rcl_interfaces/msg/ParameterEvent'}
 
 
-def _writer(folder, topics):
+def _writer(folder, topics, types=TOPICS):
     from sea_bagfile.definitions import message_definition
     from sea_bagfile.writer import BagWriter
     writer = BagWriter(str(folder))
     for topic in topics:
-        writer.add_topic(topic, message_definition(TOPICS[topic]), [], '')
+        writer.add_topic(topic, message_definition(types[topic]), [], '')
     return writer
 
 
@@ -282,29 +282,48 @@ def _parameter_event(ns, values, declared=False):
 #: back to 0 rad at 1.1 s; 1.5 s in all.
 SYNTHETIC = {'duration': 1.5, 'ref': [(0.05, 0.05), (1.1, 0.0)], 'torque': (0.6, 2.0),
              'dob_off': 1.0}
+#: In a bag of several joints the first joint runs SYNTHETIC; each other one steps twice as
+#: far with Kpi = 200 N*m/rad and keeps its DOB on.
+OTHER_JOINT = {'scale': 2.0, 'Kpi': 200.0}
 
 
-def _synthetic_bag(folder, topics=None, duration=None):
-    """Write a bag of the discrete closed loop (sea_core.closed_loop.simulate); return the folder."""
-    from geometry_msgs.msg import WrenchStamped
+def _joint_runs(joints, duration):
+    """The closed loop of each joint (sea_core.closed_loop.simulate) and its config."""
+    from sea_core.closed_loop import simulate
+    from sea_core.params import ControllerConfig, PlantParameters
+    spec = SYNTHETIC
+    runs = []
+    for index, _ in enumerate(joints):
+        scale = 1.0 if index == 0 else OTHER_JOINT['scale']
+        (t1, r1), (t2, r2) = spec['ref']
+
+        def reference(t, r1=r1 * scale, r2=r2 * scale):
+            return np.where(t >= t2 - 1e-9, r2, np.where(t >= t1 - 1e-9, r1, 0.0))
+
+        def torque(t):
+            return np.where(t >= spec['torque'][0] - 1e-9, spec['torque'][1], 0.0)
+
+        config = ControllerConfig(current_limit=1.0e5, dob_enabled=True,
+                                  Kpi=100.0 if index == 0 else OTHER_JOINT['Kpi'])
+        switches = [(spec['dob_off'], False)] if index == 0 else []
+        runs.append((simulate(PlantParameters(), config, duration, theta_ref=reference,
+                              tau_ext=torque, dob_switches=switches), config, scale))
+    return runs
+
+
+def _synthetic_bag(folder, topics=None, duration=None, joints=('sea_joint',)):
+    """Write a bag of the discrete closed loop (sea_core.closed_loop.simulate) of each joint
+    in ``joints``, laid out as the nodes publish it (one message per topic and step naming
+    every joint; controller_state in the reverse order of joint_states when there are
+    several); return the folder."""
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
 
-    from sea_core.params import ControllerConfig, PlantParameters
-    from sea_core.closed_loop import simulate
-    from sea_msgs.msg import ControllerState, ImpedanceReference
+    from sea_msgs.msg import ControllerState, ImpedanceReference, JointTorque
     spec = SYNTHETIC
-    (t1, r1), (t2, r2) = spec['ref']
-
-    def reference(t):
-        return np.where(t >= t2 - 1e-9, r2, np.where(t >= t1 - 1e-9, r1, 0.0))
-
-    def torque(t):
-        return np.where(t >= spec['torque'][0] - 1e-9, spec['torque'][1], 0.0)
-
-    config = ControllerConfig(current_limit=1.0e5, dob_enabled=True)
-    run = simulate(PlantParameters(), config, duration or spec['duration'], theta_ref=reference,
-                   tau_ext=torque, dob_switches=[(spec['dob_off'], False)])
+    joints = list(joints)
+    several = len(joints) > 1
+    runs = _joint_runs(joints, duration or spec['duration'])
     os.makedirs(os.path.dirname(folder), exist_ok=True)
     wanted = topics or list(TOPICS)
     writer = _writer(folder, wanted)
@@ -313,29 +332,42 @@ def _synthetic_bag(folder, topics=None, duration=None):
         if topic in wanted:
             writer.write(topic, int(ns), int(ns), serialize_message(msg))
 
-    write('/parameter_events', 0, _parameter_event(0, {'current_limit': 1.0e5}, True))
-    for at, value in spec['ref']:
-        msg = ImpedanceReference(position=value)
+    prefixes = [f'{joint}.' for joint in joints] if several else ['']
+    write('/parameter_events', 0, _parameter_event(
+        0, {f'{prefix}current_limit': 1.0e5 for prefix in prefixes}, True))
+    order = joints[::-1] if several else joints      # the controller's joints
+    for n, (at, value) in enumerate(spec['ref']):
+        values = {joint: value * scale for joint, (_, _, scale) in zip(joints, runs)}
+        # The first with no names (the controller's joints in order), the second by name.
+        msg = ImpedanceReference(position=[values[j] for j in order]) if n == 0 else \
+            ImpedanceReference(name=joints, position=[values[j] for j in joints],
+                               velocity=[0.0] * len(joints))
         _stamp(msg.header, round(at * 1e9))
         write('/impedance_reference', 0, msg)
-    for k in range(run.time.size):
+    index = {joint: n for n, joint in enumerate(joints)}
+    for k in range(runs[0][0].time.size):
         ns = k * PERIOD_NS
         if abs(ns - spec['dob_off'] * 1e9) < PERIOD_NS / 2:
-            write('/parameter_events', ns, _parameter_event(ns, {'dob_enabled': False}))
-        joint = JointState(name=['sea_joint'], position=[float(run.theta_L[k])],
-                           velocity=[0.0], effort=[float(run.tau_k[k])])
+            write('/parameter_events', ns,
+                  _parameter_event(ns, {f'{prefixes[0]}dob_enabled': False}))
+        joint = JointState(name=joints, position=[float(r.theta_L[k]) for r, _, _ in runs],
+                           velocity=[0.0] * len(joints),
+                           effort=[float(r.tau_k[k]) for r, _, _ in runs])
         _stamp(joint.header, ns)
         write('/joint_states', ns, joint)
-        wrench = WrenchStamped()
-        wrench.wrench.torque.z = float(run.tau_ext[k])
-        _stamp(wrench.header, ns)
-        write('/external_torque', ns, wrench)
+        torque = JointTorque(name=joints, torque=[float(r.tau_ext[k]) for r, _, _ in runs])
+        _stamp(torque.header, ns)
+        write('/external_torque', ns, torque)
+        mine = [runs[index[j]] for j in order]
         state = ControllerState(
-            time_step=PERIOD, reference_position=float(run.theta_ref[k]),
-            position=float(run.theta_L[k]), current_command=float(run.current[k]),
-            disturbance_estimate=float(run.d_hat[k]),
-            saturated=bool(run.saturated[k]), dob_enabled=bool(run.dob_enabled[k]),
-            kpi=config.Kpi, kdi=config.Kdi)
+            time_step=PERIOD, name=order,
+            reference_position=[float(r.theta_ref[k]) for r, _, _ in mine],
+            position=[float(r.theta_L[k]) for r, _, _ in mine],
+            current_command=[float(r.current[k]) for r, _, _ in mine],
+            disturbance_estimate=[float(r.d_hat[k]) for r, _, _ in mine],
+            saturated=[bool(r.saturated[k]) for r, _, _ in mine],
+            dob_enabled=[bool(r.dob_enabled[k]) for r, _, _ in mine],
+            kpi=[c.Kpi for _, c, _ in mine], kdi=[c.Kdi for _, c, _ in mine])
         _stamp(state.header, ns)
         write('/controller_state', ns, state)
     writer.close()

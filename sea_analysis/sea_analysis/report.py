@@ -248,8 +248,16 @@ def markdown_table(rows: Sequence[Sequence[str]], header: Sequence[str] = HEADER
     return '\n'.join([render(header), rule, *[render(row) for row in rows]])
 
 
-def report_markdown(summary: dict, rows: Sequence[Sequence[str]], plot_name: str) -> str:
-    """report.md: what was read, how the segments were named, the table, warnings, the plot."""
+def report_markdown(summary: dict, rows: Sequence[Sequence[str]], plot_name) -> str:
+    """report.md: what was read, how the segments were named, the table, warnings, the plot.
+
+    ``plot_name`` is the plot's file name, or a mapping joint -> file name: for a summary of
+    several joints (``per_joint``), one section per joint, its plant, parameters and plot.
+    """
+    if isinstance(plot_name, dict) and 'per_joint' in summary:
+        return _joints_markdown(summary, rows, plot_name)
+    if isinstance(plot_name, dict):
+        plot_name = next(iter(plot_name.values()))
     reading = summary['reading']
     lines = [
         f'# Analysis of {summary["experiment"]}',
@@ -299,6 +307,43 @@ def report_markdown(summary: dict, rows: Sequence[Sequence[str]], plot_name: str
                   for label, t, count in warned]
         lines.append('')
     lines += [f'![measured, model and desired output of each segment]({plot_name})', '']
+    return '\n'.join(lines)
+
+
+def _joints_markdown(summary: dict, rows: Sequence[Sequence[str]], plots: dict) -> str:
+    """report.md of several joints: the common lines, the tables, then a section per joint."""
+    reading = summary['reading']
+    lines = [
+        f'# Analysis of {summary["experiment"]}',
+        '',
+        f'Bag: `{summary["bag"]}` ({", ".join(summary["files"])}): '
+        f'{reading["messages_in_bag"]} messages, {reading["messages_decoded"]} decoded, '
+        f'{reading["seconds"]:.2f} s ({reading["messages_per_second"]:.0f} messages/s); '
+        f'recorded time {summary["end_time_s"]:.4f} s; joints {", ".join(summary["joints"])}, '
+        'each analysed on its own (the first column names the joint).',
+        '',
+        f'Segments: {len(summary["segments"])}; each starts at a step of the joint\'s reference '
+        'or external torque and ends at its next step, the next change of its parameters or '
+        'the end of data. ' + summary['label_rule'],
+        '',
+    ]
+    if summary.get('paper_table'):
+        lines += ['## Against the paper', '',
+                  markdown_table(summary['paper_table']['rows'], PAPER_HEADER), '']
+    lines += ['## Every segment', '', markdown_table(rows), '']
+    if summary['warnings']:
+        lines += ['## Warnings', ''] + [f'- {w}' for w in summary['warnings']] + ['']
+    for joint, result in summary['per_joint'].items():
+        mine = [s for s in summary['segments'] if s.get('joint') == joint]
+        lines += [f'## Joint {joint}', '',
+                  f'Segments: {len(mine)}. Plant of the model: {result["plant_source"]}. '
+                  f'Controller parameters: {result["parameter_rule"]}', '']
+        notes = [f'- {s["label"]} at {s.get("step_time_s", s["start_s"]):.3f} s: {note}'
+                 for s in mine for note in s['notes']]
+        if notes:
+            lines += notes + ['']
+        lines += [f'![measured, model and desired output of each segment of {joint}]'
+                  f'({plots[joint]})', '']
     return '\n'.join(lines)
 
 

@@ -34,9 +34,13 @@ class RunInfo:
         ``'experiment.yaml'``, ``'run folder name'`` or ``'file name'`` (a bare .mcap).
     labels : dict of float to str
         Segment label by the time [s] of the event that starts it (a reference, a parameter
-        change, or a label alone for what the simulator starts, e.g. a mass drop).
+        change, or a label alone for what the simulator starts, e.g. a mass drop), for the
+        events of every joint.
+    joint_labels : dict of str to dict
+        The labels of the events that address one joint (``joint: knee``), by joint.
     report : list of dict
-        The experiment file's ``report`` rows (empty without experiment.yaml).
+        The experiment file's ``report`` rows (empty without experiment.yaml); a row with a
+        ``joint`` is for that joint only.
     title : str
         The experiment's title (its name without experiment.yaml).
     controller, simulator : dict
@@ -47,12 +51,21 @@ class RunInfo:
     name: str
     source: str
     labels: dict[float, str] = field(default_factory=dict)
+    joint_labels: dict[str, dict[float, str]] = field(default_factory=dict)
     report: list[dict] = field(default_factory=list)
     title: str = ''
     controller: dict[str, Any] = field(default_factory=dict)
     simulator: dict[str, Any] = field(default_factory=dict)
     path: str | None = None
     warnings: list[str] = field(default_factory=list)
+
+    def labels_for(self, joint: str | None) -> dict[float, str]:
+        """The labels of ``joint``'s segments: every joint's, and its own."""
+        return {**self.labels, **self.joint_labels.get(joint or '', {})}
+
+    def report_for(self, joint: str | None) -> list[dict]:
+        """The ``report`` rows of ``joint``: those without a joint, and its own."""
+        return [row for row in self.report if row.get('joint') in (None, joint)]
 
 
 def _mapping(tree: Any) -> dict:
@@ -78,7 +91,10 @@ def _from_file(path: str, info: RunInfo) -> None:
     for event in experiment.get('events') or []:
         if isinstance(event, dict) and isinstance(event.get('label'), str) \
                 and isinstance(event.get('at'), (int, float)):
-            info.labels[float(event['at'])] = event['label']
+            joint = event.get('joint')
+            where = info.joint_labels.setdefault(joint, {}) if isinstance(joint, str) \
+                else info.labels
+            where[float(event['at'])] = event['label']
     info.report = [row for row in experiment.get('report') or []
                    if isinstance(row, dict) and isinstance(row.get('metric'), str)]
     resolved = document.get('resolved') or {}
@@ -97,7 +113,7 @@ def load_run_info(bag_folder: str | None, mcap_path: str) -> RunInfo:
 
            experiment:                 # the experiment file's map as loaded: name, title,
              name: fig5                # duration, seed, events (with their labels)
-             events:
+             events:                   # (``joint: knee``: the event addresses that joint)
                - {at: 0.1, reference: 0.05, label: "no DOB"}
                - {at: 1.3, set: {dob_enabled: true}}
              report:                   # the rows of the paper comparison (see report.py)
