@@ -36,9 +36,8 @@ import yaml
 from ros_harness import ROOT
 from sea_bringup.processes import executable
 from sea_core.fig5 import PAPER_RISE_TIMES
-
-PERIOD = 2e-4                  # [s], 5 kHz
-PERIOD_NS = 200_000
+from synthetic_bags import OTHER_JOINT, PERIOD, SYNTHETIC, TOPICS, old_layout_bag, \
+    synthetic_bag as _synthetic_bag
 FIG5_LABELS = ['no DOB', 'DOB', 'no DOB, Kpt = 5']
 # Measured rise time against the paper's (the issue's acceptance: 3 %).
 PAPER_TOLERANCE = {'no DOB': 0.03, 'DOB': 0.03, 'no DOB, Kpt = 5': 0.03}
@@ -240,140 +239,6 @@ def test_reading_speed_over_the_whole_bag(fig5_run, capsys):
 
 # -- synthetic bags ----------------------------------------------------------------------------
 
-TOPICS = {'/joint_states': 'sensor_msgs/msg/JointState',
-          '/controller_state': 'sea_msgs/msg/ControllerState',
-          '/impedance_reference': 'sea_msgs/msg/ImpedanceReference',
-          '/external_torque': 'sea_msgs/msg/JointTorque',
-          '/parameter_events': 'rcl_interfaces/msg/ParameterEvent'}
-
-
-def _writer(folder, topics, types=TOPICS):
-    from sea_bagfile.definitions import message_definition
-    from sea_bagfile.writer import BagWriter
-    writer = BagWriter(str(folder))
-    for topic in topics:
-        writer.add_topic(topic, message_definition(types[topic]), [], '')
-    return writer
-
-
-def _stamp(header, ns):
-    header.stamp.sec, header.stamp.nanosec = divmod(int(ns), 1_000_000_000)
-
-
-def _parameter_event(ns, values, declared=False):
-    from rcl_interfaces.msg import Parameter, ParameterEvent, ParameterValue
-    event = ParameterEvent(node='/sea_control_node')
-    params = []
-    for name, value in values.items():
-        if isinstance(value, bool):
-            params.append(Parameter(name=name, value=ParameterValue(type=1, bool_value=value)))
-        else:
-            params.append(Parameter(name=name,
-                                    value=ParameterValue(type=3, double_value=float(value))))
-    if declared:
-        event.new_parameters = params
-    else:
-        event.changed_parameters = params
-    _stamp(event, ns)
-    return event
-
-
-#: The synthetic run: DOB on; +0.05 rad at 0.05 s; +2 N*m at 0.6 s; DOB off at 1.0 s;
-#: back to 0 rad at 1.1 s; 1.5 s in all.
-SYNTHETIC = {'duration': 1.5, 'ref': [(0.05, 0.05), (1.1, 0.0)], 'torque': (0.6, 2.0),
-             'dob_off': 1.0}
-#: In a bag of several joints the first joint runs SYNTHETIC; each other one steps twice as
-#: far with Kpi = 200 N*m/rad and keeps its DOB on.
-OTHER_JOINT = {'scale': 2.0, 'Kpi': 200.0}
-
-
-def _joint_runs(joints, duration):
-    """The closed loop of each joint (sea_core.closed_loop.simulate) and its config."""
-    from sea_core.closed_loop import simulate
-    from sea_core.params import ControllerConfig, PlantParameters
-    spec = SYNTHETIC
-    runs = []
-    for index, _ in enumerate(joints):
-        scale = 1.0 if index == 0 else OTHER_JOINT['scale']
-        (t1, r1), (t2, r2) = spec['ref']
-
-        def reference(t, r1=r1 * scale, r2=r2 * scale):
-            return np.where(t >= t2 - 1e-9, r2, np.where(t >= t1 - 1e-9, r1, 0.0))
-
-        def torque(t):
-            return np.where(t >= spec['torque'][0] - 1e-9, spec['torque'][1], 0.0)
-
-        config = ControllerConfig(current_limit=1.0e5, dob_enabled=True,
-                                  Kpi=100.0 if index == 0 else OTHER_JOINT['Kpi'])
-        switches = [(spec['dob_off'], False)] if index == 0 else []
-        runs.append((simulate(PlantParameters(), config, duration, theta_ref=reference,
-                              tau_ext=torque, dob_switches=switches), config, scale))
-    return runs
-
-
-def _synthetic_bag(folder, topics=None, duration=None, joints=('sea_joint',)):
-    """Write a bag of the discrete closed loop (sea_core.closed_loop.simulate) of each joint
-    in ``joints``, laid out as the nodes publish it (one message per topic and step naming
-    every joint; controller_state in the reverse order of joint_states when there are
-    several); return the folder."""
-    from rclpy.serialization import serialize_message
-    from sensor_msgs.msg import JointState
-
-    from sea_msgs.msg import ControllerState, ImpedanceReference, JointTorque
-    spec = SYNTHETIC
-    joints = list(joints)
-    several = len(joints) > 1
-    runs = _joint_runs(joints, duration or spec['duration'])
-    os.makedirs(os.path.dirname(folder), exist_ok=True)
-    wanted = topics or list(TOPICS)
-    writer = _writer(folder, wanted)
-
-    def write(topic, ns, msg):
-        if topic in wanted:
-            writer.write(topic, int(ns), int(ns), serialize_message(msg))
-
-    prefixes = [f'{joint}.' for joint in joints] if several else ['']
-    write('/parameter_events', 0, _parameter_event(
-        0, {f'{prefix}current_limit': 1.0e5 for prefix in prefixes}, True))
-    order = joints[::-1] if several else joints      # the controller's joints
-    for n, (at, value) in enumerate(spec['ref']):
-        values = {joint: value * scale for joint, (_, _, scale) in zip(joints, runs)}
-        # The first with no names (the controller's joints in order), the second by name.
-        msg = ImpedanceReference(position=[values[j] for j in order]) if n == 0 else \
-            ImpedanceReference(name=joints, position=[values[j] for j in joints],
-                               velocity=[0.0] * len(joints))
-        _stamp(msg.header, round(at * 1e9))
-        write('/impedance_reference', 0, msg)
-    index = {joint: n for n, joint in enumerate(joints)}
-    for k in range(runs[0][0].time.size):
-        ns = k * PERIOD_NS
-        if abs(ns - spec['dob_off'] * 1e9) < PERIOD_NS / 2:
-            write('/parameter_events', ns,
-                  _parameter_event(ns, {f'{prefixes[0]}dob_enabled': False}))
-        joint = JointState(name=joints, position=[float(r.theta_L[k]) for r, _, _ in runs],
-                           velocity=[0.0] * len(joints),
-                           effort=[float(r.tau_k[k]) for r, _, _ in runs])
-        _stamp(joint.header, ns)
-        write('/joint_states', ns, joint)
-        torque = JointTorque(name=joints, torque=[float(r.tau_ext[k]) for r, _, _ in runs])
-        _stamp(torque.header, ns)
-        write('/external_torque', ns, torque)
-        mine = [runs[index[j]] for j in order]
-        state = ControllerState(
-            time_step=PERIOD, name=order,
-            reference_position=[float(r.theta_ref[k]) for r, _, _ in mine],
-            position=[float(r.theta_L[k]) for r, _, _ in mine],
-            current_command=[float(r.current[k]) for r, _, _ in mine],
-            disturbance_estimate=[float(r.d_hat[k]) for r, _, _ in mine],
-            saturated=[bool(r.saturated[k]) for r, _, _ in mine],
-            dob_enabled=[bool(r.dob_enabled[k]) for r, _, _ in mine],
-            kpi=[c.Kpi for _, c, _ in mine], kdi=[c.Kdi for _, c, _ in mine])
-        _stamp(state.header, ns)
-        write('/controller_state', ns, state)
-    writer.close()
-    return folder
-
-
 @pytest.fixture(scope='module')
 def synthetic(tmp_path_factory) -> pathlib.Path:
     return _synthetic_bag(tmp_path_factory.mktemp('synthetic') / 'steps_20000101_000000'
@@ -444,6 +309,24 @@ def test_synthetic_bag_plot_and_report_for_any_bag(synthetic, tmp_path):
         json.load(stream)      # strict JSON: no NaN
 
 
+@pytest.mark.process
+def test_two_joints_give_a_plot_each_and_the_joint_in_the_table(two_joints, tmp_path):
+    done = _analyze(two_joints, '--output-dir', tmp_path)
+    assert done.returncode == 0, done.stderr
+    for joint in JOINTS:
+        assert (tmp_path / f'analysis_{joint}.png').stat().st_size > 10_000
+        assert f'| legs ({joint}): DOB (+' in done.stdout
+    assert not (tmp_path / 'analysis.png').exists()
+    report = (tmp_path / 'report.md').read_text(encoding='utf-8')
+    assert '## Joint hip' in report and '](analysis_knee.png)' in report
+    with open(tmp_path / 'metrics.json', encoding='utf-8') as stream:
+        metrics = json.load(stream)
+    assert metrics['joints'] == list(JOINTS)
+    assert {s['joint'] for s in metrics['segments']} == set(JOINTS)
+    assert all(row[0].startswith(('legs (hip)', 'legs (knee)'))
+               for row in metrics['table']['rows'])
+
+
 def test_a_torque_that_changes_every_sample_is_no_step():
     from sea_analysis.bag import RecordedRun
     from sea_analysis.segments import find_steps
@@ -466,6 +349,172 @@ def test_a_torque_that_changes_every_sample_is_no_step():
                                                           pytest.approx(0.5), 1.5)]
 
 
+# -- several joints -----------------------------------------------------------------------------
+
+JOINTS = ('hip', 'knee')
+
+
+@pytest.fixture(scope='module')
+def two_joints(tmp_path_factory) -> pathlib.Path:
+    return _synthetic_bag(tmp_path_factory.mktemp('joints') / 'legs_20000101_000000' / 'bag',
+                          joints=JOINTS)
+
+
+def test_every_joint_is_analysed_on_its_own_by_name(two_joints, synthetic):
+    from sea_analysis.analyze import analyse
+    summary = analyse(str(two_joints))
+    assert summary['joints'] == list(JOINTS) and 'joint' not in summary
+    assert set(summary['per_joint']) == set(JOINTS)
+    assert summary['per_joint']['knee']['plant_source'] == \
+        analyse(str(synthetic))['plant_source']
+    by_joint = {joint: [s for s in summary['segments'] if s['joint'] == joint]
+                for joint in JOINTS}
+    # hip runs SYNTHETIC (its DOB switched off by hip.dob_enabled at 1.0 s); knee steps twice
+    # as far with Kpi = 200 and keeps its DOB: hip's parameter change does not cut knee's
+    # segments, and controller_state (in the reverse order) is read by name.
+    assert [(s['kind'], s['label'], s['ended_by']) for s in by_joint['hip']] == [
+        ('reference', 'DOB', 'external_torque'),
+        ('external_torque', 'DOB', 'parameters'),
+        ('reference', 'no DOB', 'end of data')]
+    assert [(s['kind'], s['label'], s['ended_by']) for s in by_joint['knee']] == [
+        ('reference', 'DOB', 'external_torque'),
+        ('external_torque', 'DOB', 'reference'),
+        ('reference', 'DOB', 'end of data')]
+    knee_up = by_joint['knee'][0]
+    assert knee_up['reference_step_rad'] == pytest.approx(0.05 * OTHER_JOINT['scale'])
+    assert by_joint['knee'][2]['reference_step_rad'] == pytest.approx(
+        -0.05 * OTHER_JOINT['scale'])
+    assert knee_up['parameters']['Kpi'] == OTHER_JOINT['Kpi']
+    # knee.current_limit declared at start reached knee's segments as current_limit.
+    assert knee_up['parameters']['current_limit'] == 1.0e5
+    assert knee_up['parameter_sources']['current_limit'] == '/parameter_events (declared)'
+    # The closed loop is the one of a single joint: the same numbers as the one-joint bag.
+    one = analyse(str(synthetic))['segments']
+    for mine, alone in zip(by_joint['hip'], one):
+        assert mine['rise_time_s'] == alone['rise_time_s']
+        assert mine['model_rms_error_rad'] == alone['model_rms_error_rad']
+    assert knee_up['rise_time_s'] == pytest.approx(knee_up['model_rise_time_s'], rel=0.01)
+    assert {row[0].split(':')[0] for row in summary['_rows']} == {'legs (hip)', 'legs (knee)'}
+
+
+def test_one_joint_asked_for_keeps_the_one_joint_keys(two_joints, synthetic):
+    from sea_analysis.analyze import analyse
+    alone = analyse(str(synthetic))
+    knee = analyse(str(two_joints), joint='knee')
+    assert list(knee) == list(alone)
+    assert knee['joint'] == 'knee' and alone['joint'] == 'sea_joint'
+    both = [s for s in analyse(str(two_joints))['segments'] if s['joint'] == 'knee']
+    assert [s['rise_time_s'] for s in knee['segments']] == [s['rise_time_s'] for s in both]
+    assert all('joint' not in s for s in knee['segments'])
+
+
+def test_joint_arrays_equal_mcap_ros2_message_by_message(two_joints):
+    """The per-joint columns against the independent reader, decoded message by message."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    from sea_analysis.bag import locate_bag, read_run
+    run = read_run(locate_bag(str(two_joints)))
+    expected = {joint: {'js': [], 'cs': [], 'ext': []} for joint in JOINTS}
+    with open(two_joints / 'bag_0.mcap', 'rb') as handle:
+        reader = make_reader(handle, decoder_factories=[DecoderFactory()])
+        for _, channel, _, msg in reader.iter_decoded_messages(
+                topics=['/joint_states', '/controller_state', '/external_torque']):
+            for n, joint in enumerate(msg.name):
+                if channel.topic == '/joint_states':
+                    expected[joint]['js'].append((msg.position[n], msg.effort[n]))
+                elif channel.topic == '/controller_state':
+                    expected[joint]['cs'].append((msg.current_command[n], msg.kpi[n],
+                                                  msg.dob_enabled[n]))
+                else:
+                    expected[joint]['ext'].append(msg.torque[n])
+    for joint in JOINTS:
+        view = run.for_joint(joint)
+        js, cs = view.joint_states, view.controller_state
+        assert np.array_equal(np.column_stack([js['position'], js['effort']]),
+                              np.array(expected[joint]['js']))
+        assert np.array_equal(np.column_stack([cs['current_command'], cs['kpi'],
+                                               cs['dob_enabled']]),
+                              np.array(expected[joint]['cs'], dtype=float))
+        assert cs['dob_enabled'].dtype == bool
+        assert np.array_equal(view.external_torque['torque'], np.array(expected[joint]['ext']))
+    # The references: the first without names (the controller's joints, knee then hip).
+    assert run.for_joint('knee').impedance_reference['position'].tolist() == \
+        pytest.approx([0.05 * OTHER_JOINT['scale'], 0.0])
+    assert run.for_joint('hip').impedance_reference['position'].tolist() == \
+        pytest.approx([0.05, 0.0])
+
+
+def test_parameters_seen_per_joint():
+    from sea_analysis.bag import joint_parameters
+    values = {'knee.Kpi': 300.0, 'hip.Kpi': 50.0, 'knee.nominal.k': 5000.0,
+              'control_rate_hz': 1000.0, 'joints': ['hip', 'knee']}
+    assert joint_parameters(values, 'knee', ['hip', 'knee']) == {
+        'Kpi': 300.0, 'nominal.k': 5000.0, 'control_rate_hz': 1000.0,
+        'joints': ['hip', 'knee']}
+    assert joint_parameters({'Kpi': 1.0}, 'sea_joint', ['sea_joint']) == {'Kpi': 1.0}
+
+
+def test_a_reference_naming_one_joint_leaves_the_others(tmp_path):
+    from rclpy.serialization import serialize_message
+
+    from sea_analysis.bag import locate_bag, read_run
+    from sea_msgs.msg import ImpedanceReference
+    folder = _synthetic_bag(tmp_path / 'run' / 'bag', duration=0.05, joints=JOINTS,
+                            topics=['/joint_states', '/controller_state'])
+    from synthetic_bags import _writer
+    extra = tmp_path / 'refs'
+    writer = _writer(extra, ['/impedance_reference'])
+    for n, msg in enumerate([
+            ImpedanceReference(name=['knee'], position=[0.2]),
+            ImpedanceReference(name=['hip', 'elbow'], position=[0.3, 0.1]),
+            ImpedanceReference(name=['hip', 'knee'], position=[float('nan'), 0.4]),
+            ImpedanceReference(name=['hip', 'knee'], position=[0.5]),          # too short
+            ImpedanceReference(position=[0.6, 0.7], feedforward_torque=[1.0, 2.0])]):
+        msg.header.stamp.nanosec = 1_000_000 * (n + 1)
+        writer.write('/impedance_reference', 0, 0, serialize_message(msg))
+    writer.close()
+    shutil.copy(extra / 'refs_0.mcap', folder / 'refs_0.mcap')
+    os.remove(folder / 'metadata.yaml')
+    run = read_run(locate_bag(str(folder)))
+    hip, knee = (run.for_joint(j).impedance_reference for j in JOINTS)
+    # The controller's joints are knee, hip (controller_state's order).
+    assert hip['position'].tolist() == [0.3, 0.7]
+    assert hip['feedforward_torque'].tolist() == [0.0, 2.0]
+    assert knee['position'].tolist() == [0.2, 0.4, 0.6]
+    assert knee['time'].tolist() == pytest.approx([1e-3, 3e-3, 5e-3])
+    assert any("joint(s) elbow" in w for w in run.warnings)
+
+
+def test_joints_that_differ_between_topics_or_are_missing_are_one_line_errors(tmp_path):
+    from sea_analysis.analyze import analyse
+    from sea_analysis.bag import BagError
+    other = _synthetic_bag(tmp_path / 'a' / 'bag', duration=0.02, joints=JOINTS,
+                           state_names=('hip', 'ankle'))
+    with pytest.raises(BagError) as error:
+        analyse(str(other))
+    assert str(error.value) == ('/controller_state names the joints hip, ankle but '
+                                '/joint_states hip, knee: the topics must name the same joints')
+    fine = _synthetic_bag(tmp_path / 'b' / 'bag', duration=0.02, joints=JOINTS)
+    with pytest.raises(BagError, match=r"^the bag has no joint 'ankle' \(joints of "
+                                       r"/joint_states: hip, knee\)$"):
+        analyse(str(fine), joint='ankle')
+
+
+@pytest.mark.parametrize('topic, expected', [
+    ('/spring_torque', "/spring_torque in '.*' has type sea_msgs/msg/SpringTorque, expected "
+                       'sea_msgs/msg/JointTorque: the bag was recorded before the joint arrays'),
+    ('/controller_state', "/controller_state in '.*' has the one-joint layout of "
+                          r'sea_msgs/msg/ControllerState \(no name\[\]\): the bag was recorded '
+                          'before the joint arrays')])
+def test_a_bag_of_before_the_joint_arrays_is_a_one_line_error(tmp_path, topic, expected):
+    from sea_analysis.analyze import analyse
+    from sea_analysis.bag import BagError
+    with pytest.raises(BagError, match='^' + expected) as error:
+        analyse(old_layout_bag(tmp_path / 'old' / 'bag', topic))
+    assert '\n' not in str(error.value)
+
+
 # -- a user's mistakes: one line, exit code 2 --------------------------------------------------
 
 def _only(tmp_path, topic):
@@ -475,8 +524,10 @@ def _only(tmp_path, topic):
 @pytest.mark.process
 @pytest.mark.parametrize('case', ['missing folder', 'folder without a bag', 'empty file',
                                   'not MCAP', 'metadata lists a missing file',
-                                  'no controller_state', 'no joint_states'])
+                                  'no controller_state', 'no joint_states', 'no such joint',
+                                  'recorded before the joint arrays'])
 def test_bad_bag_is_one_line_error_exit_2(tmp_path, case):
+    options = []
     if case == 'missing folder':
         path, expected = tmp_path / 'nope', 'does not exist'
     elif case == 'folder without a bag':
@@ -496,9 +547,15 @@ def test_bad_bag_is_one_line_error_exit_2(tmp_path, case):
         expected = "lists 'bag_0.mcap', which is not in"
     elif case == 'no controller_state':
         path, expected = _only(tmp_path, '/joint_states'), 'has no topic /controller_state'
-    else:
+    elif case == 'no joint_states':
         path, expected = _only(tmp_path, '/controller_state'), 'has no topic /joint_states'
-    done = _analyze(path)
+    elif case == 'no such joint':
+        path = _synthetic_bag(tmp_path / 'two' / 'bag', duration=0.02, joints=('hip', 'knee'))
+        options, expected = ['--joint', 'ankle'], "the bag has no joint 'ankle'"
+    else:
+        path = old_layout_bag(tmp_path / 'old' / 'bag', '/spring_torque')
+        expected = 'has type sea_msgs/msg/SpringTorque, expected sea_msgs/msg/JointTorque'
+    done = _analyze(path, *options)
     lines = _lines(done.stderr)
     assert done.returncode == 2, done.stdout + done.stderr
     assert len(lines) == 1, lines

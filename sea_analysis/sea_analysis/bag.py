@@ -509,6 +509,8 @@ def read_run(bag: BagFiles, namespace: str = '', joint: str | None = None) -> Re
                 raise BagError(f'{channel.topic} in {path!r} has type {type_name!r}, '
                                f'expected {want!r}')
         if old:
+            # Another type first (the plainest to see), then the one-joint layouts.
+            old.sort(key=lambda problem: (' has type ' not in problem, problem))
             raise BagError(old[0] + (f' ({len(old) - 1} more topic(s) like it)'
                                      if len(old) > 1 else ''))
         for record in contents.metadata:
