@@ -36,7 +36,7 @@ import yaml
 from ros_harness import ROOT
 from sea_bringup.processes import executable
 from sea_core.fig5 import PAPER_RISE_TIMES
-from synthetic_bags import OTHER_JOINT, PERIOD, SYNTHETIC, TOPICS, old_layout_bag, \
+from synthetic_bags import OTHER_JOINT, PERIOD, SYNTHETIC, old_layout_bag, \
     synthetic_bag as _synthetic_bag
 FIG5_LABELS = ['no DOB', 'DOB', 'no DOB, Kpt = 5']
 # Measured rise time against the paper's (the acceptance: 3 %).

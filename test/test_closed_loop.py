@@ -1,7 +1,6 @@
 """sea_core.closed_loop: the event schedule, the hook, priming, the trace's names."""
 
 import dataclasses
-import pathlib
 
 import numpy as np
 import pytest
@@ -15,7 +14,6 @@ from sea_core.params import ControllerConfig, PlantParameters
 PLANT = PlantParameters()
 STEP = 0.05  # [rad]
 TICKS = 1000
-TINY_BAG = pathlib.Path(__file__).parent / 'data' / 'fig9_head'
 
 
 def _ideal(cfg, ticks=TICKS, tau_ext=0.0):
@@ -144,10 +142,15 @@ def test_non_finite_signal_is_refused():
         simulate(PLANT, ControllerConfig(), 0.01, tau_ext=np.nan)
 
 
-def test_recorded_names_are_trace_signals_and_recorded_fields():
+def test_recorded_names_are_trace_signals_and_recorded_fields(tmp_path):
     from sea_analysis.bag import locate_bag, read_run
-    run = read_run(locate_bag(str(TINY_BAG)))
+    from synthetic_bags import synthetic_bag
+    # A bag laid out as the nodes publish (test/data/fig9_head holds the layout of before
+    # issue 9, which the analysis refuses), of two joints: each joint's view has the fields.
+    run = read_run(locate_bag(str(synthetic_bag(tmp_path / 'run' / 'bag', duration=0.01,
+                                                joints=('hip', 'knee')))), joint='knee')
     signals = {f.name for f in dataclasses.fields(Trace)}
     for signal, (topic, field) in RECORDED_NAMES.items():
         assert signal in signals, signal
         assert field in getattr(run, topic), (topic, field)
+        assert getattr(run, topic)[field].size == 51, (topic, field)   # 0 to 0.01 s at 5 kHz
