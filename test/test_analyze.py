@@ -408,6 +408,31 @@ def test_one_joint_asked_for_keeps_the_one_joint_keys(two_joints, synthetic):
     assert all('joint' not in s for s in knee['segments'])
 
 
+def test_labels_and_start_parameters_of_one_joint_from_experiment_yaml(two_joints, tmp_path):
+    from sea_analysis.analyze import analyse
+    copy = tmp_path / 'legs_20000101_000000' / 'bag'
+    shutil.copytree(two_joints, copy)
+    (copy.parent / 'experiment.yaml').write_text(yaml.safe_dump({
+        'experiment': {'name': 'legs', 'events': [
+            {'at': 0.05, 'reference': 0.1, 'label': 'knee up', 'joint': 'knee'},
+            {'at': 1.1, 'reference': 0.0, 'label': 'down'}],
+            'report': [{'metric': 'rise_time_s', 'with': 'knee up', 'joint': 'knee'}]},
+        'resolved': {'sea_control_node': {'joints': ['hip', 'knee'], 'knee': {'wq': 150.0},
+                                          'hip': {'wq': 188.5}},
+                     'sea_plant_sim_node': {'knee': {'plant': {'JL': 0.15}}}}}))
+    summary = analyse(str(copy))
+    labels = {joint: [s['label'] for s in summary['segments'] if s['joint'] == joint]
+              for joint in JOINTS}
+    assert labels == {'hip': ['DOB', 'DOB', 'down'], 'knee': ['knee up', 'DOB', 'down']}
+    knee = next(s for s in summary['segments'] if s['joint'] == 'knee')
+    assert knee['parameters']['wq'] == 150.0
+    assert knee['parameter_sources']['wq'] == 'experiment.yaml'
+    assert summary['per_joint']['knee']['plant_source'] == 'experiment.yaml'
+    # The report row is knee's only: one row, named by the joint.
+    assert [row[0] for row in summary['paper_table']['rows']] == ['legs (knee)']
+    assert not any('no segment labelled' in w for w in summary['warnings'])
+
+
 def test_joint_arrays_equal_mcap_ros2_message_by_message(two_joints):
     """The per-joint columns against the independent reader, decoded message by message."""
     from mcap.reader import make_reader

@@ -110,3 +110,89 @@ def test_study_refuses_bad_files_before_running_anything(tmp_path, args, match):
     assert done.returncode == 2
     assert done.stderr.count('\n') == 1 and match in done.stderr, done.stderr
     assert os.listdir(tmp_path) == []          # no study folder half made
+
+
+TWO_JOINTS = """sea_control_node:
+  ros__parameters:
+    joints: [hip, knee]
+    knee: {Kpi: 300.0}
+sea_plant_sim_node:
+  ros__parameters:
+    joints: [hip, knee]
+"""
+
+
+def _two_joint_file(tmp_path, events, params=TWO_JOINTS):
+    params_file = tmp_path / 'legs.yaml'
+    params_file.write_text(params)
+    path = tmp_path / 'legs_experiment.yaml'
+    path.write_text(f'experiment:\n  name: legs\n  params_file: {params_file}\n'
+                    f'  duration: 1.0\n  events:\n' + ''.join(f'    - {e}\n' for e in events))
+    return str(path)
+
+
+def test_an_event_can_address_one_joint(tmp_path):
+    experiment = load_experiment(_two_joint_file(tmp_path, [
+        '{at: 0.1, reference: 0.05, joint: knee, label: knee up}',
+        '{at: 0.2, reference: -0.02}',
+        '{at: 0.3, set: {Kpi: 250.0, dob_enabled: false}, joint: hip}',
+        '{at: 0.4, set: {knee.Kdi: 5.0}}',
+        '{at: 0.5, set: {control_rate_hz: 2000.0}}']))
+    assert experiment.joints == ('hip', 'knee')
+    up, down, hip_set, knee_set, shared = experiment.events
+    assert (up.joint, up.reference, up.label) == ('knee', (0.05, 0.0, 0.0), 'knee up')
+    assert down.joint is None
+    # The joint's own parameters on a controller of several joints: <joint>.<name>.
+    assert (hip_set.joint, hip_set.parameters) == ('hip', {'hip.Kpi': 250.0,
+                                                           'hip.dob_enabled': False})
+    assert (knee_set.joint, knee_set.parameters) == ('knee', {'knee.Kdi': 5.0})
+    assert (shared.joint, shared.parameters) == (None, {'control_rate_hz': 2000.0})
+
+
+def test_one_joint_files_keep_the_plain_names(tmp_path):
+    one = TWO_JOINTS.replace('joints: [hip, knee]', 'joints: [knee]').replace(
+        '    knee: {Kpi: 300.0}\n', '')
+    experiment = load_experiment(_two_joint_file(tmp_path, [
+        '{at: 0.1, set: {Kpi: 250.0}, joint: knee}', '{at: 0.2, reference: 0.05}'], one))
+    assert experiment.joints == ('knee',)
+    assert experiment.events[0].parameters == {'Kpi': 250.0}
+    shipped = load_experiment(os.path.join(ROOT, 'config', 'experiments', 'fig5.yaml'))
+    assert shipped.joints == ('sea_joint',)
+    assert all(event.joint is None for event in shipped.events)
+
+
+@pytest.mark.parametrize('event, match', [
+    ('{at: 0.1, reference: 0.05, joint: ankle}',
+     r"events\[0\].joint = 'ankle' is not a joint of the controller \(joints: hip, knee\)"),
+    ('{at: 0.1, set: {Kpi: 1.0}, joint: [hip]}', r"events\[0\].joint = \['hip'\] is not a joint"),
+])
+def test_a_joint_the_controller_lacks_is_a_one_line_error(tmp_path, event, match):
+    with pytest.raises(ExperimentError, match=match) as info:
+        load_experiment(_two_joint_file(tmp_path, [event]))
+    assert '\n' not in str(info.value)
+
+
+def test_bad_joints_in_the_parameter_file_are_a_one_line_error(tmp_path):
+    bad = TWO_JOINTS.replace('joints: [hip, knee]', 'joints: [hip, hip]', 1)
+    with pytest.raises(ExperimentError, match=r"params_file: joints: joint 'hip' is named more "
+                                              'than once'):
+        load_experiment(_two_joint_file(tmp_path, ['{at: 0.1, reference: 0.05}'], bad))
+
+
+def test_the_run_info_keeps_each_events_joint(tmp_path):
+    import yaml
+
+    from sea_analysis.runinfo import load_run_info
+    from sea_bringup.experiment import _write_run_info
+    experiment = load_experiment(_two_joint_file(tmp_path, [
+        '{at: 0.1, reference: 0.05, joint: knee, label: knee up}',
+        '{at: 0.2, reference: 0.0, label: all down}']))
+    run_dir = tmp_path / 'legs_20000101_000000'
+    (run_dir / 'bag').mkdir(parents=True)
+    _write_run_info(experiment, str(run_dir))
+    written = yaml.safe_load((run_dir / 'experiment.yaml').read_text())
+    assert written['experiment']['events'][0]['joint'] == 'knee'
+    assert written['resolved']['sea_control_node']['knee.Kpi'] == 300.0
+    info = load_run_info(str(run_dir / 'bag'), str(run_dir / 'bag' / 'bag_0.mcap'))
+    assert info.labels_for('knee') == {0.1: 'knee up', 0.2: 'all down'}
+    assert info.labels_for('hip') == {0.2: 'all down'}

@@ -39,12 +39,17 @@ class Event:
         Controller parameters to set at ``at``.
     label : str or None
         Name of the segment that starts here.
+    joint : str or None
+        The joint the event addresses (its reference; its parameters, named
+        ``<joint>.<name>`` for a controller of several joints); None: every joint (a
+        reference then holds for each joint of the controller, a parameter name is as given).
     """
 
     at: float
     reference: tuple[float, float, float] | None = None
     parameters: dict[str, Any] | None = None
     label: str | None = None
+    joint: str | None = None
 
 
 @dataclass(frozen=True)
@@ -61,6 +66,7 @@ class Experiment:
     simulator: dict[str, Any] = field(default_factory=dict)
     events: tuple[Event, ...] = ()
     report: tuple[dict, ...] = ()
+    joints: tuple[str, ...] = ('sea_joint',)
 
     @property
     def references(self) -> list[Event]:
@@ -75,8 +81,8 @@ class Experiment:
 
 _KEYS = {'name', 'title', 'params_file', 'duration', 'seed', 'controller', 'simulator',
          'events', 'report'}
-_REPORT_KEYS = {'metric', 'without', 'with', 'paper', 'name'}
-_EVENT_KEYS = {'at', 'reference', 'set', 'label'}
+_REPORT_KEYS = {'metric', 'without', 'with', 'paper', 'name', 'joint'}
+_EVENT_KEYS = {'at', 'reference', 'set', 'label', 'joint'}
 _REFERENCE_KEYS = ('position', 'velocity', 'feedforward_torque')
 
 
@@ -98,7 +104,19 @@ def _overrides(where: str, value) -> dict[str, Any]:
     return dict(value)
 
 
-def _event(where: str, raw, duration: float) -> Event:
+def _joint(where: str, raw, joints: tuple[str, ...]) -> str | None:
+    """The event's ``joint``, checked against the controller's joints (None: not given)."""
+    joint = raw.get('joint')
+    if joint is None:
+        return None
+    if not isinstance(joint, str) or joint not in joints:
+        raise ExperimentError(f'{where}.joint = {joint!r} is not a joint of the controller '
+                              f'(joints: {", ".join(joints)})')
+    return joint
+
+
+def _event(where: str, raw, duration: float, joints: tuple[str, ...] = ('sea_joint',)
+           ) -> Event:
     if not isinstance(raw, dict):
         raise ExperimentError(f'{where} must be a map with "at" and "reference" or "set"')
     unknown = sorted(set(raw) - _EVENT_KEYS)
@@ -113,15 +131,26 @@ def _event(where: str, raw, duration: float) -> Event:
         raise ExperimentError(f'{where}.label = {label!r} must be a string')
     if 'reference' in raw and 'set' in raw:
         raise ExperimentError(f'{where} must have one of "reference" and "set", not both')
+    joint = _joint(where, raw, joints)
     if 'reference' not in raw and 'set' not in raw:
         if label is None:
             raise ExperimentError(f'{where} must have "reference", "set" or "label"')
-        return Event(at=at, label=label)
+        return Event(at=at, label=label, joint=joint)
     if 'set' in raw:
         parameters = _overrides(f'{where}.set', raw['set'])
         if not parameters:
             raise ExperimentError(f'{where}.set is empty')
-        return Event(at=at, parameters=parameters, label=label)
+        if len(joints) > 1:
+            if joint is not None:
+                # The joint's own parameters: <joint>.<name> on a controller of several.
+                parameters = {f'{joint}.{name}': value for name, value in parameters.items()}
+            else:
+                # Names of one joint only (knee.Kpi, knee.Kdi) address that joint.
+                owners = {name.split('.', 1)[0] for name in parameters}
+                if len(owners) == 1 and next(iter(owners)) in joints and \
+                        all('.' in name for name in parameters):
+                    joint = next(iter(owners))
+        return Event(at=at, parameters=parameters, label=label, joint=joint)
     reference = raw['reference']
     if isinstance(reference, dict):
         unknown = sorted(set(reference) - set(_REFERENCE_KEYS))
@@ -132,7 +161,7 @@ def _event(where: str, raw, duration: float) -> Event:
                        for key in _REFERENCE_KEYS)
     else:
         values = (_number(f'{where}.reference', reference), 0.0, 0.0)
-    return Event(at=at, reference=values, label=label)
+    return Event(at=at, reference=values, label=label, joint=joint)
 
 
 def load_experiment(path: str) -> Experiment:
@@ -148,11 +177,18 @@ def load_experiment(path: str) -> Experiment:
       ``position``, ``velocity``, ``feedforward_torque``), or ``{at: t, set: {name: value}}`` (a
       parameter change through the controller's parameter service, as ``ros2 param set`` does),
       with an optional ``label`` naming the segment that starts there; ``{at: t, label: ...}``
-      alone names a segment the simulator starts (e.g. Fig. 7's mass drop);
+      alone names a segment the simulator starts (e.g. Fig. 7's mass drop). An optional
+      ``joint: <name>`` (one of the controller's ``joints``, from its parameter files)
+      addresses one joint: its reference (the other joints keep theirs), its parameters
+      (``set: {Kpi: 300.0}`` sets ``<name>.Kpi`` on a controller of several joints, plain
+      ``Kpi`` on one of one), its label. Without it a reference holds for every joint, and
+      ``set`` names the parameters as the node has them (``knee.Kpi``, or node-wide ones);
+      a one-joint file needs no ``joint``;
     - ``report`` (optional): the rows of the study's table, each ``{metric: <key of the
       analysis>, without: <label>, with: <label>, paper: {without: v, with: v}, name: <text>}``:
       the segments compared (by label, DOB off and on) and the paper's values in the metric's
-      SI unit (or a short text where the paper gives none).
+      SI unit (or a short text where the paper gives none); with ``joint``, for that joint
+      only (else for each joint analysed).
 
     Raises
     ------
@@ -190,17 +226,37 @@ def load_experiment(path: str) -> Experiment:
         raise ExperimentError(f'{where}.seed = {seed!r} must be an integer in [0, 2^31)')
     if not isinstance(raw['events'], list) or not raw['events']:
         raise ExperimentError(f'{where}.events must be a non-empty list')
-    events = tuple(sorted((_event(f'{where}.events[{n}]', item, duration)
+    joints = _controller_joints(where, params_files)
+    events = tuple(sorted((_event(f'{where}.events[{n}]', item, duration, joints)
                            for n, item in enumerate(raw['events'])), key=lambda e: e.at))
     return Experiment(name=name, title=str(raw.get('title', name)), path=os.path.abspath(path),
                       params_files=params_files, duration=duration, seed=seed,
                       controller=_overrides(f'{where}.controller', raw.get('controller')),
                       simulator=_overrides(f'{where}.simulator', raw.get('simulator')),
                       events=events, report=_report(f'{where}.report', raw.get('report'),
-                                                    events))
+                                                    events, joints),
+                      joints=joints)
 
 
-def _report(where: str, raw, events: tuple[Event, ...]) -> tuple[dict, ...]:
+def _controller_joints(where: str, params_files) -> tuple[str, ...]:
+    """The controller's ``joints`` from its parameter files (the default without one)."""
+    from sea_core.params import JointNamesSpec
+    spec = JointNamesSpec('joints', list, default=['sea_joint'], unit='-', read_only=True,
+                          description='joints of the controller')
+    try:
+        values = merged_parameters(params_files, 'sea_control_node')
+    except SeaParameterError as error:
+        if 'has a section for node' in str(error):
+            return tuple(spec.default)
+        raise ExperimentError(f'{where}.params_file: {error}') from None
+    try:
+        return tuple(spec.validate(values.get('joints', spec.default)))
+    except SeaParameterError as error:
+        raise ExperimentError(f'{where}.params_file: {error}') from None
+
+
+def _report(where: str, raw, events: tuple[Event, ...], joints: tuple[str, ...] = ()
+            ) -> tuple[dict, ...]:
     if raw is None:
         return ()
     if not isinstance(raw, list):
@@ -228,9 +284,13 @@ def _report(where: str, raw, events: tuple[Event, ...]) -> tuple[dict, ...]:
                 for v in paper.values()):
             raise ExperimentError(f'{here}.paper = {paper!r} must map "without"/"with" to a '
                                   'number or a short text')
-        rows.append({'metric': str(row['metric']), 'name': str(row.get('name', row['metric'])),
-                     'without': row.get('without'), 'with': row.get('with'),
-                     'paper': dict(paper)})
+        entry = {'metric': str(row['metric']), 'name': str(row.get('name', row['metric'])),
+                 'without': row.get('without'), 'with': row.get('with'),
+                 'paper': dict(paper)}
+        joint = _joint(here, row, joints)
+        if joint is not None:
+            entry['joint'] = joint
+        rows.append(entry)
     return tuple(rows)
 
 
@@ -294,7 +354,11 @@ def run_experiment(experiment: Experiment, run_dir: str, record: bool = True,
                          sim_args=sim_args, tag=experiment.name) as run:
         try:
             for event in experiment.references:
-                run.publish_reference(event.at, *event.reference)
+                # One joint's reference by name; else every joint's, in the controller's order.
+                names = [event.joint] if event.joint else []
+                count = 1 if event.joint else len(experiment.joints)
+                run.publish_reference(event.at, *[[value] * count for value in event.reference],
+                                      joints=names)
             if recorder is not None:
                 recorder.start()
                 wait_recorder_subscribed(run.client.node, [
@@ -330,6 +394,7 @@ def run_experiment(experiment: Experiment, run_dir: str, record: bool = True,
                     log(f'  t = {now:6.3f} s: set {event.parameters}')
                 elif event.reference is not None:
                     log(f'  t = {event.at:6.3f} s: reference {event.reference[0]:g} rad'
+                        + (f' of {event.joint}' if event.joint else '')
                         + (f'  ({event.label})' if event.label else ''))
                 else:
                     log(f'  t = {event.at:6.3f} s: {event.label}')
@@ -351,6 +416,8 @@ def _event_map(event: Event) -> dict:
         entry['set'] = dict(event.parameters)
     if event.label is not None:
         entry['label'] = event.label
+    if event.joint is not None:
+        entry['joint'] = event.joint
     return entry
 
 

@@ -101,11 +101,25 @@ class LockstepSession:
         """Start the simulator (after the references known in advance are published)."""
         self.sim.start()
 
-    def publish_reference(self, at: float, position: float, velocity: float = 0.0,
-                          feedforward_torque: float = 0.0) -> None:
-        """A reference that applies from sim time ``at`` [s] on (0: at once)."""
-        msg = ImpedanceReference(position=float(position), velocity=float(velocity),
-                                 feedforward_torque=float(feedforward_torque))
+    def publish_reference(self, at: float, position, velocity=0.0, feedforward_torque=0.0,
+                          joints=()) -> None:
+        """A reference that applies from sim time ``at`` [s] on (0: at once).
+
+        Parameters
+        ----------
+        at : float
+            Sim time [s] from which it holds.
+        position, velocity, feedforward_torque : float or sequence of float
+            [rad], [rad/s], [N*m]: one entry per joint of ``joints`` (a number: one joint).
+        joints : sequence of str
+            The joints addressed (sea_msgs/ImpedanceReference ``name``); empty: the
+            controller's joints in the order of its ``joints`` parameter.
+        """
+        def entries(value):
+            return [float(v) for v in np.atleast_1d(np.asarray(value, dtype=float))]
+        msg = ImpedanceReference(name=list(joints), position=entries(position),
+                                 velocity=entries(velocity),
+                                 feedforward_torque=entries(feedforward_torque))
         msg.header.stamp.sec = int(at)
         msg.header.stamp.nanosec = int(round((at - int(at)) * 1e9))
         self._reference_pub.publish(msg)
@@ -143,13 +157,15 @@ class LockstepSession:
         steps = [b - a for a, b in zip(stamps, stamps[1:]) if b > a]
         return 1.0 / float(np.median(steps)) if steps else 5000.0
 
-    def samples(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(time [s], theta_L [rad], tau_k [N*m])`` of every joint state received."""
+    def samples(self, joint: str | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(time [s], theta_L [rad], tau_k [N*m])`` of one joint (by name; the first of
+        each message when None) in every joint state received."""
         with self.client.lock:
             states = list(self.states)
         time = np.array([stamp_seconds(m.header.stamp) for m in states])
-        return (time, np.array([m.position[0] for m in states]),
-                np.array([m.effort[0] for m in states]))
+        index = [0 if joint is None else list(m.name).index(joint) for m in states]
+        return (time, np.array([m.position[i] for m, i in zip(states, index)]),
+                np.array([m.effort[i] for m, i in zip(states, index)]))
 
     def output(self) -> str:
         """Both processes' output (for error messages)."""
