@@ -368,9 +368,7 @@ def test_schemas_hold_every_nested_definition_as_rosbag2_appends_them(lockstep):
     order = {s.name: [n for n, _ in _schema_sections(s)][1:]
              for s in lockstep.bag.summary.schemas.values()}
     assert order['sensor_msgs/msg/JointState'] == ['std_msgs/Header', 'builtin_interfaces/Time']
-    assert order['geometry_msgs/msg/WrenchStamped'] == [
-        'geometry_msgs/Wrench', 'geometry_msgs/Vector3', 'std_msgs/Header',
-        'builtin_interfaces/Time']
+    assert order['sea_msgs/msg/JointTorque'] == ['std_msgs/Header', 'builtin_interfaces/Time']
     assert order['rcl_interfaces/msg/ParameterEvent'] == [
         'builtin_interfaces/Time', 'rcl_interfaces/Parameter', 'rcl_interfaces/ParameterValue']
 
@@ -382,15 +380,21 @@ def test_every_message_decodes_with_the_stored_schema(lockstep):
     for topic, schema, message, decoded in bag.messages:
         assert decoded is not None, topic
     state = bag.by_topic('/joint_states')[0][1]
-    assert list(state.name) == ['sea_joint'] and state.header.frame_id == 'sea_joint'
+    assert list(state.name) == ['sea_joint'] and state.header.frame_id == ''
     assert len(state.position) == len(state.velocity) == len(state.effort) == 1
     truth = bag.by_topic('/sea_plant_sim_node/ground_truth')[-1][1]
     assert _stamp_ns(truth.header.stamp) == (STEPS - 1) * PERIOD_NS
-    wrench = bag.by_topic('/external_torque')[0][1]
-    assert wrench.wrench.torque.z == 0.0 and wrench.header.frame_id == 'sea_joint'
+    # The joint arrays of issue 9: every sea_msgs message names its joints.
+    external = bag.by_topic('/external_torque')[0][1]
+    assert list(external.name) == ['sea_joint'] and list(external.torque) == [0.0]
+    assert external.header.frame_id == ''
+    spring = bag.by_topic('/spring_torque')[0][1]
+    assert list(spring.name) == ['sea_joint'] and len(spring.torque) == 1
+    control = bag.by_topic('/controller_state')[-1][1]
+    assert list(control.name) == ['sea_joint'] and len(control.kpi) == len(control.saturated) == 1
     reference = bag.by_topic('/impedance_reference')
-    assert [(_stamp_ns(d.header.stamp), d.position) for _, d in reference] == \
-        [(100_000_000, 0.05)]
+    assert [(_stamp_ns(d.header.stamp), list(d.name), list(d.position)) for _, d in reference] \
+        == [(100_000_000, [], [0.05])]
     logs = [d.msg for _, d in bag.by_topic('/rosout')]
     assert any('simulating joint' in text for text in logs), logs
     statuses = [s for _, d in bag.by_topic('/diagnostics') for s in d.status]
@@ -800,6 +804,74 @@ def test_messages_that_cannot_be_written_are_counted_and_reported(tmp_path, ros_
     assert info['topics_with_message_count'][0]['message_count'] == 30
     # sequence numbers count what was received: the missing ones show.
     assert [m.sequence for _, _, m, _ in bag.messages] == list(range(1, 31))
+
+
+@pytest.mark.process
+def test_the_joint_arrays_of_several_joints_are_recorded_and_analysed(tmp_path, ros_context):
+    """The recorder is type-agnostic: the sea_msgs arrays of three joints go into the bag as
+    published (mcap-ros2-support decodes them back), and the analysis reads each joint."""
+    import time
+
+    import numpy as np
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    from sea_analysis.bag import locate_bag, read_run
+    from sea_msgs.msg import ControllerState, JointTorque
+    from sea_ros_common import interfaces as io
+    joints = ['hip', 'knee', 'ankle']
+    folder = tmp_path / 'joints'
+    recorder = _recorder_node(ros_context, folder, topics=[
+        'joint_states', 'controller_state', 'spring_torque'])
+    source = Node('source', context=ros_context[0])
+    ros_context[1].append(source)
+    publishers = {topic: source.create_publisher(kind, topic, io.LOOP_QOS) for topic, kind in (
+        (io.JOINT_STATES, JointState), (io.CONTROLLER_STATE, ControllerState),
+        (io.SPRING_TORQUE, JointTorque))}
+    executor = SingleThreadedExecutor(context=ros_context[0])
+    executor.add_node(recorder)
+    executor.add_node(source)
+
+    def spin_until(condition, timeout=30.0):
+        deadline = time.monotonic() + timeout
+        while not condition():
+            assert time.monotonic() < deadline, 'timed out'
+            executor.spin_once(timeout_sec=0.01)
+
+    spin_until(lambda: all(p.get_subscription_count() > 0 for p in publishers.values()))
+    count = 40
+    for k in range(count):
+        values = [0.001 * k * (n + 1) for n in range(len(joints))]
+        state = JointState(name=joints, position=values, velocity=[0.0] * 3, effort=values)
+        control = ControllerState(
+            name=joints[::-1], reference_position=values[::-1], current_command=values[::-1],
+            kpi=[100.0, 200.0, 300.0], kdi=[1.0] * 3, disturbance_estimate=[0.0] * 3,
+            saturated=[False, True, False], dob_enabled=[True, False, True])
+        torque = JointTorque(name=joints, torque=values)
+        for msg in (state, control, torque):
+            msg.header.stamp.sec, msg.header.stamp.nanosec = 1, k * PERIOD_NS
+        publishers[io.JOINT_STATES].publish(state)
+        publishers[io.CONTROLLER_STATE].publish(control)
+        publishers[io.SPRING_TORQUE].publish(torque)
+    spin_until(lambda: recorder.received_total == 3 * count)
+    recorder.stop()
+    bag = _read_bag(folder)
+    assert [list(d.torque) for _, d in bag.by_topic('/spring_torque')][5] == \
+        pytest.approx([0.005, 0.010, 0.015])
+    types = {c.topic: bag.summary.schemas[c.schema_id].name
+             for c in bag.summary.channels.values()}
+    assert types == {'/joint_states': 'sensor_msgs/msg/JointState',
+                     '/controller_state': 'sea_msgs/msg/ControllerState',
+                     '/spring_torque': 'sea_msgs/msg/JointTorque'}
+    run = read_run(locate_bag(str(folder)))
+    assert run.joints == tuple(joints)
+    knee = run.for_joint('knee')
+    assert knee.joint_states['position'] == pytest.approx(0.002 * np.arange(count))
+    assert knee.controller_state['current_command'] == pytest.approx(0.002 * np.arange(count))
+    assert set(knee.controller_state['kpi']) == {200.0}
+    assert not knee.controller_state['dob_enabled'].any()
+    assert knee.controller_state['saturated'].all()
 
 
 # -- bad input ----------------------------------------------------------------------------------
