@@ -327,6 +327,17 @@ def test_two_joints_give_a_plot_each_and_the_joint_in_the_table(two_joints, tmp_
                for row in metrics['table']['rows'])
 
 
+def test_the_study_report_shows_each_joints_plot(two_joints, tmp_path):
+    from sea_analysis.analyze import analyse, write_outputs
+    from sea_bringup.study import study_markdown
+    summary = analyse(str(two_joints))
+    paths = write_outputs(summary, str(tmp_path / 'legs'))
+    text = study_markdown([{'name': 'legs', 'title': 'Legs', 'run_dir': str(tmp_path / 'legs'),
+                            'seconds': 1.0, 'summary': summary, 'paths': paths}], str(tmp_path))
+    assert '](legs/analysis_hip.png)' in text and '](legs/analysis_knee.png)' in text
+    assert '](legs/analysis.png)' not in text
+
+
 def test_a_torque_that_changes_every_sample_is_no_step():
     from sea_analysis.bag import RecordedRun
     from sea_analysis.segments import find_steps

@@ -76,6 +76,12 @@ def _rows(outcomes) -> list[tuple[str, ...]]:
     return rows
 
 
+def _plots(outcome) -> list[str]:
+    """The plot files of a run (one per joint of a bag of several), by file name."""
+    return sorted({os.path.basename(path) for path in (outcome.get('paths') or {}).values()
+                   if path.endswith('.png')}) or ['analysis.png']
+
+
 def study_markdown(outcomes, study_dir: str) -> str:
     """The study's report.md: the table of every experiment, then each run's files."""
     from sea_analysis.report import PAPER_HEADER, markdown_table
@@ -97,8 +103,8 @@ def study_markdown(outcomes, study_dir: str) -> str:
             lines += [f'FAILED: {outcome["error"]} (logs in `{rel}`)', '']
             continue
         lines += [f'Run folder `{rel}`: bag `{rel}/bag`, [report]({rel}/report.md), '
-                  f'metrics `{rel}/metrics.json`; {outcome["seconds"]:.0f} s wall time.', '',
-                  f'![{outcome["name"]}]({rel}/analysis.png)', '']
+                  f'metrics `{rel}/metrics.json`; {outcome["seconds"]:.0f} s wall time.', '']
+        lines += [f'![{outcome["name"]}]({rel}/{name})' for name in _plots(outcome)] + ['']
     return '\n'.join(lines)
 
 
@@ -150,8 +156,9 @@ def main(argv=None) -> int:
         where = outcome['run_dir']
         print(f'{outcome["name"]}: ' + (f'FAILED ({outcome["error"]}), logs in {where}'
                                         if 'error' in outcome else
-                                        f'bag {where}/bag, plot {where}/analysis.png, '
-                                        f'report {where}/report.md'))
+                                        f'bag {where}/bag, plot ' + ', '.join(
+                                            f'{where}/{name}' for name in _plots(outcome)) +
+                                        f', report {where}/report.md'))
     print(f'Study report: {report}')
     return 1 if any('error' in outcome for outcome in outcomes) else 0
 
