@@ -2,7 +2,8 @@
 
 Read from what a bag (and an ``experiment.yaml`` beside it) holds: start values, the nodes'
 ``/parameter_events`` and the gains ``controller_state`` reports. Segments (steps) and windows
-(interaction runs) both take their parameters from here.
+(interaction runs) both take their parameters from here. In a bag of several joints the run
+shows one joint, its parameters under the plain names (:func:`sea_analysis.bag.joint_parameters`).
 """
 
 from __future__ import annotations
