@@ -7,13 +7,12 @@ import time
 
 import pytest
 
-from geometry_msgs.msg import WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from ros_harness import controller_process, sim_process
 from sea_bringup.client import client_node, wait_for
-from sea_msgs.msg import ControllerState, PlantGroundTruth
+from sea_msgs.msg import ControllerState, JointTorque, PlantGroundTruth
 from sea_ros_common import interfaces as io, realtime
 from test_nodes_lockstep import KEEP_ALL, PERIOD
 
@@ -72,12 +71,12 @@ def test_monitoring_topics_follow_their_decimation(tmp_path):
     received, _ = _run(
         tmp_path, 'decimation', duration, sim_args=['-p', 'monitor_decimation:=10'],
         controller_args=['-p', 'state_decimation:=4'],
-        extra_topics=[(PlantGroundTruth, GROUND_TRUTH), (WrenchStamped, io.EXTERNAL_TORQUE),
+        extra_topics=[(PlantGroundTruth, GROUND_TRUTH), (JointTorque, io.EXTERNAL_TORQUE),
                       (Clock, io.CLOCK), (ControllerState, io.CONTROLLER_STATE)])
     assert _steps(received[JointState]) == list(range(steps))
     every_tenth = list(range(0, steps, 10))
     assert _steps(received[PlantGroundTruth]) == every_tenth
-    assert _steps(received[WrenchStamped]) == every_tenth
+    assert _steps(received[JointTorque]) == every_tenth
     assert _steps(received[Clock], stamp=lambda m: m.clock) == every_tenth
     # The controller ticks steps 0..steps-1: its 4th, 8th, ... tick is step 3, 7, ...
     assert _steps(received[ControllerState]) == list(range(3, steps, 4))

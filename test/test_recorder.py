@@ -368,9 +368,7 @@ def test_schemas_hold_every_nested_definition_as_rosbag2_appends_them(lockstep):
     order = {s.name: [n for n, _ in _schema_sections(s)][1:]
              for s in lockstep.bag.summary.schemas.values()}
     assert order['sensor_msgs/msg/JointState'] == ['std_msgs/Header', 'builtin_interfaces/Time']
-    assert order['geometry_msgs/msg/WrenchStamped'] == [
-        'geometry_msgs/Wrench', 'geometry_msgs/Vector3', 'std_msgs/Header',
-        'builtin_interfaces/Time']
+    assert order['sea_msgs/msg/JointTorque'] == ['std_msgs/Header', 'builtin_interfaces/Time']
     assert order['rcl_interfaces/msg/ParameterEvent'] == [
         'builtin_interfaces/Time', 'rcl_interfaces/Parameter', 'rcl_interfaces/ParameterValue']
 
@@ -382,15 +380,15 @@ def test_every_message_decodes_with_the_stored_schema(lockstep):
     for topic, schema, message, decoded in bag.messages:
         assert decoded is not None, topic
     state = bag.by_topic('/joint_states')[0][1]
-    assert list(state.name) == ['sea_joint'] and state.header.frame_id == 'sea_joint'
+    assert list(state.name) == ['sea_joint'] and state.header.frame_id == ''
     assert len(state.position) == len(state.velocity) == len(state.effort) == 1
     truth = bag.by_topic('/sea_plant_sim_node/ground_truth')[-1][1]
     assert _stamp_ns(truth.header.stamp) == (STEPS - 1) * PERIOD_NS
-    wrench = bag.by_topic('/external_torque')[0][1]
-    assert wrench.wrench.torque.z == 0.0 and wrench.header.frame_id == 'sea_joint'
+    external = bag.by_topic('/external_torque')[0][1]
+    assert list(external.name) == ['sea_joint'] and list(external.torque) == [0.0]
     reference = bag.by_topic('/impedance_reference')
-    assert [(_stamp_ns(d.header.stamp), d.position) for _, d in reference] == \
-        [(100_000_000, 0.05)]
+    assert [(_stamp_ns(d.header.stamp), list(d.position)) for _, d in reference] == \
+        [(100_000_000, [0.05])]
     logs = [d.msg for _, d in bag.by_topic('/rosout')]
     assert any('simulating joint' in text for text in logs), logs
     statuses = [s for _, d in bag.by_topic('/diagnostics') for s in d.status]

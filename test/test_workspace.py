@@ -18,31 +18,38 @@ MSG_DIR = REPO / 'sea_msgs' / 'msg'
 HEADER = ('header', 'std_msgs/Header')
 
 
-def _doubles(*names):
-    return [(name, 'double') for name in names]
+NAMES = ('name', 'sequence<string>')
 
 
-# Every sea_msgs message with its fields, in declaration order, as rosidl names the
-# types in get_fields_and_field_types() (float64 -> double, bool -> boolean).
+def _arrays(*names):
+    # Every message is laid out as sensor_msgs/JointState: one entry per joint of name.
+    return [(name, 'sequence<double>') for name in names]
+
+
+# Every sea_msgs message with its fields, in declaration order, as rosidl names the types in
+# get_fields_and_field_types() (float64[] -> sequence<double>, bool[] -> sequence<boolean>).
 EXPECTED_FIELDS = {
-    'MotorCurrentCommand': [HEADER, *_doubles('current')],
-    'SpringTorque': [HEADER, *_doubles('torque')],
-    'ImpedanceReference': [HEADER, *_doubles('position', 'velocity', 'feedforward_torque')],
+    'MotorCurrentCommand': [HEADER, NAMES, *_arrays('current')],
+    'JointTorque': [HEADER, NAMES, *_arrays('torque')],
+    'ImpedanceReference': [HEADER, NAMES, *_arrays('position', 'velocity', 'feedforward_torque')],
     'ControllerState': [
         HEADER,
-        *_doubles('time_step', 'reference_position', 'reference_velocity', 'position',
-                  'velocity', 'spring_torque', 'position_error', 'impedance_torque',
-                  'disturbance_estimate', 'torque_command', 'current_command',
-                  'current_unlimited'),
-        ('saturated', 'boolean'),
-        ('dob_enabled', 'boolean'),
-        *_doubles('kpi', 'kdi'),
+        ('time_step', 'double'),
+        NAMES,
+        *_arrays('reference_position', 'reference_velocity', 'position',
+                 'velocity', 'spring_torque', 'position_error', 'impedance_torque',
+                 'disturbance_estimate', 'torque_command', 'current_command',
+                 'current_unlimited'),
+        ('saturated', 'sequence<boolean>'),
+        ('dob_enabled', 'sequence<boolean>'),
+        *_arrays('kpi', 'kdi'),
     ],
     'PlantGroundTruth': [
         HEADER,
-        *_doubles('motor_position', 'motor_velocity', 'load_position', 'load_velocity',
-                  'spring_torque', 'external_torque', 'motor_friction_torque',
-                  'output_friction_torque', 'applied_current'),
+        NAMES,
+        *_arrays('motor_position', 'motor_velocity', 'load_position', 'load_velocity',
+                 'spring_torque', 'external_torque', 'motor_friction_torque',
+                 'output_friction_torque', 'applied_current'),
     ],
 }
 
@@ -79,6 +86,12 @@ def _filled(name):
             setattr(msg, field, index + 0.25)
         elif kind == 'boolean':
             setattr(msg, field, True)
+        elif kind == 'sequence<string>':
+            setattr(msg, field, ['hip_pitch', 'knee'])
+        elif kind == 'sequence<double>':
+            setattr(msg, field, [index + 0.25, -index - 0.5])
+        elif kind == 'sequence<boolean>':
+            setattr(msg, field, [True, False])
         else:
             raise AssertionError(f'{name}.{field}: no test value for type {kind}')
     return msg

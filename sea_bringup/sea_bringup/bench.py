@@ -21,6 +21,7 @@ import tempfile
 import time
 
 import numpy as np
+import yaml
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -32,8 +33,8 @@ from sea_core.actuator_bank import ActuatorBank
 from sea_core.closed_loop import Event, run_closed_loop, tick_at
 from sea_core.controller import DobImpedanceController
 from sea_core.controller_bank import ControllerBank
-from sea_core.params import (ControllerConfig, PlantParameters,
-                             controller_from_mapping, load_parameter_file, plant_from_mapping)
+from sea_core.params import (ControllerConfig, PlantParameters, controller_from_mapping,
+                             joint_prefixes, load_parameter_file, plant_from_mapping)
 from sea_msgs.msg import ControllerState, ImpedanceReference, MotorCurrentCommand
 from sea_ros_common import interfaces as io
 
@@ -136,6 +137,70 @@ def many_joints(ticks: int = 20000) -> tuple[list[str], dict]:
             step = results[str(n)][key] = float(np.median(times)) / 1000.0
             lines.append(f'actuator bank step, {n:3d} joints, {label}:'.ljust(48)
                          + _percentiles(times) + f' ({step / n:.2f} us per joint)')
+    return lines, results
+
+
+def joints_params_file(params_file: str, joints: list[str], path: str,
+                       per_joint: dict[str, tuple[str, ...]]) -> str:
+    """Write a parameter file for ``joints``: N copies of ``params_file``'s joint.
+
+    Parameters
+    ----------
+    per_joint : dict
+        Node name to the plain names of its per-joint parameters; for several joints each
+        one the file sets becomes ``<joint>.<name>`` for every joint, the rest stay as given.
+
+    Returns
+    -------
+    str
+        ``path``, a ROS 2 parameter file (nested: ``<joint>: {Kpi: ...}``) for both nodes.
+    """
+    document = {}
+    for node, names in per_joint.items():
+        values = load_parameter_file(params_file, node)
+        flat = {name: value for name, value in values.items() if name not in names}
+        flat['joints'] = list(joints)
+        for prefix in joint_prefixes(joints):
+            flat.update({prefix + name: value for name, value in values.items()
+                         if name in names})
+        tree: dict = {}
+        for name, value in flat.items():
+            *groups, leaf = name.split('.')
+            branch = tree
+            for group in groups:
+                branch = branch.setdefault(group, {})
+            branch[leaf] = value
+        document[node] = {'ros__parameters': tree}
+    with open(path, 'w', encoding='utf-8') as stream:
+        yaml.safe_dump(document, stream, sort_keys=False)
+    return path
+
+
+def many_joints_loops(params_file: str, log_dir: str, lockstep_seconds: float,
+                      realtime_seconds: float, per_joint: dict) -> tuple[list[str], dict]:
+    """The two nodes with N = 1, 5, 25, 100 joints (copies of the params file's joint): the
+    lockstep steps per second (every topic every step, no recorder) and the late fraction in
+    realtime at 1 kHz. Returns the lines and ``{str(N): {'lockstep_steps_per_s',
+    'realtime_1khz_late_fraction'}}``."""
+    lines, results = [], {}
+    for n in JOINT_COUNTS:
+        joints = [f'joint{j:03d}' for j in range(n)] if n > 1 else ['sea_joint']
+        path = joints_params_file(params_file, joints,
+                                  os.path.join(log_dir, f'joints_{n}.yaml'), per_joint)
+        lockstep = lockstep_run(path, log_dir, lockstep_seconds, tag=f'lockstep_{n}_joints')
+        realtime = realtime_run(path, log_dir, 1000.0, realtime_seconds,
+                                tag=f'realtime_1000_{n}_joints')
+        results[str(n)] = {'lockstep_steps_per_s': lockstep['steps_per_s'],
+                           'realtime_1khz_late_fraction': realtime['late_fraction']}
+        lines.append(f'{n:3d} joints: lockstep {lockstep["steps_per_s"]:6.0f} steps/s'
+                     f'{_failed(lockstep)}; realtime 1 kHz {realtime["late"]} late of '
+                     f'{realtime["steps"]} steps ({100.0 * realtime["late_fraction"]:.2f} %)'
+                     f'{_failed(realtime)}; CPU per step (lockstep) '
+                     + ', '.join(f'{name} {us:.0f} us' for name, us in
+                                 lockstep['cpu_per_step_us'].items()))
+    base = results['1']['lockstep_steps_per_s']
+    lines.append('lockstep rate at N joints over the rate at 1: ' + ', '.join(
+        f'{n}: {results[str(n)]["lockstep_steps_per_s"] / base:.2f}' for n in JOINT_COUNTS[1:]))
     return lines, results
 
 
@@ -1040,7 +1105,9 @@ sections:
 - the controller's compute time per tick (sea_core, median and p99) and the simulated
   actuator's per step;
 - many_joints: the tick time per sample of sea_core's ControllerBank for N = 1, 5, 25
-  and 100 joints (issue 9), and the step time of its ActuatorBank, in-process;
+  and 100 joints (issue 9), and the step time of its ActuatorBank, in-process; then the
+  two nodes with N copies of the params file's joint: lockstep steps per second and the
+  late fraction in realtime at 1 kHz, per N;
 - closed-loop steps per second in lockstep at 5 kHz between the two processes: every topic
   every step, the monitoring topics every 10th step (monitor_decimation,
   state_decimation), and every step with sea_record beside the nodes (as
@@ -1106,6 +1173,12 @@ def main(argv=None) -> int:
                              % ', '.join(f'{r:g}' for r in REALTIME_RATES))
     parser.add_argument('--lockstep-seconds', type=float, default=4.0,
                         help='simulated time of each lockstep run (default: %(default)s s)')
+    parser.add_argument('--many-joints-lockstep-seconds', type=float, default=2.0,
+                        help='simulated time of each lockstep run of the many_joints section '
+                             '(default: %(default)s s)')
+    parser.add_argument('--many-joints-realtime-seconds', type=float, default=20.0,
+                        help='length of each realtime 1 kHz run of the many_joints section '
+                             '(default: %(default)s s)')
     parser.add_argument('--analysis-seconds', type=float, default=60.0,
                         help='simulated time of the synthesized bag the analyser reads '
                              '(default: %(default)s s)')
@@ -1147,6 +1220,7 @@ def main(argv=None) -> int:
                              'cpu_per_step_us (by run: lockstep, lockstep_recorded, '
                              'realtime_1000, realtime_1000_recorded, ..., soak) (lockstep, '
                              'realtime, recorder, soak); many_joints (by joint count, "25": '
+                             'lockstep_steps_per_s, realtime_1khz_late_fraction, '
                              'tick_us, tick_us_half_dob_off, sim_step_us, '
                              'sim_step_us_friction_noise_hand); soak; fuzz; faults; '
                              'map_gain_sets_per_s (the continuous verdict, the slower DOB '
@@ -1168,6 +1242,7 @@ def main(argv=None) -> int:
               file=sys.stderr)
         return 2
     for name in ('pingpong_seconds', 'realtime_seconds', 'lockstep_seconds', 'analysis_seconds',
+                 'many_joints_lockstep_seconds', 'many_joints_realtime_seconds',
                  'recorder_lockstep_seconds', 'recorder_realtime_seconds', 'soak_seconds',
                  'fuzz_parameter_sets', 'fuzz_messages', 'fault_rounds', 'map_gain_sets'):
         if not getattr(args, name) > 0:
@@ -1202,9 +1277,14 @@ def main(argv=None) -> int:
             for line in compute_times():
                 print(line, flush=True)
         if 'many_joints' in sections:
-            # tick_us only: the lockstep and realtime figures of issue 9 need the N-joint nodes.
             lines, numbers['many_joints'] = many_joints()
             print('\n'.join(lines), flush=True)
+            lines, loops = many_joints_loops(args.params_file, log_dir,
+                                             args.many_joints_lockstep_seconds,
+                                             args.many_joints_realtime_seconds, PER_JOINT)
+            print('\n'.join(lines), flush=True)
+            for n, figures in loops.items():
+                numbers['many_joints'][n].update(figures)
         recorded = {}   # the recorded runs the recorder section shows: 'lockstep', 'realtime'
         if 'lockstep' in sections:
             runs = {}

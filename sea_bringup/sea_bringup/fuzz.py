@@ -16,7 +16,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 
-from sea_msgs.msg import ImpedanceReference, MotorCurrentCommand, SpringTorque
+from sea_msgs.msg import ImpedanceReference, JointTorque, MotorCurrentCommand
 
 __all__ = ['ROS2_TOPIC_PUB_QOS', 'EDGE_FLOATS', 'parameter_cases', 'parameter_fuzz',
            'odd_measurements', 'odd_references', 'odd_commands', 'values_equal', 'fresh_pair',
@@ -237,7 +237,7 @@ def _stamp(msg, rng: random.Random, previous: list[int]) -> None:
 
 
 def odd_measurements(rng: random.Random, joint_name: str, count: int):
-    """``count`` pairs ``(JointState, SpringTorque)`` of odd measurements (seeded).
+    """``count`` pairs ``(JointState, JointTorque)`` of odd measurements (seeded).
 
     Like :func:`odd_references` and :func:`odd_commands`: messages that no sane sensor, user
     or controller sends (NaN, +-inf, +-1e308, 5e-324, empty and mismatched arrays, stamps at
@@ -254,7 +254,10 @@ def odd_measurements(rng: random.Random, joint_name: str, count: int):
                            velocity=[_number(rng) for _ in range(rng.choice((size, 0, 1)))],
                            effort=[_number(rng) for _ in range(rng.choice((size, 0)))])
         _stamp(joint, rng, previous)
-        torque = SpringTorque(torque=_number(rng))
+        torque_names = rng.choice((names, names, [joint_name], [], ['other']))
+        torque_size = max(len(torque_names) + rng.choice((0, 0, 0, -1, 1)), 0)
+        torque = JointTorque(name=torque_names,
+                             torque=[_number(rng) for _ in range(torque_size)])
         if rng.random() < 0.7:
             torque.header.stamp = joint.header.stamp      # a pair, mostly
         else:
@@ -262,21 +265,31 @@ def odd_measurements(rng: random.Random, joint_name: str, count: int):
         yield joint, torque
 
 
-def odd_references(rng: random.Random, count: int):
+def odd_references(rng: random.Random, count: int, joint_name: str = 'sea_joint'):
     """``count`` odd impedance references (seeded)."""
     previous: list[int] = []
     for _ in range(count):
-        msg = ImpedanceReference(position=_number(rng, 0.6), velocity=_number(rng, 0.6),
-                                 feedforward_torque=_number(rng, 0.6))
+        # Empty names (the controller's joints in order), its joint, an unknown one; arrays
+        # of the right length mostly, else one too many or too few, or empty.
+        names = rng.choice(([], [], [joint_name], ['other'], [joint_name, 'other']))
+        size = len(names) or 1
+
+        def values(scale):
+            length = rng.choice((size, size, size, size + 1, max(size - 1, 0), 0))
+            return [_number(rng, scale) for _ in range(length)]
+        msg = ImpedanceReference(name=names, position=values(0.6), velocity=values(0.6),
+                                 feedforward_torque=values(0.6))
         _stamp(msg, rng, previous)
         yield msg
 
 
-def odd_commands(rng: random.Random, count: int):
-    """``count`` odd motor current commands (seeded)."""
+def odd_commands(rng: random.Random, count: int, joint_name: str = 'sea_joint'):
+    """``count`` odd motor current commands (seeded): odd values, names and lengths."""
     previous: list[int] = []
     for _ in range(count):
-        msg = MotorCurrentCommand(current=_number(rng, 0.5))
+        names = rng.choice(([joint_name], [joint_name], [], ['other'], [joint_name, 'other']))
+        size = max(len(names) + rng.choice((0, 0, 0, -1, 1)), 0)
+        msg = MotorCurrentCommand(name=names, current=[_number(rng, 0.5) for _ in range(size)])
         _stamp(msg, rng, previous)
         yield msg
 
@@ -295,7 +308,7 @@ def fresh_pair(joint_name: str, position: float = 0.0, torque: float = 0.0):
     """A valid joint state and spring torque of one sample, stamped now (wall clock)."""
     joint = JointState(name=[joint_name], position=[position], velocity=[0.0], effort=[torque])
     joint.header.stamp.sec, joint.header.stamp.nanosec = divmod(time.time_ns(), 1_000_000_000)
-    return joint, SpringTorque(header=joint.header, torque=torque)
+    return joint, JointTorque(header=joint.header, name=[joint_name], torque=[torque])
 
 
 def controller_message_campaign(client, alive, rng: random.Random, pairs: int,
@@ -319,7 +332,7 @@ def controller_message_campaign(client, alive, rng: random.Random, pairs: int,
 
     commands = client.collect(MotorCurrentCommand, io.MOTOR_CURRENT_COMMAND, KEEP_ALL)
     joint_pub = client.node.create_publisher(JointState, io.JOINT_STATES, ROS2_TOPIC_PUB_QOS)
-    torque_pub = client.node.create_publisher(SpringTorque, io.SPRING_TORQUE,
+    torque_pub = client.node.create_publisher(JointTorque, io.SPRING_TORQUE,
                                               ROS2_TOPIC_PUB_QOS)
     reference_pub = client.node.create_publisher(ImpedanceReference, io.IMPEDANCE_REFERENCE,
                                                  ROS2_TOPIC_PUB_QOS)
@@ -330,7 +343,7 @@ def controller_message_campaign(client, alive, rng: random.Random, pairs: int,
              'the controller\'s command publisher')
     time.sleep(0.5)          # the command subscription matched on both sides
     sent = 0
-    odd_refs = odd_references(rng, references)
+    odd_refs = odd_references(rng, references, joint_name)
     share = references / max(pairs, 1)
     owed = 0.0
     for k, (joint, torque) in enumerate(odd_measurements(rng, joint_name, pairs)):
@@ -363,7 +376,7 @@ def controller_message_campaign(client, alive, rng: random.Random, pairs: int,
     except AssertionError:
         answered_after = False
     with client.lock:
-        currents = [c.current for c in commands]
+        currents = [value for c in commands for value in c.current]
     for publisher in (joint_pub, torque_pub, reference_pub):
         client.node.destroy_publisher(publisher)
     return {'messages': sent, 'commands': len(currents),
@@ -374,7 +387,8 @@ def controller_message_campaign(client, alive, rng: random.Random, pairs: int,
 
 
 def simulator_command_campaign(client, alive, rng: random.Random, count: int,
-                               amplifier_limit: float, watchdog: float) -> dict:
+                               amplifier_limit: float, watchdog: float,
+                               joint_name: str = 'sea_joint') -> dict:
     """Odd current commands at a live realtime simulator; every applied current checked.
 
     The stream ends with one valid, nonzero command; then nothing: the amplifier watchdog
@@ -398,17 +412,17 @@ def simulator_command_campaign(client, alive, rng: random.Random, count: int,
     wait_for(lambda: publisher.get_subscription_count() > 0, 30.0,
              'the simulator to subscribe to motor_current_command')
     wait_for(lambda: len(truths) > 10, 30.0, 'the simulator\'s ground truth')
-    for k, msg in enumerate(odd_commands(rng, count)):
+    for k, msg in enumerate(odd_commands(rng, count, joint_name)):
         publisher.publish(msg)
         if k % 10 == 9:
             time.sleep(0.002)
-    last = MotorCurrentCommand(current=min(1.0, amplifier_limit))
+    last = MotorCurrentCommand(name=[joint_name], current=[min(1.0, amplifier_limit)])
     last.header.stamp.sec, last.header.stamp.nanosec = divmod(time.time_ns(), 1_000_000_000)
     publisher.publish(last)
     ended = time.time()
     time.sleep(watchdog + 0.5)
     with client.lock:
-        seen = [(_stamp_seconds(t), t.applied_current) for t in truths]
+        seen = [(_stamp_seconds(t), t.applied_current[0]) for t in truths]
     client.node.destroy_publisher(publisher)
     applied = [a for _, a in seen]
     after = [(t, a) for t, a in seen if t >= ended]
@@ -467,12 +481,12 @@ def fault_campaign(client, start_controller, start_simulator, rng: random.Random
 
     def on_truth(msg):
         with client.lock:
-            truths.append((time.time(), _stamp_seconds(msg), msg.applied_current))
+            truths.append((time.time(), _stamp_seconds(msg), msg.applied_current[0]))
             del truths[:-5000]
 
     def on_command(msg):
         with client.lock:
-            commands.append((time.time(), _stamp_seconds(msg), msg.current))
+            commands.append((time.time(), _stamp_seconds(msg), msg.current[0]))
             del commands[:-5000]
     client.node.create_subscription(PlantGroundTruth, GROUND_TRUTH_TOPIC, on_truth, KEEP_ALL)
     client.node.create_subscription(MotorCurrentCommand, io.MOTOR_CURRENT_COMMAND, on_command,

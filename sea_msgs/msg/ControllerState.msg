@@ -3,7 +3,7 @@
 # those of control_msgs/SingleDOFState's spirit, in the paper's terms.
 std_msgs/Header header  # stamp [s] of the control tick; frame_id unitless, empty
 float64 time_step  # period since the previous tick, common to all joints [s]
-string[] name  # joint names
+string[] name  # joint names, unitless
 float64[] reference_position  # theta_ref [rad]
 float64[] reference_velocity  # d theta_ref/dt [rad/s]
 float64[] position  # measured load position theta_L [rad]
