@@ -164,11 +164,12 @@ def test_a_differing_nominal_plant_is_found(tmp_path):
     assert [joint for joint in JOINTS if configs[joint].nominal != simulated[joint][0]] == ['knee']
 
 
-@pytest.mark.parametrize('joint, gain, value', [
-    ('knee', 'Kpi', 10000.0),          # stiffer than the knee's 5000 N*m/rad spring
-    ('ankle_roll', 'Kpt', 50.0),       # 58x the loop gain: the 5 kHz loop goes unstable
+@pytest.mark.parametrize('joint, gain, value, dob_states', [
+    ('knee', 'Kpi', 10000.0, {True, False}),    # stiffer than the knee's 5000 N*m/rad spring
+    ('ankle_roll', 'Kpt', 200.0, {True, False}),  # the 5 kHz torque loop goes unstable
+    ('hip_yaw', 'Kpi', 5000.0, {False}),         # unstable only once the DOB is switched off
 ])
-def test_an_unstable_gain_is_found(tmp_path, joint, gain, value):
+def test_an_unstable_gain_is_found(tmp_path, joint, gain, value, dob_states):
     path = _mutated(tmp_path, lambda c, s: c[joint].update({gain: value}))
     refused = unstable_joints(controller_configs(load_parameter_file(path, CONTROL)))
-    assert {name for name, _ in refused} == {joint}, refused
+    assert set(refused) == {(joint, dob) for dob in dob_states}, refused
