@@ -10,9 +10,11 @@
 # Sources looked for: Paine et al., "Actuator control for the NASA-JSC Valkyrie humanoid robot:
 # a decoupled dynamics approach ...", J. Field Robotics 32(3), 2015 (ref. [18] of the paper: one
 # DOB torque controller per SEA, decentralized, which is what this file sets up) and Radford et
-# al., "Valkyrie: NASA's first bipedal humanoid robot", J. Field Robotics 32(3), 2015 (44 DOF,
-# 1.9 m, 125 kg); per-joint spring rates, gears, motors or inertias of the leg were not found in
-# the text available here, so none is quoted from them.
+# al., "Valkyrie: NASA's first bipedal humanoid robot", J. Field Robotics 32(3), 2015 (a 44 DOF
+# SEA robot; 1.9 m and 125 kg per IEEE Spectrum, "NASA JSC unveils Valkyrie DRC robot", 2013).
+# Per-joint spring rates, gears, motors or inertias of the leg were not found in the text
+# available here, so none is quoted from them: the segment masses below are guesses for a
+# 125 kg robot.
 #
 # Modelling simplifications (assumed): each joint is an independent rotary SEA with a constant
 # load inertia JL (a real leg couples its joints and JL changes with the pose; JL here is the
@@ -58,7 +60,7 @@ sea_control_node:
         k: 3700.0
         kt: 0.05
         N: 120.0
-    hip_pitch:                   # Table I with the Fig. 5 impedance gains, as config/valkyrie_hip.yaml
+    hip_pitch:                   # Table I, Fig. 5 gains: as config/valkyrie_hip.yaml
       Kpi: 100.0
       Kdi: 7.36
       Kpt: 1.0
@@ -127,11 +129,11 @@ sea_plant_sim_node:
         kt: 0.04                 # assumed: smaller motor [N*m/A]
         N: 100.0                 # assumed: N kt = 4 N*m/A, 120 N*m at 30 A [-]
     hip_roll:
-      plant:                     # assumed: the same actuator type as hip_pitch (Table I) ...
+      plant:                     # assumed: the same actuator as hip_pitch (Table I), except JL
         Jm: 0.00013
         bm: 0.0076
-        JL: 2.0                  # assumed: ... swinging the whole leg, about 17 kg at a radius of
-        bL: 0.0                  #   gyration of about 0.35 m [kg*m^2]
+        JL: 2.0                  # assumed: the whole leg, ~17 kg at ~0.35 m gyration [kg*m^2]
+        bL: 0.0
         k: 3700.0
         kt: 0.05
         N: 120.0
@@ -148,7 +150,7 @@ sea_plant_sim_node:
       plant:                     # assumed: the hip's motor, more reduction and a stiffer spring
         Jm: 0.00013              # as Table I
         bm: 0.0076               # as Table I
-        JL: 0.6                  # assumed: shank and foot, about 8 kg, outboard of the knee [kg*m^2]
+        JL: 0.6                  # assumed: shank and foot, about 8 kg, below the knee [kg*m^2]
         bL: 0.0
         k: 5000.0                # assumed: stiffer for the knee's larger stance torques [N*m/rad]
         kt: 0.05                 # as Table I

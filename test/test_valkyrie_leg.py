@@ -97,8 +97,9 @@ def test_every_key_is_a_parameter_of_the_joints_named():
 
 def test_every_joint_sets_its_gains_and_nominal_plant():
     control, sim = _both(LEG)
+    rows = ['Kpi', 'Kdi', 'Kpt', 'Kdt', 'wq'] + [f'nominal.{spec.name}' for spec in PLANT_TABLE]
     for joint in JOINTS:
-        for name in ['Kpi', 'Kdi', 'Kpt', 'Kdt', 'wq'] + [f'nominal.{s.name}' for s in PLANT_TABLE]:
+        for name in rows:
             assert f'{joint}.{name}' in control, f'{joint}.{name}'
         for spec in PLANT_TABLE:
             assert f'{joint}.plant.{spec.name}' in sim, f'{joint}.plant.{spec.name}'
