@@ -237,6 +237,60 @@ def test_reading_speed_over_the_whole_bag(fig5_run, capsys):
         print('\n' + line)
 
 
+# -- a recorded run of several joints ------------------------------------------------------------
+
+LEG_EXPERIMENT = """experiment:
+  name: leg
+  params_file: {params}
+  duration: 0.8
+  events:
+    - {{at: 0.1, reference: 0.05, joint: knee, label: knee up}}
+    - {{at: 0.4, set: {{Kpi: 150.0}}, joint: hip_pitch}}
+    - {{at: 0.5, reference: -0.02, joint: hip_pitch, label: hip down}}
+"""
+
+
+@pytest.mark.process
+def test_a_recorded_leg_run_addresses_its_joints_and_is_analysed_per_joint(tmp_path):
+    """config/valkyrie_leg.yaml (six joints) played by sea_experiment with events that address
+    one joint each, recorded, then sea_analyze: each joint's segments, by name."""
+    path = tmp_path / 'leg.yaml'
+    path.write_text(LEG_EXPERIMENT.format(params=os.path.join(ROOT, 'config',
+                                                              'valkyrie_leg.yaml')))
+    done = subprocess.run([executable('sea_bringup', 'sea_experiment'), str(path),
+                           '--output-dir', str(tmp_path)], capture_output=True, text=True,
+                          timeout=600)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    (run,) = glob.glob(str(tmp_path / 'leg_*'))
+    analysed = _analyze(os.path.join(run, 'bag'))
+    assert analysed.returncode == 0, analysed.stderr
+    with open(os.path.join(run, 'metrics.json'), encoding='utf-8') as stream:
+        metrics = json.load(stream)
+    assert metrics['joints'] == ['hip_yaw', 'hip_roll', 'hip_pitch', 'knee', 'ankle_pitch',
+                                 'ankle_roll']
+    steps = {(s['joint'], s['label'], s['kind']) for s in metrics['segments']}
+    assert steps == {('knee', 'knee up', 'reference'), ('hip_pitch', 'hip down', 'reference')}
+    knee = next(s for s in metrics['segments'] if s['joint'] == 'knee')
+    hip = next(s for s in metrics['segments'] if s['joint'] == 'hip_pitch')
+    assert knee['reference_step_rad'] == pytest.approx(0.05)
+    assert hip['reference_step_rad'] == pytest.approx(-0.02)
+    # hip_pitch.Kpi set through the parameter service before its step, as controller_state
+    # reports it; knee's own Kpi from the file (valkyrie_leg.yaml).
+    assert hip['parameters']['Kpi'] == 150.0 and hip['parameter_sources']['Kpi'] == \
+        'controller_state'
+    leg = yaml.safe_load(open(os.path.join(ROOT, 'config', 'valkyrie_leg.yaml')))
+    knee_file = leg['sea_control_node']['ros__parameters']['knee']
+    assert knee['parameters']['Kpi'] == knee_file['Kpi']
+    assert knee['parameters']['nominal.k'] == knee_file['nominal']['k']
+    assert metrics['per_joint']['knee']['plant']['k'] == knee_file['nominal']['k']
+    # Each joint settles at its own reference (the DOB on, no external torque).
+    for segment in (knee, hip):
+        assert abs(segment['steady_state_error_rad']) < 0.05 * abs(segment['reference_step_rad'])
+    for joint in metrics['joints']:
+        assert os.path.isfile(os.path.join(run, f'analysis_{joint}.png'))
+    assert os.path.getsize(os.path.join(run, 'analysis_knee.png')) > 10_000
+
+
 # -- synthetic bags ----------------------------------------------------------------------------
 
 @pytest.fixture(scope='module')
