@@ -20,7 +20,7 @@ import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rcl_interfaces.srv import GetParameters, ListParameters
 from rclpy.clock import Clock, ClockType
-from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.event_handler import QoSSubscriptionEventType, SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
@@ -147,8 +147,8 @@ class _Histogram:
 class _Topic:
     """One subscribed topic and its counts."""
 
-    __slots__ = ('name', 'type_name', 'record', 'stamp_offset', 'subscription', 'received',
-                 'written', 'failed', 'lost')
+    __slots__ = ('name', 'type_name', 'record', 'stamp_offset', 'subscription', 'lost_event',
+                 'received', 'written', 'failed', 'lost')
 
     def __init__(self, name: str, type_name: str, record: bool):
         self.name = name
@@ -156,6 +156,7 @@ class _Topic:
         self.record = record
         self.stamp_offset = stamp_offset(type_name)
         self.subscription = None
+        self.lost_event = None  # the message-lost EventHandler, taken once at stop
         self.received = 0
         self.written = 0
         self.failed = 0
@@ -185,7 +186,7 @@ class SeaRecorder(Node):
     (the last log lines give the run's write cost and callback durations). Messages that
     cannot be written (disk full) are counted and reported, and the exit code stays 0.
     Times and sequence numbers: :meth:`_write`; losses before the recorder:
-    :meth:`_lost_callback`; parameters: :meth:`_on_parameter_look`; stop: :meth:`stop`.
+    :meth:`_take_lost`; parameters: :meth:`_on_parameter_look`; stop: :meth:`stop`.
     """
 
     def __init__(self, **kwargs):
@@ -380,10 +381,16 @@ class SeaRecorder(Node):
                                 type_hash(type_name))
         callback = (self._clock_callback(topic) if self._sim_time and name == self._clock_topic
                     else self._message_callback(topic))
-        events = SubscriptionEventCallbacks(message_lost=self._lost_callback(topic))
+        # A message-lost handler whose callback never runs: the executor does not take it, the
+        # count is taken once, at stop (_take_lost).
+        events = SubscriptionEventCallbacks(message_lost=lambda info: None)
         topic.subscription = self.create_subscription(msg_class, name, callback,
                                                       _request_qos(publishers), raw=True,
                                                       event_callbacks=events)
+        for handler in topic.subscription.event_handlers:
+            if handler.event_type == QoSSubscriptionEventType.RCL_SUBSCRIPTION_MESSAGE_LOST:
+                self.remove_waitable(handler)
+                topic.lost_event = handler
         self._topics[name] = topic
         self.get_logger().info(f'recording {name} [{type_name}]' if record else
                                f'reading {name} [{type_name}] for the sim time')
@@ -430,18 +437,30 @@ class SeaRecorder(Node):
             cost.add(perf() - start)
         return on_clock
 
-    def _lost_callback(self, topic: _Topic):
-        """Count, per topic, the messages DDS reports lost before they reached the recorder.
+    def _take_lost(self, topic: _Topic) -> None:
+        """Read, once, how many messages DDS reports lost before they reached the recorder.
 
         A reliable publisher keeps only its history depth for a reader that lags; the
-        subscriptions' message-lost events give the count, reported with the others.
+        subscription's message-lost status counts what it dropped (``total_count``). It is
+        taken here, at stop, and not by the executor whenever DDS reports a loss: with
+        rmw_fastrtps 8.4 (Jazzy) ``rmw_take_event`` holds the event mutex while it asks the
+        DataReader for its status, and a DDS thread holds the DataReader's mutex while it
+        reports a loss into that event: taken during a burst of losses, the two deadlocked
+        (the recorder hung for good; ros2/rmw_fastrtps#890).
         """
-        def on_message_lost(info) -> None:
-            topic.lost += info.total_count_change
-            self._warn_once(f'lost {topic.name}', f'{topic.name}: {info.total_count_change} '
-                            'messages lost in transport before the recorder got them (the '
-                            'publisher\'s history is shorter than the recorder\'s lag)')
-        return on_message_lost
+        handler, topic.lost_event = topic.lost_event, None
+        if handler is None:
+            return
+        handler._ready_to_take_data = True   # take now; no wait set marks it ready
+        try:
+            info = handler.take_data()
+        except Exception as error:      # noqa: BLE001 - a context already shut down
+            info = None
+            self._warn_once(f'lost {topic.name}', f'{topic.name}: message-lost count not '
+                            f'read ({error})')
+        self.add_waitable(handler)      # back, for destroy_subscription to remove it
+        if info is not None:
+            topic.lost = info.total_count
 
     def _write(self, topic: _Topic, log_time: int, data: bytes, sequence: int) -> None:
         """Write one serialized message with its times [ns] and sequence number.
@@ -531,6 +550,7 @@ class SeaRecorder(Node):
             if topic is None:
                 log.info(f'  {name}: never published, not recorded')
                 continue
+            self._take_lost(topic)
             failed += topic.failed
             lost += topic.lost
             log.info(f'  {name} [{topic.type_name}]: {topic.received} received, '
@@ -544,7 +564,7 @@ class SeaRecorder(Node):
         if failed:
             log.warning(f'{failed} messages received could not be written (see above)')
         if lost:
-            log.warning(f'{lost} messages were lost in transport, reported by DDS (see above)')
+            log.warning(f'{lost} messages were lost in transport, reported by DDS (counts above)')
 
 
 def _drain(executor, node: SeaRecorder, signals) -> None:
