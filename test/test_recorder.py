@@ -13,14 +13,15 @@ branch jazzy, ``rosbag2_storage``). A file cut short (``kill -9``) is read with
 mcap's ``StreamReader`` record by record, chunk CRCs checked, since ``make_reader`` needs
 the footer.
 
-What DDS itself drops never reaches the recorder: a reliable publisher keeps 100 samples (1 of
-/clock) for a reader that lags. The recorder counts those from the message-lost events; one
+What DDS itself drops never reaches the recorder: a reliable publisher keeps 1000 samples
+(sea_ros_common.interfaces) for a reader that lags. The recorder counts those from the message-lost events; one
 test stalls it on purpose and checks the count, and the recorded lockstep run is repeated
 (at most three runs) when a busy machine made DDS drop some.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -80,7 +81,53 @@ COUNT_LINE = re.compile(r'\]:\s+(/\S+) \[(\S+)\]: (\d+) received, (\d+) written'
                         r'(?:, (\d+) not written)?(?:, (\d+) lost in transport)?$')
 
 
+# A participant with UDPv4 alone, found as ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST finds peers
+# (rmw_fastrtps_shared_cpp participant.cpp, Jazzy): unicast discovery from 127.0.0.1, no
+# multicast; only without the shared-memory transport that LOCALHOST adds. (Fast DDS 2.14 XML.)
+UDP_ONLY_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <transport_descriptors>
+    <transport_descriptor>
+      <transport_id>udp_only</transport_id>
+      <type>UDPv4</type>
+      <maxInitialPeersRange>32</maxInitialPeersRange>
+    </transport_descriptor>
+  </transport_descriptors>
+  <participant profile_name="udp_only" is_default_profile="true">
+    <rtps>
+      <userTransports><transport_id>udp_only</transport_id></userTransports>
+      <useBuiltinTransports>false</useBuiltinTransports>
+      <builtin>
+        <metatrafficUnicastLocatorList><locator><udpv4/></locator></metatrafficUnicastLocatorList>
+        <initialPeersList>
+          <locator><udpv4><address>127.0.0.1</address></udpv4></locator>
+        </initialPeersList>
+      </builtin>
+    </rtps>
+  </participant>
+</profiles>
+"""
+
+
 # -- helpers ------------------------------------------------------------------------------------
+
+@contextlib.contextmanager
+def _udp_only(folder):
+    """Environment of the processes started inside: DDS over UDP on this machine, no shared memory.
+
+    With ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` rmw_fastrtps sets the transports itself
+    (shared memory and UDP; a profile or ``FASTDDS_BUILTIN_TRANSPORTS`` is not read), so the
+    range is ``SYSTEM_DEFAULT`` here and :data:`UDP_ONLY_PROFILE` keeps discovery as LOCALHOST
+    has it. Only the environment of processes started inside changes, not this process's.
+    """
+    profile = os.path.join(folder, 'udp_only_profile.xml')
+    with open(profile, 'w', encoding='utf-8') as handle:
+        handle.write(UDP_ONLY_PROFILE)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv('FASTRTPS_DEFAULT_PROFILES_FILE', profile)
+        patch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'SYSTEM_DEFAULT')
+        yield
+
 
 def _recorder(log_dir, bag, *ros_args, tag='sea_record') -> NodeProcess:
     return NodeProcess('sea_bag', 'sea_record', ['-p', f'output:={bag}', *ros_args],
@@ -585,12 +632,23 @@ def test_sigint_mid_run_gives_a_complete_bag_of_the_chosen_topics(tmp_path):
 def test_a_stalled_recorder_reports_exactly_what_dds_lost(tmp_path):
     """The recorder stopped (SIGSTOP) for 2500 steps: DDS keeps 1000 per publisher (the
     history depth of sea_ros_common.interfaces) and drops the rest; the recorder, continued,
-    says how many on each topic."""
+    says how many on each topic.
+
+    The recorder's DDS runs over UDP alone (:func:`_udp_only`). Over Fast DDS's shared memory
+    (2.14) a reader process stopped for longer than the ports' health check (1 s; the 2500
+    steps took 4 to 11 s of wall time) has its port declared dead, and the writers' processes
+    and the continued reader each rebuild it (``SharedMemGlobal.hpp``, ``regenerate_port``);
+    a writer can be left sending into a port nobody reads. In 2 of 10 runs on a loaded
+    machine the recorder then got nothing more from the simulator's process (once from any
+    process) and no loss either: Fast DDS's recovery from a frozen process, not the recorder.
+    """
     folder = tmp_path / 'stalled'
     steps = 5000
     with LockstepSession(CONFIG, steps * PERIOD_NS * 1e-9, str(tmp_path), tag='stall',
-                         sim_args=WAIT_FOR_THREE) as run, \
-            _recorder(tmp_path, folder, '-p', 'use_sim_time:=true') as recorder:
+                         sim_args=WAIT_FOR_THREE) as run, contextlib.ExitStack() as stack:
+        with _udp_only(tmp_path):
+            recorder = stack.enter_context(
+                _recorder(tmp_path, folder, '-p', 'use_sim_time:=true'))
         _wait_subscribed(run.client.node, EARLY_TOPICS)
         run.start_simulator()
         run.wait_until(0.1, timeout=120.0)
@@ -606,9 +664,8 @@ def test_a_stalled_recorder_reports_exactly_what_dds_lost(tmp_path):
     assert code == 0, recorder.output()
     counts = _recorder_counts(recorder.output())
     bag = _read_bag(folder)
-    # The simulator's topics. (The stall also slows the loop itself: the stopped reader holds
-    # the simulator's shared-memory buffers, and the controller may miss a sample for a while,
-    # so its topics are not counted here.)
+    # The simulator's topics. (The stall also slows the loop itself, and the controller may
+    # miss a sample for a while, so its topics are not counted here.)
     for topic in SIM_TOPICS:
         stamps = {_leading_stamp(d) for _, d in bag.by_topic(topic)}
         _, received, written, failed, lost = counts[topic]
