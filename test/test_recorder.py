@@ -14,9 +14,9 @@ mcap's ``StreamReader`` record by record, chunk CRCs checked, since ``make_reade
 the footer.
 
 What DDS itself drops never reaches the recorder: a reliable publisher keeps 1000 samples
-(sea_ros_common.interfaces) for a reader that lags. The recorder counts those from the message-lost events; one
-test stalls it on purpose and checks the count, and the recorded lockstep run is repeated
-(at most three runs) when a busy machine made DDS drop some.
+(sea_ros_common.interfaces) for a reader that lags. The recorder counts those from the
+message-lost status; one test stalls it on purpose and checks the count, and the recorded
+lockstep run is repeated (at most three runs) when a busy machine made DDS drop some.
 """
 
 from __future__ import annotations
