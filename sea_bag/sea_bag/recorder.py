@@ -20,7 +20,7 @@ import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rcl_interfaces.srv import GetParameters, ListParameters
 from rclpy.clock import Clock, ClockType
-from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.event_handler import QoSSubscriptionEventType, SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
@@ -54,6 +54,7 @@ DEFAULT_TOPICS = (
 PENDING_LIMIT = 100_000
 _QUIET = 0.1        # [s] without a message that ends the drain
 JOINT_STATES_DELAY = 0.25   # [s] from the last other subscription to the joint_states one
+JOINT_STATES_WAIT = 2.0     # [s] at most, from its publisher's appearance, for the other topics
 PARAMETER_LOOK_PERIOD = 0.2  # [s] between looks for nodes whose parameters are not written
 
 
@@ -147,8 +148,8 @@ class _Histogram:
 class _Topic:
     """One subscribed topic and its counts."""
 
-    __slots__ = ('name', 'type_name', 'record', 'stamp_offset', 'subscription', 'received',
-                 'written', 'failed', 'lost')
+    __slots__ = ('name', 'type_name', 'record', 'stamp_offset', 'subscription', 'lost_event',
+                 'received', 'written', 'failed', 'lost')
 
     def __init__(self, name: str, type_name: str, record: bool):
         self.name = name
@@ -156,6 +157,7 @@ class _Topic:
         self.record = record
         self.stamp_offset = stamp_offset(type_name)
         self.subscription = None
+        self.lost_event = None  # the message-lost EventHandler, taken once at stop
         self.received = 0
         self.written = 0
         self.failed = 0
@@ -185,7 +187,7 @@ class SeaRecorder(Node):
     (the last log lines give the run's write cost and callback durations). Messages that
     cannot be written (disk full) are counted and reported, and the exit code stays 0.
     Times and sequence numbers: :meth:`_write`; losses before the recorder:
-    :meth:`_lost_callback`; parameters: :meth:`_on_parameter_look`; stop: :meth:`stop`.
+    :meth:`_take_lost`; parameters: :meth:`_on_parameter_look`; stop: :meth:`stop`.
     """
 
     def __init__(self, **kwargs):
@@ -230,6 +232,7 @@ class SeaRecorder(Node):
         self._unrecordable: set[str] = set()
         self._last_ready: frozenset = frozenset()
         self._subscribed_at = -JOINT_STATES_DELAY   # monotonic time of the last subscription
+        self._joint_states_seen: float | None = None  # monotonic time its publisher appeared
         self._clock_ns: int | None = None      # newest /clock [ns] (sim time)
         self._pending: list[tuple[_Topic, bytes, int]] = []
         self._received = 0
@@ -265,9 +268,10 @@ class SeaRecorder(Node):
         The timer looks at the ROS graph until each topic has a publisher, takes its type
         from there and subscribes; a topic that appears late is recorded from then on. New
         topics are subscribed once the graph has stopped changing for one look, all together
-        but ``joint_states``, which comes 0.25 s after the rest: the lockstep simulator starts
-        when it sees enough ``joint_states`` readers, and by then it must know the recorder's
-        other readers too, or their step 0 is gone.
+        but ``joint_states``, which comes 0.25 s after the rest, and once every other wanted
+        topic is subscribed (or 2 s after its publisher appeared): the lockstep simulator
+        starts when it sees enough ``joint_states`` readers, and by then it must know the
+        recorder's other readers too, or their step 0 is gone.
         """
         missing = [name for name in self._discover
                    if name not in self._topics and name not in self._unrecordable]
@@ -281,6 +285,8 @@ class SeaRecorder(Node):
                 publishers = self.get_publishers_info_by_topic(name)
                 if publishers:
                     ready[name] = (types[name], publishers)
+        if self._joint_states in ready and self._joint_states_seen is None:
+            self._joint_states_seen = time.monotonic()
         key = frozenset(ready)
         if not ready or key != self._last_ready:
             self._last_ready = key      # subscribe once a look finds nothing new
@@ -291,8 +297,13 @@ class SeaRecorder(Node):
         # joint_states last, a while after the rest: the lockstep simulator starts once it
         # counts enough joint_states readers, and by then the recorder's other readers must be
         # known to the simulator too (each is announced on its own; a busy machine takes ms).
+        # And after the other wanted topics, while they may still come: the simulator's
+        # publishers reach the graph one by one (on a loaded machine its joint_states 0.3 s
+        # before the rest, and the recorder subscribed to it alone).
+        others_missing = any(name != self._joint_states for name in missing if name not in ready)
         if self._joint_states in batch and (
-                len(batch) > 1 or now - self._subscribed_at < JOINT_STATES_DELAY):
+                len(batch) > 1 or now - self._subscribed_at < JOINT_STATES_DELAY
+                or (others_missing and now - self._joint_states_seen < JOINT_STATES_WAIT)):
             batch.remove(self._joint_states)
         for name in batch:
             self._subscribe(name, *ready[name])
@@ -380,10 +391,16 @@ class SeaRecorder(Node):
                                 type_hash(type_name))
         callback = (self._clock_callback(topic) if self._sim_time and name == self._clock_topic
                     else self._message_callback(topic))
-        events = SubscriptionEventCallbacks(message_lost=self._lost_callback(topic))
+        # A message-lost handler whose callback never runs: the executor does not take it, the
+        # count is taken once, at stop (_take_lost).
+        events = SubscriptionEventCallbacks(message_lost=lambda info: None)
         topic.subscription = self.create_subscription(msg_class, name, callback,
                                                       _request_qos(publishers), raw=True,
                                                       event_callbacks=events)
+        for handler in topic.subscription.event_handlers:
+            if handler.event_type == QoSSubscriptionEventType.RCL_SUBSCRIPTION_MESSAGE_LOST:
+                self.remove_waitable(handler)
+                topic.lost_event = handler
         self._topics[name] = topic
         self.get_logger().info(f'recording {name} [{type_name}]' if record else
                                f'reading {name} [{type_name}] for the sim time')
@@ -430,18 +447,30 @@ class SeaRecorder(Node):
             cost.add(perf() - start)
         return on_clock
 
-    def _lost_callback(self, topic: _Topic):
-        """Count, per topic, the messages DDS reports lost before they reached the recorder.
+    def _take_lost(self, topic: _Topic) -> None:
+        """Read, once, how many messages DDS reports lost before they reached the recorder.
 
         A reliable publisher keeps only its history depth for a reader that lags; the
-        subscriptions' message-lost events give the count, reported with the others.
+        subscription's message-lost status counts what it dropped (``total_count``). It is
+        taken here, at stop, and not by the executor whenever DDS reports a loss: with
+        rmw_fastrtps 8.4 (Jazzy) ``rmw_take_event`` holds the event mutex while it asks the
+        DataReader for its status, and a DDS thread holds the DataReader's mutex while it
+        reports a loss into that event: taken during a burst of losses, the two deadlocked
+        (the recorder hung for good; ros2/rmw_fastrtps#890).
         """
-        def on_message_lost(info) -> None:
-            topic.lost += info.total_count_change
-            self._warn_once(f'lost {topic.name}', f'{topic.name}: {info.total_count_change} '
-                            'messages lost in transport before the recorder got them (the '
-                            'publisher\'s history is shorter than the recorder\'s lag)')
-        return on_message_lost
+        handler, topic.lost_event = topic.lost_event, None
+        if handler is None:
+            return
+        handler._ready_to_take_data = True   # take now; no wait set marks it ready
+        try:
+            info = handler.take_data()
+        except Exception as error:      # noqa: BLE001 - a context already shut down
+            info = None
+            self._warn_once(f'lost {topic.name}', f'{topic.name}: message-lost count not '
+                            f'read ({error})')
+        self.add_waitable(handler)      # back, for destroy_subscription to remove it
+        if info is not None:
+            topic.lost = info.total_count
 
     def _write(self, topic: _Topic, log_time: int, data: bytes, sequence: int) -> None:
         """Write one serialized message with its times [ns] and sequence number.
@@ -531,6 +560,7 @@ class SeaRecorder(Node):
             if topic is None:
                 log.info(f'  {name}: never published, not recorded')
                 continue
+            self._take_lost(topic)
             failed += topic.failed
             lost += topic.lost
             log.info(f'  {name} [{topic.type_name}]: {topic.received} received, '
@@ -544,7 +574,7 @@ class SeaRecorder(Node):
         if failed:
             log.warning(f'{failed} messages received could not be written (see above)')
         if lost:
-            log.warning(f'{lost} messages were lost in transport, reported by DDS (see above)')
+            log.warning(f'{lost} messages were lost in transport, reported by DDS (counts above)')
 
 
 def _drain(executor, node: SeaRecorder, signals) -> None:
