@@ -528,7 +528,7 @@ def synthesize_bag(folder: str, params_file: str, duration: float) -> dict:
     config = controller_from_mapping(load_parameter_file(params_file, 'sea_control_node'),
                                      others='ignore')
     period = 1.0 / float(sim_values.get('rate_hz', 5000.0))
-    joint = str(sim_values.get('joint_name', 'sea_joint'))
+    joint = str(sim_values.get('joints', ['sea_joint'])[0])
     actuator = SimulatedActuator(
         plant_from_mapping(sim_values), period, int(sim_values.get('substeps', 10)),
         nonideal=nonidealities_from_mapping(sim_values),
@@ -541,8 +541,8 @@ def synthesize_bag(folder: str, params_file: str, duration: float) -> dict:
         ('/motor_current_command', 'sea_msgs/msg/MotorCurrentCommand', io.LOOP_QOS),
         ('/controller_state', 'sea_msgs/msg/ControllerState', io.LOOP_QOS),
         ('/clock', 'rosgraph_msgs/msg/Clock', io.CLOCK_QOS),
-        ('/spring_torque', 'sea_msgs/msg/SpringTorque', io.LOOP_QOS),
-        ('/external_torque', 'geometry_msgs/msg/WrenchStamped', io.LOOP_QOS),
+        ('/spring_torque', 'sea_msgs/msg/JointTorque', io.LOOP_QOS),
+        ('/external_torque', 'sea_msgs/msg/JointTorque', io.LOOP_QOS),
         (GROUND_TRUTH_TOPIC, 'sea_msgs/msg/PlantGroundTruth', io.LOOP_QOS),
         ('/joint_states', 'sensor_msgs/msg/JointState', io.LOOP_QOS),
     ]
@@ -560,7 +560,7 @@ def synthesize_bag(folder: str, params_file: str, duration: float) -> dict:
     events = []
     for at, position in analysis_references(duration):
         ns = int(round(at * 1e9))
-        msg = ImpedanceReference(position=float(position), velocity=0.0, feedforward_torque=0.0)
+        msg = ImpedanceReference(position=[float(position)])
         msg.header.stamp = _time_msg(ns)
         write('/impedance_reference', 0, ns, msg)
         # Applied from its stamp on: the first tick at or after it.
@@ -572,25 +572,25 @@ def synthesize_bag(folder: str, params_file: str, duration: float) -> dict:
         ns = round(k * period * 1e9)
         stamp = _time_msg(ns)
         write('/clock', ns, ns, ClockMsg(clock=stamp))
-        joint_state, spring, external, truth = step_messages(
-            actuator, Header(stamp=stamp, frame_id=joint), joint)
+        header = Header(stamp=stamp)
+        joint_state, spring, external, truth = step_messages(actuator, header, joint)
         write('/joint_states', ns, ns, joint_state)
         write('/spring_torque', ns, ns, spring)
         write('/external_torque', ns, ns, external)
         write(GROUND_TRUTH_TOPIC, ns, ns, truth)
         theta_ref, omega_ref, _ = reference
         write('/motor_current_command', ns, ns, MotorCurrentCommand(
-            header=Header(stamp=stamp, frame_id=joint), current=float(out.current)))
+            header=header, name=[joint], current=[float(out.current)]))
         write('/controller_state', ns, ns, ControllerState(
-            header=Header(stamp=stamp, frame_id=joint), time_step=config.period,
-            reference_position=theta_ref, reference_velocity=omega_ref,
-            position=sample.position, velocity=sample.velocity,
-            spring_torque=sample.spring_torque, position_error=out.position_error,
-            impedance_torque=out.impedance_torque,
-            disturbance_estimate=out.disturbance_estimate,
-            torque_command=out.torque_command, current_command=out.current,
-            current_unlimited=out.current_unlimited, saturated=out.saturated,
-            dob_enabled=out.dob_enabled, kpi=config.Kpi, kdi=config.Kdi))
+            header=header, time_step=config.period, name=[joint],
+            reference_position=[theta_ref], reference_velocity=[omega_ref],
+            position=[sample.position], velocity=[sample.velocity],
+            spring_torque=[sample.spring_torque], position_error=[out.position_error],
+            impedance_torque=[out.impedance_torque],
+            disturbance_estimate=[out.disturbance_estimate],
+            torque_command=[out.torque_command], current_command=[out.current],
+            current_unlimited=[out.current_unlimited], saturated=[bool(out.saturated)],
+            dob_enabled=[bool(out.dob_enabled)], kpi=[config.Kpi], kdi=[config.Kdi]))
 
     try:
         run_closed_loop(controller, actuator, steps, events, hook=write_tick)
