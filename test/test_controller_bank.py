@@ -87,6 +87,8 @@ def _events(rng, n, ticks, rate):
                    (1200, 'reconfigure', j, _random_config(rng, rate, j % 2 == 0)),
                    (1800 + j, 'gains', j, (_log_uniform(rng, 1.0, 1e4),
                                            _log_uniform(rng, 1e-2, 1e3))),
+                   # A node's re-start of one joint after a sensor fault: reset, then prime.
+                   (1500 + 3 * j, 'reset', j, None), (1500 + 3 * j, 'prime', j, None),
                    (2200, 'prime', j, None)]
     for _ in range(6 * n):
         tick, j = int(rng.integers(1, ticks)), int(rng.integers(n))
@@ -129,6 +131,11 @@ def _apply(event, bank, singles, inputs):
         theta_L, tau_k, theta_ref, _, tau_ff = inputs
         bank.prime(theta_L, tau_k, theta_ref, tau_ff, joints=[j])
         singles[j].prime(theta_L[j], tau_k[j], theta_ref[j], tau_ff[j])
+    elif kind == 'reset':
+        bank.reset([j])
+        fresh = DobImpedanceController(singles[j].config)
+        fresh.set_dob_enabled(singles[j].dob_enabled)     # the switch stays as requested
+        singles[j] = fresh
     elif kind == 'batch':
         bank.reconfigure_joints(argument)
         for index, config in argument.items():

@@ -344,6 +344,38 @@ class ControllerBank:
                 self._prime(FADE, j, estimate)
         self._set_gains(j, config)
 
+    def _chosen(self, joints) -> np.ndarray:
+        chosen = np.zeros(self._shape, dtype=bool)
+        if joints is None:
+            chosen[:] = True
+        else:
+            for index in np.atleast_1d(np.asarray(joints, dtype=object)).tolist():
+                chosen[self._index(index)] = True
+        return chosen
+
+    def reset(self, joints=None) -> None:
+        """Start some joints afresh, as a new DobImpedanceController of their config starts.
+
+        Every filter of the joints at zero state and zero last input, the observer off (it
+        switches on, primed, at the next tick if requested), no fading, a zero estimate;
+        their configuration and DOB switch are kept. A node re-primes a joint this way when
+        its sensor comes back after a fault.
+
+        Parameters
+        ----------
+        joints : int or sequence of int, optional
+            The joints to reset (default: all).
+        """
+        chosen = self._chosen(joints)
+        self._state_ext[:, :, chosen] = 0.0
+        self.last_input[:, chosen] = 0.0
+        self.dob_on[chosen] = False
+        self.fading[chosen] = False
+        self.last_estimate = np.where(chosen, 0.0, self.last_estimate)
+        if self._dob_requested[chosen].any():
+            self._switch_pending = True
+        self._update_modes()
+
     def prime(self, theta_L, tau_k, theta_ref=0.0, tau_ff=0.0, joints=None) -> None:
         """Set the derivative filters at rest on these signals, so the first tick has no kick.
 
@@ -360,12 +392,7 @@ class ControllerBank:
         tau_k = self._joint_vector(tau_k, 'tau_k', scalar=False)
         theta_ref = self._joint_vector(theta_ref, 'theta_ref')
         tau_ff = self._joint_vector(tau_ff, 'tau_ff')
-        chosen = np.zeros(self._shape, dtype=bool)
-        if joints is None:
-            chosen[:] = True
-        else:
-            for index in np.atleast_1d(np.asarray(joints, dtype=object)).tolist():
-                chosen[self._index(index)] = True
+        chosen = self._chosen(joints)
         error = theta_ref - theta_L
         torque = self._gains['Kpi'] * error + tau_ff - tau_k
         self._prime(D_ERROR, chosen, error[chosen])
