@@ -1,14 +1,16 @@
-"""sea_control_node: the impedance controller cascaded with DOB torque control (Fig. 4).
+"""sea_control_node: the impedance controller cascaded with DOB torque control (Fig. 4), N joints.
 
-A thin adapter around :class:`sea_core.controller.DobImpedanceController`: it pairs the joint
-state and the spring torque of one sample by their stamp, runs one controller tick per pair,
-and publishes the motor current command (stamped with the sample's stamp, which is what lets
-the simulator's lockstep mode match command to step) and the per-tick controller state.
-What it does with bad input and lost sensors: :class:`SeaControlNode`.
+A thin adapter around :class:`sea_core.controller_bank.ControllerBank`: it pairs the joint
+states and the spring torques of one sample by their stamp, runs one tick of all the joints
+of its ``joints`` parameter per pair, and publishes their motor current commands in one
+message (stamped with the sample's stamp, which is what lets the simulator's lockstep mode
+match command to step) and the controller state. Per-joint parameters, and what it does with
+bad input and lost sensors, joint by joint: :class:`SeaControlNode`.
 """
 
 from __future__ import annotations
 
+import array
 import bisect
 import math
 import time
@@ -19,40 +21,36 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rcl_interfaces.msg import ParameterDescriptor
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Header
 
 from sea_core.controller import DobImpedanceController
+from sea_core.controller_bank import ControllerBank
 from sea_core.model import ClosedLoopModel, discrete_stability
-from sea_core.params import (CONTROLLER_TABLE, PLANT_TABLE, ParameterSpec, SeaParameterError,
-                             TextSpec, controller_from_mapping)
-from sea_msgs.msg import ControllerState, ImpedanceReference, MotorCurrentCommand, SpringTorque
+from sea_core.params import (CONTROLLER_TABLE, PLANT_TABLE, JointNamesSpec, ParameterSpec,
+                             SeaParameterError, controller_from_mapping, joint_mappings,
+                             joint_prefixes)
+from sea_msgs.msg import ControllerState, ImpedanceReference, JointTorque, MotorCurrentCommand
 from sea_ros_common import diagnostics, interfaces as io
 from sea_ros_common.hotpath import HotPath, HotPathOwner
-from sea_ros_common.parameters import ParameterBinding, table_specs
+from sea_ros_common.parameters import (ParameterBinding, StartupParameterError, descriptor_for,
+                                       joint_table_specs, table_specs)
 from sea_ros_common.realtime import REALTIME_TABLE, configure_thread
 from sea_ros_common.runner import run_node
 
-__all__ = ['SeaControlNode', 'NODE_TABLE', 'main']
+__all__ = ['SeaControlNode', 'NODE_TABLE', 'LIMITS_TABLE', 'PER_JOINT_NAMES', 'main',
+           'check_controller_values']
 
-#: Parameters of the node's plumbing (the control law's are sea_core's CONTROLLER_TABLE).
-NODE_TABLE = (
-    TextSpec('joint_name', str, default='sea_joint', unit='-', read_only=True,
-             description='name of the output joint in joint_states'),
-    ParameterSpec('sensor_timeout', float, default=0.1, unit='s', low=1e-3, high=10.0,
-                  description='no valid measurement for this long sends zero current'),
-    ParameterSpec('pair_timeout', float, default=0.02, unit='s', low=1e-5, high=1.0,
-                  description='wait for the second message of a sample (joint state or spring '
-                  'torque) before ticking with the last valid value of the missing one; a newer '
-                  'sample arriving first ends the wait at once'),
-    ParameterSpec('diagnostics_period', float, default=1.0, unit='s', low=0.05, high=60.0,
-                  read_only=True, description='period of the /diagnostics status'),
-    ParameterSpec('state_decimation', int, default=1, unit='-', low=1, high=100000,
-                  description='publish controller_state every this many ticks (1: every tick, '
-                  'as experiments record); the command goes every tick'),
-    *REALTIME_TABLE,
-    # What the actuator can be: a finite measurement outside is a sensor fault, treated like
-    # a NaN (counted, warned once, never used), and a reference outside is dropped.
+#: The joints the node controls: read first, it names every per-joint parameter.
+JOINTS = JointNamesSpec('joints', list, default=['sea_joint'], unit='-', read_only=True,
+                        description='the joints controlled, in the order of the command and '
+                        "state arrays; with several, each joint's parameters are "
+                        '<joint>.<name> (knee.Kpi), with one the plain names (Kpi)')
+
+#: What each actuator can be: a finite measurement outside is a sensor fault, treated like a
+#: NaN (counted, warned once, never used), and a reference outside is dropped. Per joint.
+LIMITS_TABLE = (
     ParameterSpec('position_min', float, default=-math.pi, unit='rad', low=-1.0e4, high=1.0e4,
                   description='lower joint limit: a measured position or a reference below it '
                   'is not used'),
@@ -67,12 +65,48 @@ NODE_TABLE = (
                   'or a larger feed-forward torque, is not used'),
 )
 
+#: Parameters of the node's plumbing (the control law's are sea_core's CONTROLLER_TABLE):
+#: node-wide, but for the per-joint limits (LIMITS_TABLE, its last rows).
+NODE_TABLE = (
+    JOINTS,
+    ParameterSpec('sensor_timeout', float, default=0.1, unit='s', low=1e-3, high=10.0,
+                  description='no valid measurement of a joint for this long sends it zero '
+                  'current'),
+    ParameterSpec('pair_timeout', float, default=0.02, unit='s', low=1e-5, high=1.0,
+                  description='wait for the second message of a sample (joint state or spring '
+                  'torque) before ticking with the last valid value of the missing one; a newer '
+                  'sample arriving first ends the wait at once'),
+    ParameterSpec('diagnostics_period', float, default=1.0, unit='s', low=0.05, high=60.0,
+                  read_only=True, description='period of the /diagnostics status'),
+    ParameterSpec('state_decimation', int, default=1, unit='-', low=1, high=100000,
+                  description='publish controller_state every this many ticks (1: every tick, '
+                  'as experiments record); the command goes every tick'),
+    *REALTIME_TABLE,
+    *LIMITS_TABLE,
+)
+
+#: The rows of the control law that are common to all joints (the bank ticks at one rate).
+_COMMON_CONTROLLER = ('control_rate_hz',)
+_JOINT_CONTROLLER = tuple(spec for spec in CONTROLLER_TABLE
+                          if spec.name not in _COMMON_CONTROLLER)
+#: The plain names that exist once per joint: ``<joint>.<name>`` with several joints.
+PER_JOINT_NAMES = (tuple(spec.name for spec in _JOINT_CONTROLLER)
+                   + tuple(f'nominal.{spec.name}' for spec in PLANT_TABLE)
+                   + tuple(spec.name for spec in LIMITS_TABLE))
+#: What the stability check of one joint reads.
+_CHECKED_NAMES = PER_JOINT_NAMES + _COMMON_CONTROLLER
+
 #: Reaction times kept per /diagnostics report (the newest, when more ticks come).
 REACTION_WINDOW = 1 << 16
 
-#: Pending (future-stamped) references kept at most; beyond it the one due last is dropped
-#: and counted.
+#: Pending (future-stamped) reference messages kept at most; beyond it the one due last is
+#: dropped and counted.
 MAX_PENDING_REFERENCES = 1000
+
+#: Distinct name lists of incoming messages whose mapping to the joints is kept.
+_MAPPINGS_KEPT = 256
+#: Stamp key of a joint never measured validly.
+_NO_KEY = np.iinfo(np.int64).min
 
 
 def _pair_check_period(pair_timeout: float) -> float:
@@ -85,8 +119,17 @@ def _stamp_key(stamp) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
-def _finite(*values: float) -> bool:
-    return all(math.isfinite(v) for v in values)
+def _doubles(values: np.ndarray) -> array.array:
+    """A float64 ndarray as a message's float64[] field takes it without a per-entry check
+    (every array of the tick is float64 already)."""
+    return array.array('d', values.tobytes())
+
+
+def _floats(field) -> np.ndarray:
+    """A message's float64[] field (array.array, or a list when built in-process) as an
+    ndarray, without a copy when it can."""
+    return np.asarray(field, dtype=np.float64)
+
 
 
 def check_controller_values(values: dict) -> None:
@@ -153,60 +196,162 @@ def _check_stability(config, gains: str) -> None:
 
 
 
-class SeaControlNode(HotPathOwner, Node):
-    """The controller node: one controller tick per stamped measurement pair.
+def _declare_joints(node: Node) -> list[str]:
+    """Declare ``joints`` (read-only) and return its value, validated.
 
-    Safety: a measurement that is not finite or not what the actuator can be (outside the
-    joint limits, faster than ``velocity_limit``, beyond ``torque_sensor_range``) is never
-    used (the tick holds the last valid value and counts it); such a reference is dropped. No
-    valid measurement for longer than ``sensor_timeout`` sends zero current and reports it,
-    and control resumes on its own, primed without a kick, when valid samples return. The
-    current command is always finite and never exceeds ``current_limit``; a parameter set is
-    refused, never a crash, when the stability check cannot reach a verdict.
+    Declared before the others, by hand: the per-joint parameters' names depend on it.
+
+    Raises
+    ------
+    StartupParameterError
+        If the value given at startup is not a list of valid, unique joint names.
+    """
+    descriptor = descriptor_for(JOINTS.name, JOINTS)
+    # As ParameterBinding does: declared without read-only first, so that a bad override gets
+    # the table's message (not rclpy's), then the real descriptor.
+    plain = ParameterDescriptor(name=JOINTS.name, type=descriptor.type,
+                                description=descriptor.description, dynamic_typing=True)
+    try:
+        node.declare_parameter(JOINTS.name, list(JOINTS.default), plain)
+    except Exception as error:   # rclpy raises several types for bad overrides
+        raise StartupParameterError(f'{JOINTS.name}: {error}') from None
+    try:
+        joints = JOINTS.validate(node.get_parameter(JOINTS.name).value)
+    except SeaParameterError as error:
+        raise StartupParameterError(str(error)) from None
+    node.set_descriptor(JOINTS.name, descriptor,
+                        Parameter(JOINTS.name, value=joints).get_parameter_value())
+    return joints
+
+
+class _Mapping:
+    """Where a message's entries go, for one tuple of names (built once, then cached).
+
+    ``size``: entries the message must have per array (its names; the node's joints for an
+    empty name list). ``index`` (None: the joints in order): entry of each joint;
+    ``present`` (None: all): joints found once in the names; ``targets``: the joint of each
+    entry (-1: not one of the node's, or named twice); ``unknown``: names of no joint.
+    """
+
+    __slots__ = ('size', 'index', 'present', 'targets', 'unknown', 'twice')
+
+    def __init__(self, names: tuple, joints: list[str]):
+        n = len(joints)
+        self.unknown, self.twice = (), ()
+        if not names or names == tuple(joints):
+            self.size, self.index, self.present = n, None, None
+            self.targets = np.arange(n)
+            return
+        self.size = len(names)
+        where = {}
+        twice = set()
+        for i, name in enumerate(names):
+            if name in where:
+                twice.add(name)
+            where[name] = i
+        known = set(joints)
+        self.unknown = tuple(dict.fromkeys(name for name in names if name not in known))
+        self.twice = tuple(sorted(twice & known))
+        self.index = np.array([where.get(joint, 0) for joint in joints], dtype=np.intp)
+        self.present = np.array([joint in where and joint not in twice for joint in joints])
+        position = {joint: j for j, joint in enumerate(joints)}
+        self.targets = np.array([position.get(name, -1) if name not in twice else -1
+                                 for name in names], dtype=np.intp)
+
+
+class SeaControlNode(HotPathOwner, Node):
+    """The controller node: one tick of all its joints per stamped measurement pair.
+
+    Joints: ``joints`` names them, in the order of every array it publishes. With one joint
+    each parameter has its plain name (``Kpi``); with several, the control law's rows (but
+    the common ``control_rate_hz``), ``nominal.*`` and the limits exist once per joint as
+    ``<joint>.<name>`` (``knee.Kpi``); the rest is node-wide. The stability check runs on the
+    set of each joint whose values change (all at startup); one refused joint refuses the
+    whole batch, the reason naming the joint.
+
+    Messages: the joint states and spring torques are mapped to the joints by name (once per
+    distinct name list, cached; an empty list means the joints in order); names of no joint
+    are ignored (counted, warned once: the node may serve a part of a simulator's joints,
+    so they do not make the status WARN). References (ImpedanceReference) are whole
+    messages: pending until their stamp (0: at once), then every entry they carry applies;
+    the joints they do not name keep theirs.
+
+    Safety, per joint: a measurement that is missing, not finite or not what the actuator
+    can be (outside the joint limits, faster than ``velocity_limit``, beyond
+    ``torque_sensor_range``), or all of a message whose arrays do not match its names, is
+    never used (the tick holds the joint's last valid value and counts it, warned once per
+    kind and joint); such a reference entry is dropped. No valid measurement of a joint for
+    longer than ``sensor_timeout`` sends that joint zero current (the others go on) and
+    reports it; its control resumes on its own, primed without a kick, when valid samples
+    return. The current commands are always finite and never exceed ``current_limit``; a
+    parameter set is refused, never a crash, when the stability check cannot reach a verdict.
     """
 
     def __init__(self, **kwargs):
         super().__init__('sea_control_node', **kwargs)
-        specs = {**table_specs(CONTROLLER_TABLE), **table_specs(PLANT_TABLE, 'nominal.'),
-                 **table_specs(NODE_TABLE)}
+        joints = self._joints = _declare_joints(self)
+        n = len(joints)
+        plain = [spec for spec in NODE_TABLE if spec is not JOINTS and spec not in LIMITS_TABLE]
+        specs = {**joint_table_specs(joints, _JOINT_CONTROLLER),
+                 **joint_table_specs(joints, PLANT_TABLE, 'nominal.'),
+                 **joint_table_specs(joints, LIMITS_TABLE),
+                 **table_specs(spec for spec in CONTROLLER_TABLE
+                               if spec.name in _COMMON_CONTROLLER),
+                 **table_specs(plain)}
         # The nominal plant is a model the user may refine at runtime (system id).
-        dynamic_nominal = {f'nominal.{spec.name}': False for spec in PLANT_TABLE}
-        self._params = ParameterBinding(self, specs, check=check_controller_values,
+        dynamic_nominal = {f'{prefix}nominal.{spec.name}': False
+                           for prefix in joint_prefixes(joints) for spec in PLANT_TABLE}
+        self._accepted = None       # per joint: the values its last check accepted
+        self._params = ParameterBinding(self, specs, check=self._check_values,
                                         apply=self._apply_parameters, read_only=dynamic_nominal)
         values = self._params.values()
-        self._config = controller_from_mapping(values, others='ignore')
-        self._joint_name = values['joint_name']
+        mappings = joint_mappings(values, joints, PER_JOINT_NAMES)
+        self._accepted = [_checked(mapping) for mapping in mappings]
+        configs = [controller_from_mapping(mapping, others='ignore') for mapping in mappings]
+        self._bank = ControllerBank(configs)
+        self._period_ns = configs[0].period * 1e9
         self._sensor_timeout = values['sensor_timeout']
         self._pair_timeout = values['pair_timeout']
         self._state_decimation = values['state_decimation']
-        self._set_limits(values)
-        self._controller = DobImpedanceController(self._config)
-        self._needs_prime = True
+        self._set_limits(mappings)
+        self._mappings: dict[tuple, _Mapping] = {}
 
-        # Last valid measurements, pairing and references.
-        self._joint = None          # (stamp key, stamp msg, position, velocity)
-        self._torque = None         # (stamp key, stamp msg, torque)
-        self._last_position = 0.0
-        self._last_velocity = 0.0
-        self._last_torque = 0.0
-        self._last_valid_rx = None  # steady time [s] of the last valid sample
+        # Last valid measurements, pairing and references; one entry per joint.
+        self._joint = None          # (stamp key, stamp msg, position, velocity, valid)
+        self._torque = None         # (stamp key, stamp msg, torque, valid)
+        self._zeros = np.zeros(n)
+        self._zeros.flags.writeable = False
+        self._last_position = np.zeros(n)
+        self._last_velocity = np.zeros(n)
+        self._last_torque = np.zeros(n)
+        self._last_valid_rx = np.full(n, -math.inf)   # steady time [s] of the last valid sample
+        self._last_valid_key = np.full(n, _NO_KEY, dtype=np.int64)   # its stamp key
         self._last_tick_key = None
-        self._last_valid_key = None   # stamp key of the last valid sample ticked
         self._last_command = None
-        self._references: list[tuple[int, float, float, float]] = []   # sorted by stamp
-        self._reference = (0.0, 0.0, 0.0)
-        self._fault = 'waiting for measurements'
+        # Pending references, sorted by (stamp key, arrival): (key, n, joints, position,
+        # velocity, feed-forward), the last four arrays of the entries kept.
+        self._references: list[tuple] = []
+        self._reference_count = 0
+        self._reference = (np.zeros(n), np.zeros(n), np.zeros(n))
+        self._faulted = np.ones(n, dtype=bool)
+        self._any_fault = True
+        self._faults = ['waiting for measurements'] * n
+        self._needs_prime = np.ones(n, dtype=bool)
+        self._any_prime = True
+        self._broken = np.zeros(n, dtype=bool)   # non-finite output: a fresh start, always
 
-        # Counters for /diagnostics.
+        # Counters for /diagnostics: node-wide, and per joint.
         self._ticks = 0
         self._ticks_at_report = 0
         self._report_time = time.monotonic()
         self._pair_misses = 0
-        self._invalid_samples = 0
-        self._saturated_ticks = 0
-        self._timeouts = 0
+        self._invalid_samples = np.zeros(n, dtype=np.int64)
+        self._saturated_ticks = np.zeros(n, dtype=np.int64)
+        self._timeouts = np.zeros(n, dtype=np.int64)
         self._invalid_references = 0
-        self._output_faults = 0
+        self._joint_invalid_references = np.zeros(n, dtype=np.int64)
+        self._output_faults = np.zeros(n, dtype=np.int64)
+        self._unknown_names = 0          # messages that named a joint not controlled here
         self._received_ns = 0
         self._reaction_ns = np.zeros(REACTION_WINDOW, dtype=np.int64)
         self._reactions = 0             # since the last report
@@ -216,13 +361,17 @@ class SeaControlNode(HotPathOwner, Node):
         self._state_pub = self.create_publisher(ControllerState, io.CONTROLLER_STATE,
                                                 io.LOOP_QOS)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, io.DIAGNOSTICS, 10)
+        # One message object each, names set once: a tick fills in the stamp and the arrays.
+        self._command_msg = MotorCurrentCommand(name=list(joints))
+        self._state_msg = ControllerState(name=list(joints), time_step=configs[0].period)
+        self._set_gain_fields()
         # The two measurements are taken by the control thread (a HotPath), not the executor;
         # the executor's callbacks share the controller's state with it under this lock.
         self._hot = HotPath(self)
         self._lock = self._hot.lock
         self._joint_sub = self._hot.subscribe(JointState, io.JOINT_STATES,
                                               self._on_joint_state, io.LOOP_QOS)
-        self._torque_sub = self._hot.subscribe(SpringTorque, io.SPRING_TORQUE,
+        self._torque_sub = self._hot.subscribe(JointTorque, io.SPRING_TORQUE,
                                                self._on_spring_torque, io.LOOP_QOS)
         self._reference_sub = self.create_subscription(
             ImpedanceReference, io.IMPEDANCE_REFERENCE, self._hot.locked(self._on_reference),
@@ -238,7 +387,8 @@ class SeaControlNode(HotPathOwner, Node):
         self._pending_since = None  # steady time [s] a half sample has waited since
         self._pair_timer = self.create_timer(_pair_check_period(self._pair_timeout),
                                              self._hot.locked(self._on_pair_timeout), clock=steady)
-        self._stale_seen = False
+        self._ticked = False        # a sample came since the watchdog's last run
+        self._stale_seen = np.zeros(n, dtype=bool)
         self._watchdog = self.create_timer(self._sensor_timeout / 5.0,
                                            self._hot.locked(self._on_watchdog), clock=steady)
         self._diagnostics_timer = self.create_timer(
@@ -246,10 +396,18 @@ class SeaControlNode(HotPathOwner, Node):
         self._warned = set()
         settings = (values['realtime_priority'], values['cpu_core'])
         self._hot.start(lambda: self._run_thread(settings), 'sea_control_loop')
-        self.get_logger().info(
-            f'controlling joint {self._joint_name!r} at {self._config.control_rate_hz:g} Hz, '
-            f'Kpi = {self._config.Kpi:g} N*m/rad, Kdi = {self._config.Kdi:g} N*m*s/rad, '
-            f'DOB {"on" if self._config.dob_enabled else "off"}')
+        rate = self._bank.control_rate_hz
+        if n == 1:
+            config = configs[0]
+            self.get_logger().info(
+                f'controlling joint {joints[0]!r} at {rate:g} Hz, '
+                f'Kpi = {config.Kpi:g} N*m/rad, Kdi = {config.Kdi:g} N*m*s/rad, '
+                f'DOB {"on" if config.dob_enabled else "off"}')
+        else:
+            gains = ', '.join(f'{joint} (Kpi {c.Kpi:g}, Kdi {c.Kdi:g}, DOB '
+                              f'{"on" if c.dob_enabled else "off"})'
+                              for joint, c in zip(joints, configs))
+            self.get_logger().info(f'controlling {n} joints at {rate:g} Hz: {gains}')
 
     def _run_thread(self, settings: tuple[int, int]) -> None:
         for warning in configure_thread(*settings):
@@ -257,125 +415,268 @@ class SeaControlNode(HotPathOwner, Node):
         while not self._hot.stopping:
             self._hot.spin_once(100_000_000)    # handlers run under the lock
 
+    def _who(self, j: int) -> str:
+        """What a log line about joint ``j`` starts with ('' with one joint, as always)."""
+        return '' if len(self._joints) == 1 else f'joint {self._joints[j]!r}: '
+
     # -- parameters ---------------------------------------------------------------------------
+
+    def _check_values(self, values: dict) -> None:
+        """check_controller_values for each joint whose set changes (every joint at startup);
+        the first refusal refuses the whole set, naming the joint when there are several."""
+        mappings = joint_mappings(values, self._joints, PER_JOINT_NAMES)
+        for j, mapping in enumerate(mappings):
+            if self._accepted is not None and _checked(mapping) == self._accepted[j]:
+                continue
+            try:
+                check_controller_values(mapping)
+            except SeaParameterError as error:
+                if len(self._joints) == 1:
+                    raise
+                raise SeaParameterError(f'{self._joints[j]}: {error}') from None
 
     def _apply_parameters(self, values: dict) -> None:
         with self._lock:
             self._apply_locked(values)
 
     def _apply_locked(self, values: dict) -> None:
-        config = controller_from_mapping(values, others='ignore')
-        if config != self._config:
-            # Between ticks (single-threaded executor): takes effect at the next tick.
-            self._controller.reconfigure(config)
-            self._controller.set_dob_enabled(config.dob_enabled)
-            self._config = config
+        mappings = joint_mappings(values, self._joints, PER_JOINT_NAMES)
+        self._accepted = [_checked(mapping) for mapping in mappings]
+        configs = [controller_from_mapping(mapping, others='ignore') for mapping in mappings]
+        changes = {j: config for j, config in enumerate(configs)
+                   if config != self._bank.configs[j]}
+        if changes:
+            # Between ticks (under the lock): takes effect at the next tick, bumplessly.
+            self._bank.reconfigure_joints(changes)
+            for j, config in changes.items():
+                self._bank.set_dob_enabled(j, config.dob_enabled)
+            self._set_gain_fields()
         if values['sensor_timeout'] != self._sensor_timeout:
             self._sensor_timeout = values['sensor_timeout']
             self._watchdog.timer_period_ns = int(self._sensor_timeout / 5.0 * 1e9)
             self._watchdog.reset()
-        self._set_limits(values)
+        self._set_limits(mappings)
         self._state_decimation = values['state_decimation']
         if values['pair_timeout'] != self._pair_timeout:
             self._pair_timeout = values['pair_timeout']
             self._pair_timer.timer_period_ns = int(_pair_check_period(self._pair_timeout) * 1e9)
 
-    def _set_limits(self, values: dict) -> None:
-        self._position_min = values['position_min']
-        self._position_max = values['position_max']
-        self._velocity_limit = values['velocity_limit']
-        self._torque_range = values['torque_sensor_range']
+    def _set_limits(self, mappings: list[dict]) -> None:
+        def limits(name):
+            return np.array([mapping[name] for mapping in mappings])
+        self._position_min = limits('position_min')
+        self._position_max = limits('position_max')
+        self._velocity_limit = limits('velocity_limit')
+        self._torque_range = limits('torque_sensor_range')
+
+    def _set_gain_fields(self) -> None:
+        configs = self._bank.configs
+        self._kpi = np.array([config.Kpi for config in configs])
+        self._kdi = np.array([config.Kdi for config in configs])
+        self._state_msg.kpi = _doubles(self._kpi)
+        self._state_msg.kdi = _doubles(self._kdi)
 
     # -- measurements -------------------------------------------------------------------------
 
-    def _warn_once(self, key: str, text: str) -> None:
+    def _warn_once(self, key, text: str) -> None:
         if key not in self._warned:
             self._warned.add(key)
             self.get_logger().warning(text + ' (reported once; counted in /diagnostics)')
 
+    def _mapping(self, names) -> _Mapping:
+        key = tuple(names)
+        found = self._mappings.get(key)
+        if found is None:
+            if len(self._mappings) >= _MAPPINGS_KEPT:
+                self._mappings.clear()      # a stream of ever new names: start over
+            found = self._mappings[key] = _Mapping(key, self._joints)
+        return found
+
+    def _note_names(self, mapping: _Mapping, topic: str) -> None:
+        # Rare: a message naming joints this node does not control, or one twice.
+        self._unknown_names += bool(mapping.unknown)
+        for name in mapping.unknown:
+            self._warn_once(('unknown', topic, name), f'{topic} names joint {name!r}, which '
+                            f'this controller does not control (joints: {self._joints}): '
+                            'ignored')
+        for name in mapping.twice:
+            self._warn_once(('twice', topic, name), f'{topic} names joint {name!r} more than '
+                            'once: its entries are not used')
+
     def _on_joint_state(self, msg: JointState) -> None:
         self._received_ns = time.perf_counter_ns()
-        try:
-            index = msg.name.index(self._joint_name) if msg.name else 0
-            position = msg.position[index]
-            velocity = msg.velocity[index] if len(msg.velocity) > index else 0.0
-        except (ValueError, IndexError):
-            self._invalid_samples += 1
-            self._warn_once('joint', f'joint_states without joint {self._joint_name!r} '
-                                     f'(names: {list(msg.name)})')
-            return
-        key = _stamp_key(msg.header.stamp)
-        valid = False
-        if not _finite(position, velocity):
-            self._warn_once('nan_joint', f'non-finite joint state (position = {position}, '
-                                         f'velocity = {velocity}): holding the last valid one')
-        elif not self._position_min <= position <= self._position_max:
-            self._warn_once('range_position', f'joint position {position:g} rad outside the '
-                            f'joint limits [{self._position_min:g}, {self._position_max:g}] '
-                            'rad: holding the last valid one')
-        elif abs(velocity) > self._velocity_limit:
-            self._warn_once('range_velocity', f'joint velocity {velocity:g} rad/s beyond '
-                            f'velocity_limit = {self._velocity_limit:g} rad/s: holding the last '
-                            'valid one')
+        mapping = self._mapping(msg.name)
+        position, velocity = _floats(msg.position), _floats(msg.velocity)
+        if mapping.unknown or mapping.twice:
+            self._note_names(mapping, 'joint_states')
+        if len(position) != mapping.size or len(velocity) not in (0, mapping.size):
+            valid = np.zeros(len(self._joints), dtype=bool)
+            position, velocity = self._zeros, self._zeros
+            self._invalid_joint_states(valid, position, velocity, mapping,
+                                       (len(msg.name), len(msg.position), len(msg.velocity)))
         else:
-            valid = True
-        if not valid:
-            self._invalid_samples += 1
-            position, velocity = self._last_position, self._last_velocity
+            if not len(velocity):
+                velocity = self._zeros
+            elif mapping.index is not None:
+                velocity = velocity[mapping.index]
+            if mapping.index is not None:
+                position = position[mapping.index]
+            # NaN fails every comparison, inf the limits: one test covers both.
+            valid = ((position >= self._position_min) & (position <= self._position_max)
+                     & (np.abs(velocity) <= self._velocity_limit))
+            if mapping.present is not None:
+                valid &= mapping.present
+            if not valid.all():
+                self._invalid_joint_states(valid, position, velocity, mapping, None)
+        if not valid.all():
+            position = np.where(valid, position, self._last_position)
+            velocity = np.where(valid, velocity, self._last_velocity)
         if self._joint is not None:
             self._flush_older()     # its spring torque never came
-        self._joint = (key, msg.header.stamp, position, velocity, valid)
+        self._joint = (_stamp_key(msg.header.stamp), msg.header.stamp, position, velocity,
+                       valid)
         self._try_tick()
 
-    def _on_spring_torque(self, msg: SpringTorque) -> None:
-        self._received_ns = time.perf_counter_ns()
-        key = _stamp_key(msg.header.stamp)
-        torque = msg.torque
-        valid = _finite(torque) and abs(torque) <= self._torque_range
-        if not valid:
-            self._invalid_samples += 1
-            if _finite(torque):
-                self._warn_once('range_torque', f'spring torque {torque:g} N*m beyond '
-                                f'torque_sensor_range = {self._torque_range:g} N*m: holding '
-                                'the last valid one')
+    def _invalid_joint_states(self, valid, position, velocity, mapping, lengths) -> None:
+        """Count and report (once per kind and joint) the joints this joint state cannot
+        give; ``lengths`` (names, positions, velocities) when its arrays do not match."""
+        self._invalid_samples += ~valid
+        for j in np.flatnonzero(~valid).tolist():
+            joint, who = self._joints[j], self._who(j)
+            if lengths is not None:
+                self._warn_once(('length_joint', joint), f'{who}joint_states with '
+                                f'{lengths[0]} names, {lengths[1]} positions and {lengths[2]} '
+                                'velocities: holding the last valid joint state')
+            elif mapping.present is not None and not mapping.present[j]:
+                self._warn_once(('joint', joint), f'joint_states without joint {joint!r} '
+                                '(or naming it twice): holding its last valid state')
+            elif not (math.isfinite(position[j]) and math.isfinite(velocity[j])):
+                self._warn_once(('nan_joint', joint), f'{who}non-finite joint state (position '
+                                f'= {position[j]}, velocity = {velocity[j]}): holding the last '
+                                'valid one')
+            elif not self._position_min[j] <= position[j] <= self._position_max[j]:
+                self._warn_once(('range_position', joint), f'{who}joint position '
+                                f'{position[j]:g} rad outside the joint limits '
+                                f'[{self._position_min[j]:g}, {self._position_max[j]:g}] rad: '
+                                'holding the last valid one')
             else:
-                self._warn_once('nan_torque', f'non-finite spring torque ({torque}): holding '
-                                'the last valid one')
-            torque = self._last_torque
+                self._warn_once(('range_velocity', joint), f'{who}joint velocity '
+                                f'{velocity[j]:g} rad/s beyond velocity_limit = '
+                                f'{self._velocity_limit[j]:g} rad/s: holding the last valid one')
+
+    def _on_spring_torque(self, msg: JointTorque) -> None:
+        self._received_ns = time.perf_counter_ns()
+        mapping = self._mapping(msg.name)
+        torque = _floats(msg.torque)
+        if mapping.unknown or mapping.twice:
+            self._note_names(mapping, 'spring_torque')
+        if len(torque) != mapping.size:
+            valid = np.zeros(len(self._joints), dtype=bool)
+            self._invalid_torques(valid, self._zeros, mapping, (len(msg.name), len(torque)))
+        else:
+            if mapping.index is not None:
+                torque = torque[mapping.index]
+            valid = np.abs(torque) <= self._torque_range     # False for NaN and inf
+            if mapping.present is not None:
+                valid &= mapping.present
+            if not valid.all():
+                self._invalid_torques(valid, torque, mapping, None)
+        if not valid.all():
+            torque = np.where(valid, torque, self._last_torque) if len(torque) == len(valid) \
+                else self._last_torque.copy()
         if self._torque is not None:
             self._flush_older()     # its joint state never came
-        self._torque = (key, msg.header.stamp, torque, valid)
+        self._torque = (_stamp_key(msg.header.stamp), msg.header.stamp, torque, valid)
         self._try_tick()
 
+    def _invalid_torques(self, valid, torque, mapping, lengths) -> None:
+        """As :meth:`_invalid_joint_states`, for a spring torque message."""
+        self._invalid_samples += ~valid
+        for j in np.flatnonzero(~valid).tolist():
+            joint, who = self._joints[j], self._who(j)
+            if lengths is not None:
+                self._warn_once(('length_torque', joint), f'{who}spring_torque with '
+                                f'{lengths[0]} names and {lengths[1]} torques: holding the last '
+                                'valid spring torque')
+            elif mapping.present is not None and not mapping.present[j]:
+                self._warn_once(('torque', joint), f'spring_torque without joint {joint!r} '
+                                '(or naming it twice): holding its last valid spring torque')
+            elif math.isfinite(torque[j]):
+                self._warn_once(('range_torque', joint), f'{who}spring torque {torque[j]:g} '
+                                f'N*m beyond torque_sensor_range = {self._torque_range[j]:g} '
+                                'N*m: holding the last valid one')
+            else:
+                self._warn_once(('nan_torque', joint), f'{who}non-finite spring torque '
+                                f'({torque[j]}): holding the last valid one')
+
     def _on_reference(self, msg: ImpedanceReference) -> None:
-        values = (msg.position, msg.velocity, msg.feedforward_torque)
-        if not _finite(*values):
-            kind, problem = 'nan', 'is not finite'
-        elif not self._position_min <= values[0] <= self._position_max:
-            kind, problem = 'position', (f'has a position outside the joint limits '
-                                         f'[{self._position_min:g}, {self._position_max:g}] rad')
-        elif abs(values[1]) > self._velocity_limit:
-            kind, problem = 'velocity', (f'has a velocity beyond velocity_limit = '
-                                         f'{self._velocity_limit:g} rad/s')
-        elif abs(values[2]) > self._torque_range:
-            kind, problem = 'torque', (f'has a feed-forward torque beyond torque_sensor_range '
-                                       f'= {self._torque_range:g} N*m')
-        else:
-            kind = ''
-        if kind:
+        mapping = self._mapping(msg.name)
+        position = _floats(msg.position)
+        velocity, torque = _floats(msg.velocity), _floats(msg.feedforward_torque)
+        size = mapping.size
+        if len(position) != size or len(velocity) not in (0, size) or \
+                len(torque) not in (0, size):
             self._invalid_references += 1
-            self._warn_once('reference_' + kind, f'impedance reference {values} {problem}: '
-                            'dropped')
+            self._warn_once('reference_length', f'impedance reference with {len(position)} '
+                            f'positions, {len(velocity)} velocities and {len(torque)} '
+                            f'feed-forward torques for {size} joints '
+                            f'({list(msg.name) or self._joints}): dropped')
             return
+        velocity = velocity if len(velocity) else np.zeros(size)
+        torque = torque if len(torque) else np.zeros(size)
+        targets = mapping.targets
+        joint = np.maximum(targets, 0)
+        keep = ((targets >= 0) & (position >= self._position_min[joint])
+                & (position <= self._position_max[joint])
+                & (np.abs(velocity) <= self._velocity_limit[joint])
+                & (np.abs(torque) <= self._torque_range[joint]))
+        if not keep.all():
+            self._drop_reference_entries(keep, targets, position, velocity, torque, msg.name)
+            if not keep.any():
+                return
+            targets, position = targets[keep], position[keep]
+            velocity, torque = velocity[keep], torque[keep]
         # A reference applies from its stamp on (zero stamp: at once), so a run can be
-        # scripted ahead of sim time and still be repeatable.
-        bisect.insort(self._references, (_stamp_key(msg.header.stamp),) + values)
+        # scripted ahead of sim time and still be repeatable; equal stamps in arrival order.
+        self._reference_count += 1
+        bisect.insort(self._references, (_stamp_key(msg.header.stamp), self._reference_count,
+                                         targets, position, velocity, torque))
         if len(self._references) > MAX_PENDING_REFERENCES:
             # The one due last goes: a flood stamped far ahead never keeps out one due now.
             dropped = self._references.pop()
             self._invalid_references += 1
             self._warn_once('reference_full', f'more than {MAX_PENDING_REFERENCES} impedance '
-                            f'references pending: dropped the one due last {dropped[1:]}')
+                            'references pending: dropped the one due last (position '
+                            f'{dropped[3].tolist()} rad)')
+
+    def _drop_reference_entries(self, keep, targets, position, velocity, torque, names) -> None:
+        for i in np.flatnonzero(~keep).tolist():
+            self._invalid_references += 1
+            j = int(targets[i])
+            values = (f'(position {position[i]:g} rad, velocity {velocity[i]:g} rad/s, '
+                      f'feed-forward {torque[i]:g} N*m)')
+            if j < 0:
+                name = names[i]
+                self._warn_once(('reference_joint', name), f'impedance reference for joint '
+                                f'{name!r}, which this controller does not control (or named '
+                                f'twice; joints: {self._joints}): dropped')
+                continue
+            self._joint_invalid_references[j] += 1
+            joint = self._joints[j]
+            if not all(math.isfinite(v) for v in (position[i], velocity[i], torque[i])):
+                kind, problem = 'nan', 'is not finite'
+            elif not self._position_min[j] <= position[i] <= self._position_max[j]:
+                kind, problem = 'position', (f'has a position outside the joint limits '
+                                             f'[{self._position_min[j]:g}, '
+                                             f'{self._position_max[j]:g}] rad')
+            elif abs(velocity[i]) > self._velocity_limit[j]:
+                kind, problem = 'velocity', (f'has a velocity beyond velocity_limit = '
+                                             f'{self._velocity_limit[j]:g} rad/s')
+            else:
+                kind, problem = 'torque', (f'has a feed-forward torque beyond '
+                                           f'torque_sensor_range = {self._torque_range[j]:g} N*m')
+            self._warn_once(('reference_' + kind, joint), f'impedance reference for joint '
+                            f'{joint!r} {values} {problem}: dropped')
 
     def _try_tick(self) -> None:
         joint, torque = self._joint, self._torque
@@ -383,7 +684,7 @@ class SeaControlNode(HotPathOwner, Node):
             if joint[0] == torque[0]:
                 self._pending_since = None
                 self._tick(joint[0], joint[1], joint[2], joint[3], torque[2],
-                           joint[4] and torque[3])
+                           joint[4] & torque[3])
                 # Reaction time: the sample's second half taken from DDS -> its command
                 # published (the executor's delivery before the callback is not in it).
                 self._reaction_ns[self._reactions % REACTION_WINDOW] = \
@@ -423,112 +724,186 @@ class SeaControlNode(HotPathOwner, Node):
 
     # -- the tick -----------------------------------------------------------------------------
 
-    def _tick(self, key: int, stamp, position: float, velocity: float, torque: float,
-              valid: bool) -> None:
+    def _tick(self, key: int, stamp, position: np.ndarray, velocity: np.ndarray,
+              torque: np.ndarray, valid: np.ndarray) -> None:
         self._joint = self._torque = None
-        self._stale_seen = False
+        self._ticked = True
         if key == self._last_tick_key:
             # The same sample again: a simulator that did not get our answer re-sends it.
-            # Once the watchdog has zeroed the output, a re-sent old sample never brings the
-            # old command back (it used to: a nonzero current while reporting the fault).
-            if self._fault:
-                self._publish_current(0.0, stamp)
+            # Once the watchdog has zeroed a joint, a re-sent old sample never brings its old
+            # command back (it used to: a nonzero current while reporting the fault).
+            if self._any_fault:
+                self._publish_current(self._faulted_zero(), stamp)
             elif self._last_command is not None:
                 self._publish_current(self._last_command, stamp)
             return
-        if (not self._fault and self._last_tick_key is not None and key < self._last_tick_key
+        if (not self._faulted.all() and self._last_tick_key is not None
+                and key < self._last_tick_key
                 and self._last_tick_key - key < self._sensor_timeout * 1e9):
             # Older than a sample already ticked: the late half of a pair whose newer sample
             # came first (counted as a miss when it was flushed). Stepping the controller with
             # it would run its filters backwards in time, so it is dropped. (Reordering across
             # the two topics happens when the EventsExecutor catches up on a backlog: it takes
             # several messages of one subscription in a row.) A jump back by more than
-            # sensor_timeout, or any sample after a fault, is a sensor clock that restarted (a
-            # new simulator run): new samples.
+            # sensor_timeout, or any sample once every joint is in a fault, is a sensor clock
+            # that restarted (a new simulator run): new samples.
             return
         self._last_tick_key = key
         now = time.monotonic()
-        if valid:
-            self._last_valid_rx = now
+        if self._any_fault or not valid.all():
+            if not self._joint_faults(key, now, position, velocity, torque, valid, stamp):
+                return
+        else:
+            self._last_valid_rx.fill(now)
+            self._last_valid_key.fill(key)
             self._last_position, self._last_velocity, self._last_torque = \
                 position, velocity, torque
-            valid_key, self._last_valid_key = self._last_valid_key, key
-        elif (self._fault or self._last_valid_rx is None
-              or now - self._last_valid_rx > self._sensor_timeout):
-            # Zero current, also when the watchdog has tripped already: only a valid sample
-            # resumes control (an invalid one used to clear the fault and re-prime).
-            self._enter_fault('invalid measurements for longer than sensor_timeout')
-            self._publish_current(0.0, stamp)
-            self._last_command = 0.0
+        references = self._references
+        if references and references[0][0] <= key:
+            self._take_references(key)
+        theta_ref, omega_ref, tau_ff = self._reference
+        if self._any_prime:
+            self._prime(position, torque)
+        out = self._bank.step(position, torque, theta_ref, 0.0, tau_ff)
+        current, saturated = out.current, out.saturated
+        if self._any_fault:
+            current = np.where(self._faulted, 0.0, current)
+            saturated = saturated & ~self._faulted
+        if not math.isfinite(current.sum()):
+            current = self._output_fault(current, position, torque)
+            if self._faulted.all():
+                self._publish_current(self._zeros, stamp)
+                self._last_command = self._zeros
+                return
+        self._ticks += 1
+        self._saturated_ticks += saturated
+        self._publish_current(current, stamp)
+        self._last_command = current
+        if self._ticks % self._state_decimation:
             return
-        if self._fault:
+        state = self._state_msg
+        state.header.stamp = stamp
+        state.reference_position = _doubles(theta_ref)
+        state.reference_velocity = _doubles(omega_ref)
+        state.position = _doubles(position)
+        state.velocity = _doubles(velocity)
+        state.spring_torque = _doubles(torque)
+        state.position_error = _doubles(out.position_error)
+        state.impedance_torque = _doubles(out.impedance_torque)
+        state.disturbance_estimate = _doubles(out.disturbance_estimate)
+        state.torque_command = _doubles(out.torque_command)
+        state.current_command = _doubles(current)
+        state.current_unlimited = _doubles(out.current_unlimited)
+        state.saturated = saturated.tolist()
+        state.dob_enabled = out.dob_enabled.tolist()
+        self._state_pub.publish(state)
+
+    def _joint_faults(self, key, now, position, velocity, torque, valid, stamp) -> bool:
+        """The tick's per-joint safety when a joint is invalid or in a fault (a rare path).
+
+        Returns False when no joint may be commanded: zero current went out, nothing ticks.
+        """
+        previous_keys = self._last_valid_key.copy()
+        np.copyto(self._last_valid_rx, now, where=valid)
+        np.copyto(self._last_valid_key, key, where=valid)
+        self._last_position = np.where(valid, position, self._last_position)
+        self._last_velocity = np.where(valid, velocity, self._last_velocity)
+        self._last_torque = np.where(valid, torque, self._last_torque)
+        # Zero current, also when the watchdog has tripped already: only a valid sample
+        # resumes control (an invalid one used to clear the fault and re-prime).
+        expired = ~valid & (self._faulted | (now - self._last_valid_rx > self._sensor_timeout))
+        for j in np.flatnonzero(expired).tolist():
+            self._enter_fault(j, 'invalid measurements for longer than sensor_timeout')
+        for j in np.flatnonzero(valid & self._faulted).tolist():
             # The sample right after the last one ticked: the sensor stalled (a lockstep
             # simulator held its state, ignoring the zero commands, which matched no step), so
             # the run goes on where it was. Anything else is a new start: primed, no kick.
-            stalled = (valid_key is not None and abs(
-                key - valid_key - self._config.period * 1e9) < 1e3)
-            self.get_logger().info(f'valid measurements again after: {self._fault}; '
-                                   'control ' + ('continues' if stalled else 'resumes'))
-            self._fault = ''
-            self._needs_prime = not stalled
-        while self._references and self._references[0][0] <= key:
-            self._reference = self._references.pop(0)[1:]
-        theta_ref, omega_ref, tau_ff = self._reference
-        if self._needs_prime:
-            self._controller = DobImpedanceController(self._config)
-            self._controller.prime(position, torque, theta_ref, tau_ff)
-            self._needs_prime = False
-        out = self._controller.step(position, torque, theta_ref, omega_ref, tau_ff)
-        if not math.isfinite(out.current):
-            # Cannot come from the checked inputs and gains; if it ever does, the filters'
-            # state is what broke: zero current, and a fresh, primed controller next tick.
-            self._output_faults += 1
-            self._enter_fault(f'the control law gave a non-finite current '
-                              f'({out.current}) for position {position:g} rad, spring torque '
-                              f'{torque:g} N*m')
-            self._publish_current(0.0, stamp)
-            self._last_command = 0.0
-            return
-        self._ticks += 1
-        self._saturated_ticks += out.saturated
-        self._publish_current(out.current, stamp)
-        self._last_command = out.current
-        if self._ticks % self._state_decimation:
-            return
-        cfg = self._config
-        self._state_pub.publish(ControllerState(
-            header=_header(stamp, self._joint_name), time_step=cfg.period,
-            reference_position=theta_ref, reference_velocity=omega_ref, position=position,
-            velocity=velocity, spring_torque=torque, position_error=out.position_error,
-            impedance_torque=out.impedance_torque,
-            disturbance_estimate=out.disturbance_estimate, torque_command=out.torque_command,
-            current_command=out.current, current_unlimited=out.current_unlimited,
-            saturated=out.saturated, dob_enabled=out.dob_enabled, kpi=cfg.Kpi, kdi=cfg.Kdi))
+            stalled = (previous_keys[j] != _NO_KEY
+                       and abs(key - int(previous_keys[j]) - self._period_ns) < 1e3)
+            self.get_logger().info(f'{self._who(j)}valid measurements again after: '
+                                   f'{self._faults[j]}; control '
+                                   + ('continues' if stalled else 'resumes'))
+            self._faulted[j] = False
+            self._faults[j] = ''
+            self._needs_prime[j] = self._broken[j] or not stalled
+            self._broken[j] = False
+        self._any_fault = bool(self._faulted.any())
+        self._any_prime = bool(self._needs_prime.any())
+        if self._faulted.all():
+            self._publish_current(self._zeros, stamp)
+            self._last_command = self._zeros
+            return False
+        return True
 
-    def _publish_current(self, current: float, stamp=None) -> None:
+    def _take_references(self, key: int) -> None:
+        position, velocity, torque = self._reference
+        references = self._references
+        while references and references[0][0] <= key:
+            _, _, joints, theta_ref, omega_ref, tau_ff = references.pop(0)
+            position[joints], velocity[joints], torque[joints] = theta_ref, omega_ref, tau_ff
+
+    def _prime(self, position: np.ndarray, torque: np.ndarray) -> None:
+        # Joints starting afresh: a new controller's state, primed on this sample (no kick).
+        chosen = np.flatnonzero(self._needs_prime & ~self._faulted)
+        if len(chosen):
+            theta_ref, _, tau_ff = self._reference
+            self._bank.reset(chosen)
+            self._bank.prime(position, torque, theta_ref, tau_ff, joints=chosen)
+            self._needs_prime[chosen] = False
+            self._any_prime = bool(self._needs_prime.any())
+
+    def _output_fault(self, current, position, torque) -> np.ndarray:
+        # Cannot come from the checked inputs and gains; if it ever does, the filters' state
+        # is what broke: zero current, and a fresh, primed controller once valid again.
+        bad = ~np.isfinite(current)
+        for j in np.flatnonzero(bad).tolist():
+            self._output_faults[j] += 1
+            self._broken[j] = True
+            self._enter_fault(j, f'the control law gave a non-finite current '
+                              f'({current[j]}) for position {position[j]:g} rad, spring torque '
+                              f'{torque[j]:g} N*m')
+        return np.where(bad, 0.0, current)
+
+    def _faulted_zero(self) -> np.ndarray:
+        """The last command with the joints in a fault at zero."""
+        last = self._zeros if self._last_command is None else self._last_command
+        return np.where(self._faulted, 0.0, last)
+
+    def _publish_current(self, current: np.ndarray, stamp=None) -> None:
         if stamp is None:
             stamp = self.get_clock().now().to_msg()
-        self._command_pub.publish(MotorCurrentCommand(header=_header(stamp, self._joint_name),
-                                                      current=float(current)))
+        msg = self._command_msg
+        msg.header.stamp = stamp
+        msg.current = _doubles(current)
+        self._command_pub.publish(msg)
 
-    def _enter_fault(self, reason: str) -> None:
-        if not self._fault:
-            self._timeouts += 1
-            self.get_logger().error(f'{reason}: sending zero current')
-        self._fault = reason
-        self._needs_prime = True
+    def _enter_fault(self, j: int, reason: str) -> None:
+        if not self._faulted[j]:
+            self._timeouts[j] += 1
+            self.get_logger().error(f'{self._who(j)}{reason}: sending zero current')
+        self._faulted[j] = True
+        self._faults[j] = reason
+        self._needs_prime[j] = True
+        self._any_fault = self._any_prime = True
 
     def _on_watchdog(self) -> None:
-        if self._last_valid_rx is None:
+        if self._ticked:
+            # Samples came since the last run: the executor was free to deliver them.
+            self._stale_seen[:] = False
+            self._ticked = False
+        heard = np.isfinite(self._last_valid_rx)
+        if not heard.any():
             return          # nothing heard yet: nothing commanded yet either
         # Stale at two runs in a row, with the executor free to deliver samples in between:
         # a long callback of this node (a parameter change) is not a dead sensor. Period
         # timeout/5 and threshold 0.6 timeout keep the detection within the timeout.
-        stale = time.monotonic() - self._last_valid_rx > 0.6 * self._sensor_timeout
-        if stale and self._stale_seen:
-            self._enter_fault(f'no valid measurement for {self._sensor_timeout:g} s '
-                              '(sensor_timeout)')
-            self._publish_current(0.0)
+        stale = heard & (time.monotonic() - self._last_valid_rx > 0.6 * self._sensor_timeout)
+        tripped = stale & self._stale_seen
+        if tripped.any():
+            for j in np.flatnonzero(tripped).tolist():
+                self._enter_fault(j, f'no valid measurement for {self._sensor_timeout:g} s '
+                                  '(sensor_timeout)')
+            self._publish_current(self._faulted_zero())
         self._stale_seen = stale
 
     # -- diagnostics and stop -----------------------------------------------------------------
@@ -539,40 +914,66 @@ class SeaControlNode(HotPathOwner, Node):
         with self._lock:
             values, level, message, window = self._diagnostics_snapshot()
         values.update(_reaction_report(window))
+        joints = ', '.join(self._joints)
         self._diagnostics_pub.publish(diagnostics.status_array(
-            self.get_clock().now().to_msg(), f'{self.get_fully_qualified_name()}: '
-            f'{self._joint_name}', self._joint_name, level, message, values))
+            self.get_clock().now().to_msg(), f'{self.get_fully_qualified_name()}: {joints}',
+            joints, level, message, values))
 
     def _diagnostics_snapshot(self) -> tuple:
         now = time.monotonic()
         rate = (self._ticks - self._ticks_at_report) / max(now - self._report_time, 1e-9)
         self._ticks_at_report, self._report_time = self._ticks, now
-        if self._fault:
-            level, message = diagnostics.ERROR, self._fault
-        elif self._pair_misses or self._invalid_samples or self._invalid_references:
+        several = len(self._joints) > 1
+        faulted = np.flatnonzero(self._faulted).tolist()
+        if faulted:
+            level = diagnostics.ERROR
+            message = ('; '.join(f'{self._joints[j]}: {self._faults[j]}' for j in faulted)
+                       if several else self._faults[0])
+        elif self._pair_misses or self._invalid_samples.any() or self._invalid_references:
             level, message = diagnostics.WARN, 'running; late or invalid samples counted'
         else:
             level, message = diagnostics.OK, 'running'
+        configs = self._bank.configs
+
+        def each(values):
+            return ', '.join(values)
         values = {
             'loop_rate_hz': f'{rate:.1f}', 'ticks': self._ticks,
-            'late_samples': self._pair_misses, 'invalid_samples': self._invalid_samples,
-            'saturated_ticks': self._saturated_ticks, 'sensor_timeouts': self._timeouts,
+            'late_samples': self._pair_misses,
+            'invalid_samples': int(self._invalid_samples.sum()),
+            'saturated_ticks': int(self._saturated_ticks.sum()),
+            'sensor_timeouts': int(self._timeouts.sum()),
             'invalid_references': self._invalid_references,
-            'output_faults': self._output_faults,
-            'watchdog': 'tripped' if self._fault else 'ok',
-            'dob_enabled': str(self._config.dob_enabled).lower(),
-            'Kpi': f'{self._config.Kpi:g}', 'Kdi': f'{self._config.Kdi:g}',
+            'output_faults': int(self._output_faults.sum()),
+            'unknown_joint_messages': self._unknown_names,
+            'watchdog': 'tripped' if faulted else 'ok',
+            # With several joints: the values of all, in the order of `joints`.
+            'dob_enabled': each(str(c.dob_enabled).lower() for c in configs),
+            'Kpi': each(f'{c.Kpi:g}' for c in configs),
+            'Kdi': each(f'{c.Kdi:g}' for c in configs),
         }
+        if several:
+            for j, (joint, config) in enumerate(zip(self._joints, configs)):
+                values.update({
+                    f'{joint}.watchdog': 'tripped' if self._faulted[j] else 'ok',
+                    f'{joint}.fault': self._faults[j] or '-',
+                    f'{joint}.invalid_samples': int(self._invalid_samples[j]),
+                    f'{joint}.invalid_references': int(self._joint_invalid_references[j]),
+                    f'{joint}.saturated_ticks': int(self._saturated_ticks[j]),
+                    f'{joint}.sensor_timeouts': int(self._timeouts[j]),
+                    f'{joint}.output_faults': int(self._output_faults[j]),
+                    f'{joint}.dob_enabled': str(config.dob_enabled).lower(),
+                    f'{joint}.Kpi': f'{config.Kpi:g}', f'{joint}.Kdi': f'{config.Kdi:g}'})
         # The reaction times since the last report [us], then a new window.
         window = self._reaction_ns[:min(self._reactions, REACTION_WINDOW)] / 1000.0
         self._reactions = 0
         return values, level, message, window
 
     def stop(self) -> None:
-        """Last words: the control thread ends, zero current, and wait (briefly) until the
-        subscribers have it."""
+        """Last words: the control thread ends, zero current for every joint, and wait
+        (briefly) until the subscribers have it."""
         self._hot.stop()
-        self._publish_current(0.0)
+        self._publish_current(self._zeros)
         self._command_pub.wait_for_all_acked(Duration(seconds=0.5))
 
     def destroy_node(self):
@@ -581,12 +982,24 @@ class SeaControlNode(HotPathOwner, Node):
         return super().destroy_node()
 
     @property
+    def joints(self) -> list[str]:
+        """The joints controlled, in the order of the arrays published."""
+        return list(self._joints)
+
+    @property
     def counters(self) -> dict:
-        """Tick, miss and fault counters (for tests and the benchmark)."""
+        """Tick, miss and fault counters, summed over the joints (for tests and the
+        benchmark)."""
         return {'ticks': self._ticks, 'late_samples': self._pair_misses,
-                'invalid_samples': self._invalid_samples, 'sensor_timeouts': self._timeouts,
+                'invalid_samples': int(self._invalid_samples.sum()),
+                'sensor_timeouts': int(self._timeouts.sum()),
                 'invalid_references': self._invalid_references,
-                'output_faults': self._output_faults}
+                'output_faults': int(self._output_faults.sum())}
+
+
+def _checked(mapping: dict) -> tuple:
+    """What one joint's stability check depends on, for telling a changed set."""
+    return tuple(mapping.get(name) for name in _CHECKED_NAMES)
 
 
 def _reaction_report(window) -> dict:
@@ -598,8 +1011,6 @@ def _reaction_report(window) -> dict:
             'reaction_time_p999_us': f'{p999:.1f}', 'reaction_time_max_us': f'{window.max():.1f}'}
 
 
-def _header(stamp, frame_id: str) -> Header:
-    return Header(stamp=stamp, frame_id=frame_id)
 
 
 def main(args=None) -> int:
