@@ -19,7 +19,7 @@ from sea_bringup.client import Parameters, client_node, wait_for
 from sea_bringup.processes import NodeProcess
 from sea_core.model import ClosedLoopModel
 from sea_core.params import ControllerConfig, PlantParameters
-from sea_msgs.msg import ImpedanceReference, MotorCurrentCommand, SpringTorque
+from sea_msgs.msg import ImpedanceReference, JointTorque, MotorCurrentCommand
 from sea_ros_common import interfaces as io
 
 pytestmark = pytest.mark.process  # every test here starts ROS nodes (not in make test-fast)
@@ -33,7 +33,7 @@ KEEP_ALL = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPol
 
 
 def _publish_reference(node, publisher, position, at):
-    msg = ImpedanceReference(position=position)
+    msg = ImpedanceReference(position=[position])
     msg.header.stamp.sec = int(at)
     msg.header.stamp.nanosec = int(round((at - int(at)) * 1e9))
     publisher.publish(msg)
@@ -248,10 +248,10 @@ def answer_one_sample(tn, commands, position=0.01, torque=1.0, timeout=30.0):
     and answers a repeat with the same command.
     """
     joint_pub = tn.node.create_publisher(JointState, io.JOINT_STATES, io.LOOP_QOS)
-    torque_pub = tn.node.create_publisher(SpringTorque, io.SPRING_TORQUE, io.LOOP_QOS)
+    torque_pub = tn.node.create_publisher(JointTorque, io.SPRING_TORQUE, io.LOOP_QOS)
     joint = JointState(name=['sea_joint'], position=[position], velocity=[0.0], effort=[torque])
     joint.header.stamp.sec = 1
-    spring = SpringTorque(torque=torque)
+    spring = JointTorque(name=['sea_joint'], torque=[torque])
     spring.header.stamp.sec = 1
 
     def answered():
@@ -282,7 +282,7 @@ def test_sigterm_ends_cleanly_with_zero_current(tmp_path):
         wait_for(lambda: len(commands) > count, 5.0, 'the last command')
     assert code == 0
     assert 'Traceback' not in controller.output()
-    assert answer.current != 0.0          # so the zero below is stop()'s, not a tick's
+    assert answer.current[0] != 0.0       # so the zero below is stop()'s, not a tick's
     last = commands[-1]
-    assert last.current == 0.0
+    assert list(last.current) == [0.0]
     assert (last.header.stamp.sec, last.header.stamp.nanosec) != (1, 0)

@@ -22,7 +22,7 @@ from sea_bringup.client import Parameters, client_node, wait_for
 from sea_control_node.node import NODE_TABLE as CONTROL_NODE_TABLE
 from sea_core.controller import DobImpedanceController
 from sea_core.params import controller_from_mapping, load_parameter_file
-from sea_msgs.msg import ControllerState, ImpedanceReference, MotorCurrentCommand, SpringTorque
+from sea_msgs.msg import ControllerState, ImpedanceReference, JointTorque, MotorCurrentCommand
 from sea_ros_common import interfaces as io
 
 pytestmark = pytest.mark.process  # every test here starts ROS nodes (not in make test-fast)
@@ -88,7 +88,7 @@ def publish_reference(tn, topic, position):
     publisher = tn.node.create_publisher(ImpedanceReference, topic, io.REFERENCE_QOS)
     wait_for(lambda: publisher.get_subscription_count() > 0, 30.0,
              f'the controller to subscribe to {topic}')
-    publisher.publish(ImpedanceReference(position=position))
+    publisher.publish(ImpedanceReference(position=[position]))
     return publisher
 
 
@@ -141,8 +141,8 @@ def test_dead_simulator_gives_zero_current_and_a_new_one_resumes_control(tmp_pat
 
         def zero_after_kill():
             cmds = snapshot(tn, commands)
-            nonzero = [n for n, (_, c) in enumerate(cmds) if c.current != 0.0]
-            return nonzero and any(c.current == 0.0 for _, c in cmds[nonzero[-1]:])
+            nonzero = [n for n, (_, c) in enumerate(cmds) if c.current[0] != 0.0]
+            return nonzero and any(c.current[0] == 0.0 for _, c in cmds[nonzero[-1]:])
         wait_for(zero_after_kill, 5.0, 'zero current after the simulator died')
         wait_for(lambda: any(rx > killed and level == ERROR and values['watchdog'] == 'tripped'
                              for rx, level, _, values in statuses(tn, diagnostics,
@@ -172,10 +172,10 @@ def test_dead_simulator_gives_zero_current_and_a_new_one_resumes_control(tmp_pat
     assert new_run, 'no command answered the new simulator'
     first_new = new_run[0]
     before = cmds[:first_new]
-    last_nonzero = max(n for n, (_, c) in enumerate(before) if c.current != 0.0)
+    last_nonzero = max(n for n, (_, c) in enumerate(before) if c.current[0] != 0.0)
     dead = before[last_nonzero + 1:]
     # The simulator was running with a nonzero command when it died...
-    assert abs(before[last_nonzero][1].current) > 0.05
+    assert abs(before[last_nonzero][1].current[0]) > 0.05
     # ...zero current came within the sensor timeout of the last measurement...
     assert dead, 'no zero-current command after the simulator died'
     latency = dead[0][0] - before[last_nonzero][0]
@@ -185,7 +185,7 @@ def test_dead_simulator_gives_zero_current_and_a_new_one_resumes_control(tmp_pat
         f'{published - before[last_nonzero][0]:.3f} s after it, {published - killed:.3f} s '
         'after the kill)')
     # ...and nothing but zero while the simulator was dead (about a second: a process start).
-    assert all(c.current == 0.0 for _, c in dead)
+    assert all(c.current[0] == 0.0 for _, c in dead)
     assert dead[-1][0] - dead[0][0] > 0.3
     # The controller reported it: ERROR, watchdog tripped, one more sensor timeout. (Before:
     # usually none, but on a loaded machine a lockstep step can take longer than the timeout.)
@@ -206,7 +206,7 @@ def test_dead_simulator_gives_zero_current_and_a_new_one_resumes_control(tmp_pat
     assert new_stamps[:repeats] == [0] * repeats and repeats >= 1
     # (a sample whose second half came late is answered again: equal stamps, never older)
     assert np.all(np.diff(new_stamps[repeats - 1:]) >= 0)
-    assert all(c.current != 0.0 for c in new_run_cmds[repeats:])
+    assert all(c.current[0] != 0.0 for c in new_run_cmds[repeats:])
     assert new_stamps[-1] >= 0.6e9
     # ...and the output settles on the impedance's equilibrium again, from rest at 0.
     new = [m for rx, m in snapshot(tn, states) if rx > restarted]
@@ -309,13 +309,14 @@ def test_nan_and_inf_measurements_never_reach_the_command(tmp_path):
         states = record(tn, ControllerState, io.CONTROLLER_STATE)
         diagnostics = record(tn, DiagnosticArray, io.DIAGNOSTICS)
         joint_pub = tn.node.create_publisher(JointState, io.JOINT_STATES, io.LOOP_QOS)
-        torque_pub = tn.node.create_publisher(SpringTorque, io.SPRING_TORQUE, io.LOOP_QOS)
+        torque_pub = tn.node.create_publisher(JointTorque, io.SPRING_TORQUE, io.LOOP_QOS)
 
         def send(stamp, position, velocity, torque):
             joint_pub.publish(set_stamp(JointState(
                 name=['sea_joint'], position=[position], velocity=[velocity], effort=[torque]),
                 stamp))
-            torque_pub.publish(set_stamp(SpringTorque(torque=torque), stamp))
+            torque_pub.publish(set_stamp(JointTorque(name=['sea_joint'], torque=[torque]),
+                                         stamp))
 
         def answers(stamp, received):
             return [m for _, m in snapshot(tn, received) if stamp_ns(m) == stamp]
@@ -331,7 +332,8 @@ def test_nan_and_inf_measurements_never_reach_the_command(tmp_path):
             send(stamp, value, 0.0, 10.0 * value)
             try:
                 wait_for(lambda: [s for s in answers(stamp, states)
-                                  if s.position == value and s.spring_torque == 10.0 * value]
+                                  if list(s.position) == [value]
+                                  and list(s.spring_torque) == [10.0 * value]]
                          and answers(stamp, commands), 0.05, 'warm-up')
                 break
             except AssertionError:
@@ -369,17 +371,18 @@ def test_nan_and_inf_measurements_never_reach_the_command(tmp_path):
     # The commands in the order they came (one writer: the order they were sent in): the
     # first answer to each sample, and where the watchdog's zeros (wall-clock stamps) fell.
     stream = snapshot(tn, commands)
-    assert all(math.isfinite(m.current) and abs(m.current) <= CURRENT_LIMIT for _, m in stream)
+    assert all(len(m.current) == 1 and math.isfinite(m.current[0])
+               and abs(m.current[0]) <= CURRENT_LIMIT for _, m in stream)
     first = {}
     for n, (rx, m) in enumerate(stream):
         k, rest = divmod(stamp_ns(m) - base, step_ns)
         if rest == 0 and 0 <= k < len(plan) and k not in first:
             first[k] = n
     assert sorted(first) == list(range(len(plan)))
-    got = [stream[first[k]][1].current for k in range(len(plan))]
+    got = [stream[first[k]][1].current[0] for k in range(len(plan))]
     answered = [stream[first[k]][0] for k in range(len(plan))]
     watchdog = [n for n, (_, m) in enumerate(stream) if stamp_ns(m) > WALL_CLOCK]
-    assert all(stream[n][1].current == 0.0 for n in watchdog)
+    assert all(stream[n][1].current[0] == 0.0 for n in watchdog)
     tripped = {k for k in range(len(plan))
                if any((first[k - 1] if k else -1) < n < first[k] for n in watchdog)}
     assert 0 in tripped and all(_valid(plan[k]) or got[k] == 0.0 for k in tripped)
@@ -418,10 +421,11 @@ def test_nan_and_inf_measurements_never_reach_the_command(tmp_path):
               'spring_torque', 'position_error', 'impedance_torque', 'disturbance_estimate',
               'torque_command', 'current_command', 'current_unlimited', 'kpi', 'kdi')
     for _, state in snapshot(tn, states):
-        assert all(math.isfinite(getattr(state, f)) for f in fields), state
+        assert all(len(getattr(state, f)) == 1 and math.isfinite(getattr(state, f)[0])
+                   for f in fields), state
     for k, state in ticked.items():
-        assert state.position == used[k] and state.current_command == got[k], k
-    assert any(abs(s.current_unlimited) > CURRENT_LIMIT for s in ticked.values())
+        assert state.position[0] == used[k] and state.current_command[0] == got[k], k
+    assert any(abs(s.current_unlimited[0]) > CURRENT_LIMIT for s in ticked.values())
 
     # /diagnostics counted every invalid message, no unpaired sample (as the replay assumes;
     # the warm-up may have had some), and every fault: the warm-up's and the run's.
@@ -524,12 +528,12 @@ def test_realtime_mode_tracks_and_ctrl_c_ends_with_zero_current(tmp_path):
             for process in (sim, controller):
                 process.process.send_signal(signal.SIGINT)
             sim_code, code = sim.wait(15.0), controller.wait(15.0)
-            wait_for(lambda: snapshot(tn, commands)[-1][1].current == 0.0, 5.0,
+            wait_for(lambda: snapshot(tn, commands)[-1][1].current[0] == 0.0, 5.0,
                      'the last command to be zero current')
     assert_clean_exit(sim_code, sim)
     assert_clean_exit(code, controller)
 
-    cmds = [m.current for _, m in snapshot(tn, commands)]
+    cmds = [m.current[0] for _, m in snapshot(tn, commands)]
     assert cmds[-1] == 0.0
     assert all(c != 0.0 for c in cmds[-50:-1])     # so the zero is stop()'s
     assert all(math.isfinite(c) and abs(c) <= CURRENT_LIMIT for c in cmds)
