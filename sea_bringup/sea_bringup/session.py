@@ -103,9 +103,10 @@ class LockstepSession:
 
     def publish_reference(self, at: float, position: float, velocity: float = 0.0,
                           feedforward_torque: float = 0.0) -> None:
-        """A reference that applies from sim time ``at`` [s] on (0: at once)."""
-        msg = ImpedanceReference(position=float(position), velocity=float(velocity),
-                                 feedforward_torque=float(feedforward_torque))
+        """A reference that applies from sim time ``at`` [s] on (0: at once), for the
+        controller's joints in order (one joint: this one)."""
+        msg = ImpedanceReference(position=[float(position)], velocity=[float(velocity)],
+                                 feedforward_torque=[float(feedforward_torque)])
         msg.header.stamp.sec = int(at)
         msg.header.stamp.nanosec = int(round((at - int(at)) * 1e9))
         self._reference_pub.publish(msg)

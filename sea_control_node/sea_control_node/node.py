@@ -329,7 +329,7 @@ class SeaControlNode(HotPathOwner, Node):
         self._last_tick_key = None
         self._last_command = None
         # Pending references, sorted by (stamp key, arrival): (key, n, joints, position,
-        # velocity, feed-forward), the last four arrays of the entries kept.
+        # velocity, feed-forward), the joints an index array or slice, the rest arrays.
         self._references: list[tuple] = []
         self._reference_count = 0
         self._reference = (np.zeros(n), np.zeros(n), np.zeros(n))
@@ -624,13 +624,21 @@ class SeaControlNode(HotPathOwner, Node):
             return
         velocity = velocity if len(velocity) else np.zeros(size)
         torque = torque if len(torque) else np.zeros(size)
-        targets = mapping.targets
-        joint = np.maximum(targets, 0)
-        keep = ((targets >= 0) & (position >= self._position_min[joint])
-                & (position <= self._position_max[joint])
-                & (np.abs(velocity) <= self._velocity_limit[joint])
-                & (np.abs(torque) <= self._torque_range[joint]))
+        if mapping.index is None:
+            # Every joint, in order (the usual message): the limits as they are.
+            targets = slice(None)
+            keep = ((position >= self._position_min) & (position <= self._position_max)
+                    & (np.abs(velocity) <= self._velocity_limit)
+                    & (np.abs(torque) <= self._torque_range))
+        else:
+            targets = mapping.targets
+            joint = np.maximum(targets, 0)
+            keep = ((targets >= 0) & (position >= self._position_min[joint])
+                    & (position <= self._position_max[joint])
+                    & (np.abs(velocity) <= self._velocity_limit[joint])
+                    & (np.abs(torque) <= self._torque_range[joint]))
         if not keep.all():
+            targets = mapping.targets
             self._drop_reference_entries(keep, targets, position, velocity, torque, msg.name)
             if not keep.any():
                 return
