@@ -24,7 +24,7 @@ from sea_control_node.node import check_controller_values
 from sea_core.model import ClosedLoopModel, scaled_roots
 from sea_core.params import (CONTROLLER_TABLE, PLANT_TABLE, ControllerConfig,
                              SeaParameterError, controller_from_mapping, load_parameter_file)
-from sea_msgs.msg import ControllerState, ImpedanceReference, JointTorque
+from sea_msgs.msg import ControllerState, ImpedanceReference, SpringTorque
 from sea_plant_sim_node.node import NODE_TABLE as SIM_NODE_TABLE
 from sea_ros_common import interfaces as io
 
@@ -170,13 +170,6 @@ def test_odd_commands_fault_the_amplifier_and_its_watchdog_zeroes_the_current(tm
     assert 'Traceback' not in output, output
 
 
-def _fresh_pair():
-    """A valid joint state and spring torque of sea_joint at rest, stamped now (wall clock)."""
-    joint = JointState(name=['sea_joint'], position=[0.0], velocity=[0.0], effort=[0.0])
-    joint.header.stamp.sec, joint.header.stamp.nanosec = divmod(time.time_ns(), 1_000_000_000)
-    return joint, JointTorque(header=joint.header, name=['sea_joint'], torque=[0.0])
-
-
 @pytest.mark.process
 def test_reference_published_as_ros2_topic_pub_does_is_applied(tmp_path):
     """The README's `ros2 topic pub --once /impedance_reference ... "{position: 0.05}"`: it
@@ -188,33 +181,33 @@ def test_reference_published_as_ros2_topic_pub_does_is_applied(tmp_path):
                                              fuzz.ROS2_TOPIC_PUB_QOS)
         wait_for(lambda: publisher.get_subscription_count() >= 1, 30.0,
                  'a matching subscription, as ros2 topic pub --once waits for')
-        publisher.publish(ImpedanceReference(position=[0.05]))
+        publisher.publish(ImpedanceReference(position=0.05))
         joint_pub = tn.node.create_publisher(JointState, io.JOINT_STATES,
                                              fuzz.ROS2_TOPIC_PUB_QOS)
-        torque_pub = tn.node.create_publisher(JointTorque, io.SPRING_TORQUE,
+        torque_pub = tn.node.create_publisher(SpringTorque, io.SPRING_TORQUE,
                                               fuzz.ROS2_TOPIC_PUB_QOS)
         wait_for(lambda: joint_pub.get_subscription_count() and torque_pub.get_subscription_count()
                  and tn.node.count_subscribers(io.CONTROLLER_STATE) > 0
                  and tn.node.count_publishers(io.CONTROLLER_STATE) > 0, 30.0, 'the topics')
 
         def applied(position):
-            joint, torque = _fresh_pair()
+            joint, torque = fuzz.fresh_pair('sea_joint')
             joint_pub.publish(joint)
             torque_pub.publish(torque)
             with tn.lock:
-                return any(list(s.reference_position) == [position] for s in states)
+                return any(s.reference_position == position for s in states)
         wait_for(lambda: applied(0.05), 10.0, 'a controller state with the reference 0.05 rad',
                  period=0.05)
         # A flood of references due far ahead fills the pending list; one due now still
         # gets in (the one due last is dropped instead).
         for k in range(1100):
-            flood = ImpedanceReference(position=[0.01])
+            flood = ImpedanceReference(position=0.01)
             flood.header.stamp.sec = 2 ** 31 - 1 - k
             publisher.publish(flood)
             if k % 5 == 4:
                 time.sleep(0.002)      # the controller's reader (keep-last 10) keeps up
         time.sleep(0.5)
-        publisher.publish(ImpedanceReference(position=[0.07]))
+        publisher.publish(ImpedanceReference(position=0.07))
         wait_for(lambda: applied(0.07), 10.0, 'the reference due now after the flood',
                  period=0.05)
     output = process.output()
