@@ -345,7 +345,9 @@ def test_a_bad_joint_holds_or_zeroes_and_the_others_go_on(tmp_path):
 
 def test_one_unstable_joint_refuses_the_whole_atomic_batch(tmp_path):
     joints = ['hip', 'knee', 'ankle']
-    with client_node() as tn, controller(tmp_path, 'controller', {'joints': joints}) as process:
+    # A plain Kpi (a one-joint file's) declares nothing here: ignored, with a warning.
+    with client_node() as tn, controller(tmp_path, 'controller',
+                                         {'joints': joints, 'Kpi': 250.0}) as process:
         params = Parameters(tn, '/sea_control_node')
         names = params.list_names()
         refused = params.set_atomically(**{'hip.Kpi': 300.0, 'knee.Kpi': 20000.0})
@@ -383,6 +385,8 @@ def test_one_unstable_joint_refuses_the_whole_atomic_batch(tmp_path):
     assert descriptor.floating_point_range[0].to_value == 1e5 and not descriptor.read_only
     assert report['ankle.dob_enabled'] == 'false' and report['knee.Kdi'] == '12'
     assert report['Kpi'] == '300, 100, 100'
+    assert ('Kpi given without a joint, but this node controls 3 joints: ignored; per joint '
+            'they are <joint>.<name> (hip.Kpi)') in process.output()
 
 
 @pytest.mark.parametrize('args, message', [

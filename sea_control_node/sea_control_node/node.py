@@ -301,6 +301,15 @@ class SeaControlNode(HotPathOwner, Node):
         # The nominal plant is a model the user may refine at runtime (system id).
         dynamic_nominal = {f'{prefix}nominal.{spec.name}': False
                            for prefix in joint_prefixes(joints) for spec in PLANT_TABLE}
+        if n > 1:
+            # A one-joint file given to several joints: its plain names declare nothing
+            # (ROS ignores an override nothing declares), so say so rather than run defaults.
+            plain_given = [name for name in PER_JOINT_NAMES if name in self._parameter_overrides]
+            if plain_given:
+                self.get_logger().warning(
+                    f'{", ".join(plain_given)} given without a joint, but this node controls '
+                    f'{n} joints: ignored; per joint they are <joint>.<name> '
+                    f'({joints[0]}.{plain_given[0]})')
         self._accepted = None       # per joint: the values its last check accepted
         self._params = ParameterBinding(self, specs, check=self._check_values,
                                         apply=self._apply_parameters, read_only=dynamic_nominal)
