@@ -335,7 +335,8 @@ def test_a_bad_joint_holds_or_zeroes_and_the_others_go_on(tmp_path):
     output = process.output()
     for text in ("joint 'hip': non-finite joint state", "joint 'knee': joint position 0.7 rad "
                  'outside the joint limits [-3.14159, 0.5]', "joint_states without joint 'knee'",
-                 "joint 'ankle': spring_torque with 3 names and 2 torques",
+                 'spring_torque with 3 names and 2 torques: every joint (hip, knee, ankle) '
+                 'holds its last valid spring torque',
                  "joint 'ankle': non-finite spring torque",
                  "joint 'ankle': invalid measurements for longer than sensor_timeout",
                  "joint 'ankle': valid measurements again after"):

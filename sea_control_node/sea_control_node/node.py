@@ -550,13 +550,15 @@ class SeaControlNode(HotPathOwner, Node):
         """Count and report (once per kind and joint) the joints this joint state cannot
         give; ``lengths`` (names, positions, velocities) when its arrays do not match."""
         self._invalid_samples += ~valid
+        if lengths is not None:
+            # The whole message is unusable: one line for all the joints.
+            self._warn_once('length_joint', f'joint_states with {lengths[0]} names, '
+                            f'{lengths[1]} positions and {lengths[2]} velocities: every joint '
+                            f'({", ".join(self._joints)}) holds its last valid state')
+            return
         for j in np.flatnonzero(~valid).tolist():
             joint, who = self._joints[j], self._who(j)
-            if lengths is not None:
-                self._warn_once(('length_joint', joint), f'{who}joint_states with '
-                                f'{lengths[0]} names, {lengths[1]} positions and {lengths[2]} '
-                                'velocities: holding the last valid joint state')
-            elif mapping.present is not None and not mapping.present[j]:
+            if mapping.present is not None and not mapping.present[j]:
                 self._warn_once(('joint', joint), f'joint_states without joint {joint!r} '
                                 '(or naming it twice): holding its last valid state')
             elif not (math.isfinite(position[j]) and math.isfinite(velocity[j])):
@@ -601,13 +603,14 @@ class SeaControlNode(HotPathOwner, Node):
     def _invalid_torques(self, valid, torque, mapping, lengths) -> None:
         """As :meth:`_invalid_joint_states`, for a spring torque message."""
         self._invalid_samples += ~valid
+        if lengths is not None:
+            self._warn_once('length_torque', f'spring_torque with {lengths[0]} names and '
+                            f'{lengths[1]} torques: every joint ({", ".join(self._joints)}) '
+                            'holds its last valid spring torque')
+            return
         for j in np.flatnonzero(~valid).tolist():
             joint, who = self._joints[j], self._who(j)
-            if lengths is not None:
-                self._warn_once(('length_torque', joint), f'{who}spring_torque with '
-                                f'{lengths[0]} names and {lengths[1]} torques: holding the last '
-                                'valid spring torque')
-            elif mapping.present is not None and not mapping.present[j]:
+            if mapping.present is not None and not mapping.present[j]:
                 self._warn_once(('torque', joint), f'spring_torque without joint {joint!r} '
                                 '(or naming it twice): holding its last valid spring torque')
             elif math.isfinite(torque[j]):
