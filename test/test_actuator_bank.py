@@ -47,14 +47,21 @@ def _random_joint(rng):
             torque_noise_std=_maybe(rng, rng.uniform(0.0, 0.1)),
             torque_bias=_maybe(rng, rng.uniform(-0.5, 0.5)),
             torque_quantization=_maybe(rng, rng.uniform(0.0, 0.01)),
+            torque_hysteresis=_maybe(rng, rng.uniform(0.0, 0.5)),
             encoder_resolution=_maybe(rng, rng.uniform(0.0, 1e-4)),
             amplifier_current_limit=_log_uniform(rng, 2.0, 100.0),
             amplifier_bandwidth_hz=_maybe(rng, rng.uniform(500.0, 5000.0)),
             measurement_delay_steps=int(rng.integers(0, 4)))
-        profile = str(rng.choice(['none', 'step', 'ramp', 'sine', 'chirp']))
+        profile = str(rng.choice(['none', 'step', 'ramp', 'sine', 'chirp', 'mass_drop']))
+        # Windows: none, one of a given length, or repeating (several edges within STEPS).
+        duration, period = [(0.0, 0.0), (rng.uniform(0.01, 0.2), 0.0),
+                            (rng.uniform(0.01, 0.05), rng.uniform(0.06, 0.12))][
+                                int(rng.integers(0, 3))]
         environment = EnvironmentConfig(
             torque_profile=profile, torque_amplitude=rng.uniform(-5.0, 5.0),
             torque_start=_maybe(rng, rng.uniform(0.0, 0.2)),
+            torque_duration=duration, torque_period=period,
+            drop_mass=rng.uniform(0.1, 3.0), drop_arm_length=rng.uniform(0.05, 0.4),
             torque_ramp_time=_maybe(rng, rng.uniform(0.05, 0.3), 0.8),
             torque_frequency_hz=rng.uniform(0.5, 20.0), chirp_start_hz=rng.uniform(0.1, 2.0),
             chirp_end_hz=rng.uniform(5.0, 50.0), chirp_duration=rng.uniform(0.1, 0.5),
@@ -111,7 +118,7 @@ def _run(seed, n):
     return bank, singles, got, want
 
 
-@pytest.mark.parametrize('seed, n', [(0, 6), (1, 6), (2, 1)])
+@pytest.mark.parametrize('seed, n', [(0, 6), (1, 6), (2, 1), (3, 8)])
 def test_bank_equals_simulated_actuators(seed, n):
     _, _, got, want = _run(seed, n)
     assert len(got) == len(MEASURED) + len(TRUE)
@@ -134,16 +141,63 @@ def test_ideal_bank_equals_simulated_actuators_exactly():
             assert single.measurement().position == bank.measurement().position[j]
 
 
-@pytest.mark.parametrize('profile, changes', [
-    ('mass_drop', {}), ('step', {'torque_duration': 0.1}),
-    ('sine', {'torque_duration': 0.1, 'torque_period': 0.5})])
-def test_refuses_what_it_does_not_vectorize(profile, changes):
-    env = EnvironmentConfig(torque_profile=profile, torque_amplitude=1.0, **changes)
-    with pytest.raises(SeaParameterError, match=rf"joint 1: environment.torque_profile = "
-                       rf"'{profile}' .* is not vectorized") as info:
-        ActuatorBank([PlantParameters()] * 2, PERIOD, SUBSTEPS,
-                     environments=[EnvironmentConfig(), env])
-    assert '\n' not in str(info.value)
+def _pair(plant, nonideal, environment, steps, commands, seed=3):
+    """(bank, single) of one joint stepped with ``commands(step)``; yields after each step."""
+    bank = ActuatorBank([plant], PERIOD, SUBSTEPS, [nonideal], [environment], [seed])
+    single = SimulatedActuator(plant, PERIOD, SUBSTEPS, nonideal, environment, seed)
+    for step in range(steps + 1):
+        if step:
+            bank.step([commands(step)])
+            single.step(commands(step))
+        yield bank, single
+
+
+@pytest.mark.parametrize('profile, changes, edges', [
+    ('mass_drop', {'torque_start': 0.01, 'torque_duration': 0.05, 'torque_period': 0.08}, 7),
+    ('mass_drop', {}, 0),                       # dropped at t = 0 (reset takes the edge)
+    ('step', {'torque_duration': 0.1}, 1),
+    ('sine', {'torque_duration': 0.07, 'torque_period': 0.1, 'torque_start': 0.013}, 5),
+    ('chirp', {'torque_duration': 0.06, 'torque_period': 0.075, 'chirp_duration': 0.06}, 7)])
+def test_windows_and_dropped_mass_follow_the_single_actuator(profile, changes, edges):
+    """Each edge at the sub-step the single actuator takes it: the external torque switches,
+    a dropped mass changes the dynamics (and omega_L at landing), all to rounding."""
+    env = EnvironmentConfig(torque_profile=profile, torque_amplitude=2.0, drop_mass=1.8,
+                            drop_arm_length=0.25, **changes)
+    nonideal = NonIdealities(motor_coulomb=0.02, torque_hysteresis=0.1)
+    external, truth, measured = [], [], []
+    for bank, single in _pair(PlantParameters(), nonideal, env, 1500,
+                              lambda step: 0.5 * math.sin(step * 0.01)):
+        external.append((bank.ground_truth().external_torque[0],
+                         single.ground_truth().external_torque))
+        truth.append((bank.state[:, 0], np.array(single._x)))
+        measured.append((bank.measurement().spring_torque[0],
+                         single.measurement().spring_torque))
+    got, want = np.array(external).T
+    switches = np.flatnonzero(np.diff(want != 0.0))
+    if edges:
+        assert switches.size >= edges, switches
+    else:
+        assert np.all(want != 0.0)                     # on from t = 0
+    assert np.array_equal(got != 0.0, want != 0.0)     # every edge at the same step
+    peak = np.max(np.abs(want))
+    assert np.all(np.abs(got - want) <= 1e-12 * (np.abs(want) + peak))
+    for b, s in truth:
+        assert np.all(np.abs(b - s) <= 1e-10 * (np.abs(s) + 1e-6)), (b, s)
+    got, want = np.array(measured).T
+    assert np.all(np.abs(got - want) <= 1e-10 * (np.abs(want) + 1.0))
+
+
+def test_hysteresis_band_is_the_single_actuators():
+    """A slow torque sweep through the play band: the readings equal the single's exactly
+    (no transcendental in the sensor chain) and lag the true torque by up to b/2."""
+    nonideal = NonIdealities(torque_hysteresis=0.4, torque_bias=0.1)
+    lags = []
+    for bank, single in _pair(PlantParameters(), nonideal, EnvironmentConfig(), 2000,
+                              lambda step: 2.0 * math.sin(step * 0.005)):
+        assert bank.measurement().spring_torque[0] == single.measurement().spring_torque
+        lags.append(single.measurement().spring_torque - 0.1
+                    - single.ground_truth().spring_torque)
+    assert 0.19 < max(np.abs(lags)) <= 0.2 + 1e-12
 
 
 def test_bad_input_is_refused_in_one_line():

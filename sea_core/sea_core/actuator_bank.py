@@ -3,13 +3,11 @@
 Each joint has its own plant, non-idealities, environment and noise seed (one generator per
 joint, drawn in the single actuator's blocks); the control period and the number of sub-steps
 are common. A sub-step updates all joints with the single actuator's arithmetic term by term,
-in the same order (eq. (1)-(2)'s ZOH sums, friction, amplifier, hand, torque profile): the
-linear part is bit for bit the same. numpy's tanh and exp round differently from the C
-library's in the last bit for some arguments, so with friction the two agree to rounding.
-
-Not vectorized (refused with a one-line error): the ``mass_drop`` profile and profiles with
-``torque_duration`` or ``torque_period`` (the windows and the matrix switch of a dropped mass
-are event logic per joint); run those joints with SimulatedActuator.
+in the same order (eq. (1)-(2)'s ZOH sums, friction, amplifier, hand, torque profile, dropped
+mass): the linear part is bit for bit the same. numpy's tanh, exp and cos round differently
+from the C library's in the last bit for some arguments, so with those the two agree to
+rounding. Every profile and window of SimulatedActuator runs here (a window's state is a
+function of time alone; a dropped mass switches its joint's matrices at the window's edges).
 """
 
 from __future__ import annotations
@@ -111,14 +109,6 @@ class ActuatorBank:
         singles = []
         for j in range(n):
             env = environments[j]
-            if isinstance(env, EnvironmentConfig) and (
-                    env.torque_profile not in _PROFILES or env.torque_duration > 0.0
-                    or env.torque_period > 0.0):
-                raise SeaParameterError(
-                    f'joint {j}: environment.torque_profile = {env.torque_profile!r} with '
-                    f'torque_duration = {env.torque_duration:g} s, torque_period = '
-                    f'{env.torque_period:g} s is not vectorized (mass_drop and windowed '
-                    'profiles need SimulatedActuator)')
             try:
                 singles.append(SimulatedActuator(plants[j], period, substeps, nonideals[j],
                                                  env, seeds[j]))
@@ -197,8 +187,27 @@ class ActuatorBank:
         (self._hand_k, self._hand_b, self._hand_amp, self._hand_w,
          self._hand_start) = law.T.copy()
         self._hand_amp_w = self._hand_amp * self._hand_w     # amplitude * w, as the single's
+        # Windows (torque_duration, torque_period) and the dropped mass: joints with window
+        # logic of their own ("events"); the others' window is [torque_start, inf).
+        self._duration = np.array([e.torque_duration for e in env])
+        self._torque_period = np.array([e.torque_period for e in env])
+        self._period_safe = np.where(self._torque_period > 0.0, self._torque_period, 1.0)
+        self._drop = stack(lambda s: s._mass_drop, bool)
+        self._any_drop = bool(self._drop.any())
+        self._any_events = self._any_drop or bool(
+            ((self._duration > 0.0) | (self._torque_period > 0.0))[self._kind != 0].any())
+        self._drop_torque = stack(lambda s: s._drop_torque if s._mass_drop else 0.0)
+        self._drop_ratio = stack(lambda s: s._drop_velocity_ratio if s._mass_drop else 1.0)
+        self._M_lever = self._M.copy()        # the bare lever's matrices, (7, 4, N)
+        self._M_dropped = self._M.copy()      # with the mass on it (drop joints only)
+        for j, single in enumerate(singles):
+            if single._mass_drop:
+                self._M_dropped[:, :, j] = np.array(single._rows_dropped).T
+        self._hysteresis_half = np.array([0.5 * x.torque_hysteresis for x in ni])
+        self._any_hysteresis = bool(self._hysteresis_half.any())
+        self._environment = self._any_profile or self._any_hand or self._any_drop
         self._nonlinear = (self._any_motor_friction or self._any_output_friction
-                           or self._any_profile or self._any_hand or self._any_amplifier)
+                           or self._environment or self._any_amplifier)
         self.reset()
 
     def __len__(self) -> int:
@@ -237,7 +246,60 @@ class ActuatorBank:
         self._ring[:, 2] = rest
         self._ring_next = 0
         self._last_angle = np.zeros(n)
+        self._reading = np.zeros(n)          # the hysteresis band's output, at rest on 0
+        self._M[...] = self._M_lever
+        self._window_k = np.full(n, -1.0)    # index of the last window entered (-1: none)
+        self._window_on = np.zeros(n, dtype=bool)
+        if self._any_events:
+            k, on, _ = self._windows(0.0)
+            self._cross_edges(k, on, self._x)
         self._sample()
+
+    def _windows(self, t):
+        """Window index k, whether it is on, and its start [s], for time(s) ``t`` [s].
+
+        SimulatedActuator._update_window as a function of time (it is one: the single
+        actuator holds what it found at the last edge, and nothing changes between edges),
+        with the same comparisons; shapes as :meth:`_time_terms`.
+        """
+        start, period, eps = self._start, self._torque_period, self._eps
+        before = t < start - eps
+        repeating = period > 0.0
+        k = np.where(repeating, np.maximum(0.0, np.floor((t - start) / self._period_safe)),
+                     0.0)
+        # floor() of a rounded quotient can miss an edge by one: settle it as the single does.
+        while True:
+            up = repeating & ~before & (t >= start + (k + 1) * period - eps)
+            if not up.any():
+                break
+            k = k + up
+        while True:
+            down = (k > 0) & (t < start + k * period - eps)
+            if not down.any():
+                break
+            k = k - down
+        k = np.where(before, -1.0, k)
+        window_start = start + k * period
+        duration = self._duration
+        on = ~before & ((duration == 0.0) | (t < window_start + duration - eps))
+        return k, on, window_start
+
+    def _cross_edges(self, k: np.ndarray, on: np.ndarray, x: np.ndarray) -> None:
+        """Take the window edges between the last state and (``k``, ``on``) of shape (N,):
+        a dropped mass lands (matrices with m L^2; omega_L scaled, angular momentum kept) or
+        is lifted (the lever's matrices), as SimulatedActuator's _begin/_end_window."""
+        restart = on & (k != self._window_k)
+        ended = self._window_on & (~on | restart)
+        self._window_k, self._window_on = k, on
+        if not self._any_drop:
+            return
+        lifted = np.flatnonzero(ended & self._drop)
+        if lifted.size:
+            self._M[:, :, lifted] = self._M_lever[:, :, lifted]
+        dropped = np.flatnonzero(restart & self._drop)
+        if dropped.size:
+            self._M[:, :, dropped] = self._M_dropped[:, :, dropped]
+            x[3, dropped] = x[3, dropped] * self._drop_ratio[dropped]
 
     def _gaussian(self) -> np.ndarray:
         if self._noise_next == _NOISE_BLOCK:
@@ -250,7 +312,13 @@ class ActuatorBank:
 
     def _sample(self) -> None:
         x0, _, x2, x3 = self._x
-        tau = self._k * (x0 / self._N - x2) + self._bias
+        tau = self._k * (x0 / self._N - x2)
+        if self._any_hysteresis:
+            # Play operator (NonIdealities notes); a half-width of 0 leaves tau exactly.
+            half = self._hysteresis_half
+            tau = np.minimum(np.maximum(self._reading, tau - half), tau + half)
+            self._reading = tau
+        tau = tau + self._bias
         if self._noisy:
             tau = tau + self._noise_std * self._gaussian()
         if self._any_tq:
@@ -272,13 +340,22 @@ class ActuatorBank:
         """The parts of tau_ext that depend on time alone, for time(s) ``t`` [s].
 
         ``t`` is a float or an array of shape (S, 1) (the sub-steps of a period); returns the
-        profile torque [N*m], whether the hand grips, and its trajectory theta_h [rad],
-        omega_h [rad/s], each of shape (N,) or (S, N), as SimulatedActuator computes them.
+        profile torque [N*m], whether the hand grips, its trajectory theta_h [rad] and
+        omega_h [rad/s] (None without a hand), whether a mass hangs on the lever (None
+        without one), and the windows' k and on (None without window logic), each of shape
+        (N,) or (S, N), as SimulatedActuator computes them.
         """
         shape = np.broadcast_shapes(np.shape(t), self._shape)
         profile = np.zeros(shape)
+        k = on = None
+        if self._any_events:
+            k, on, start = self._windows(t)
         if self._any_profile:
-            amp, start, eps = self._amp, self._start, self._eps
+            amp, eps = self._amp, self._eps
+            if on is None:
+                # One window, [torque_start, inf): open once t >= torque_start - eps.
+                start = self._start
+                on = t >= start - eps
             since = t - start
             started = t > start
             # Only the kinds some joint uses are computed (np.where evaluates both sides).
@@ -298,19 +375,25 @@ class ActuatorBank:
                 chirp = np.where(in_chirp, amp * np.sin(2.0 * math.pi * (
                     self._f0 * since + 0.5 * self._chirp_rate * since * since)), 0.0)
                 np.copyto(value, chirp, where=kinds[4])
-            # The profile acts once its window has opened (t >= torque_start - eps).
-            profile = np.where(t >= start - eps, value, profile)
+            # The profile acts while its window is on.
+            profile = np.where(on, value, profile)
+        hanging = on & self._drop if self._any_drop else None
+        windows = (k, on) if self._any_events else (None, None)
         if not self._any_hand:
-            return profile, None, None, None
+            return (profile, None, None, None, hanging) + windows
         gripping = self._hand & (t >= self._hand_from)
         phase = self._hand_w * (t - self._hand_start)
         theta_h = self._hand_amp * np.sin(phase)
         omega_h = self._hand_amp_w * np.cos(phase)
-        return profile, gripping, theta_h, omega_h
+        return (profile, gripping, theta_h, omega_h, hanging) + windows
 
     def _external(self, terms, theta: np.ndarray, omega: np.ndarray) -> np.ndarray:
-        """Profile plus hand [N*m] for every joint, given :meth:`_time_terms` of the time."""
-        profile, gripping, theta_h, omega_h = terms
+        """Profile, dropped mass and hand [N*m] for every joint, given :meth:`_time_terms` of
+        the time (the single actuator's sum, in its order)."""
+        profile, gripping, theta_h, omega_h, hanging = terms[:5]
+        if hanging is not None:
+            # m g L cos(theta_L): the lever is horizontal at theta_L = 0 (actuator notes).
+            profile = profile + np.where(hanging, self._drop_torque * np.cos(theta), 0.0)
         if gripping is None:
             return profile
         return np.where(gripping, profile + (self._hand_k * (theta_h - theta)
@@ -393,11 +476,22 @@ class ActuatorBank:
         applied = self._applied
         decay, mean, h, t0 = self._decay, self._mean, self._h, self._time
         zero = np.zeros(self._shape)
-        environment = self._any_profile or self._any_hand
+        environment = self._environment
+        edges = ()
         if environment:
             # What depends on time alone, for all sub-steps at once (t = t0 + j h).
             terms = self._time_terms(t0 + np.arange(self.substeps)[:, None] * h)
+            if self._any_drop:
+                # Sub-steps at which some dropped mass lands or is lifted (rare).
+                k, on = terms[5], terms[6]
+                before_k = np.vstack((self._window_k, k[:-1]))
+                before_on = np.vstack((self._window_on, on[:-1]))
+                changed = ((on & (k != before_k)) | (before_on & ~on)) & self._drop
+                edges = set(np.flatnonzero(changed.any(axis=1)).tolist())
         for j in range(self.substeps):
+            if j in edges:
+                x = x.copy()
+                self._cross_edges(terms[5][j], terms[6][j], x)
             if self._any_amplifier:
                 current = command + (applied - command) * mean
                 applied = command + (applied - command) * decay
@@ -411,9 +505,11 @@ class ActuatorBank:
                 tau_l = -self._fc_out * np.tanh(x[3] * self._inv_vs)
             if environment:
                 tau_l = tau_l + self._external(
-                    [None if term is None else term[j] for term in terms], x[2], x[3])
+                    [None if term is None else term[j] for term in terms[:5]], x[2], x[3])
             z[:4], z[4], z[5], z[6] = x, current, tau_l, tau_m
             x = add_reduce(M * z[:, None, :], axis=0)
+        if self._any_events:
+            self._window_k, self._window_on = terms[5][-1], terms[6][-1]
         self._finish_step(x, applied if self._any_amplifier else command)
 
     def _finish_step(self, x: np.ndarray, applied: np.ndarray) -> None:
@@ -421,4 +517,8 @@ class ActuatorBank:
         self._applied = applied
         self._step_index += 1
         self._time = self._step_index * self.period
+        if self._any_events:
+            # The edges at the new time itself, before the sensors read it (as the single).
+            k, on, _ = self._windows(self._time)
+            self._cross_edges(k, on, self._x)
         self._sample()
