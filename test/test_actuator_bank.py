@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from sea_core.actuator import EnvironmentConfig, NonIdealities, SimulatedActuator
-from sea_core.actuator_bank import ActuatorBank
+from sea_core.actuator_bank import ActuatorBank, joint_seeds
 from sea_core.params import PlantParameters, SeaParameterError
 
 PERIOD = 2e-4  # [s]
@@ -82,12 +82,13 @@ def _compare(name, got, want, peak):
                            f'single {want[bad[0]]!r}')
 
 
-def _run(seed, n):
+def _run(seed, n, vectorized=None):
     rng = np.random.default_rng(seed)
     joints = [_random_joint(rng) for _ in range(n)]
     plants, nonideals, environments = zip(*joints)
     seeds = [int(s) for s in rng.integers(0, 1000, n)]
-    bank = ActuatorBank(plants, PERIOD, SUBSTEPS, nonideals, environments, seeds)
+    bank = ActuatorBank(plants, PERIOD, SUBSTEPS, nonideals, environments, seeds,
+                        vectorized=vectorized)
     singles = [SimulatedActuator(p, PERIOD, SUBSTEPS, ni, env, s)
                for (p, ni, env), s in zip(joints, seeds)]
     t = np.arange(STEPS) * PERIOD
@@ -118,9 +119,10 @@ def _run(seed, n):
     return bank, singles, got, want
 
 
-@pytest.mark.parametrize('seed, n', [(0, 6), (1, 6), (2, 1), (3, 8)])
-def test_bank_equals_simulated_actuators(seed, n):
-    _, _, got, want = _run(seed, n)
+@pytest.mark.parametrize('seed, n, vectorized', [(0, 6, None), (1, 6, None), (2, 1, True),
+                                                 (3, 8, None), (4, 1, None)])
+def test_bank_equals_simulated_actuators(seed, n, vectorized):
+    _, _, got, want = _run(seed, n, vectorized)
     assert len(got) == len(MEASURED) + len(TRUE)
     for key in got:
         peak = np.max(np.abs(want[key]), axis=0)
@@ -142,8 +144,10 @@ def test_ideal_bank_equals_simulated_actuators_exactly():
 
 
 def _pair(plant, nonideal, environment, steps, commands, seed=3):
-    """(bank, single) of one joint stepped with ``commands(step)``; yields after each step."""
-    bank = ActuatorBank([plant], PERIOD, SUBSTEPS, [nonideal], [environment], [seed])
+    """(bank, single) of one joint stepped with ``commands(step)``; yields after each step.
+    The bank runs its arrays (vectorized): one joint would step a SimulatedActuator."""
+    bank = ActuatorBank([plant], PERIOD, SUBSTEPS, [nonideal], [environment], [seed],
+                        vectorized=True)
     single = SimulatedActuator(plant, PERIOD, SUBSTEPS, nonideal, environment, seed)
     for step in range(steps + 1):
         if step:
@@ -200,6 +204,43 @@ def test_hysteresis_band_is_the_single_actuators():
     assert 0.19 < max(np.abs(lags)) <= 0.2 + 1e-12
 
 
+def test_one_joint_is_its_simulated_actuator_bit_for_bit():
+    """N = 1 (by default): every sample exactly the single actuator's, so a one-joint
+    simulator gives the samples it gave before there were banks."""
+    nonideal = NonIdealities(motor_coulomb=0.0535, torque_noise_std=0.02,
+                             encoder_resolution=4.79e-5)
+    env = EnvironmentConfig(hand_enabled=True, hand_frequency_hz=0.15, hand_amplitude=0.33)
+    bank = ActuatorBank([PlantParameters()], PERIOD, SUBSTEPS, [nonideal], [env], [9])
+    single = SimulatedActuator(PlantParameters(), PERIOD, SUBSTEPS, nonideal, env, 9)
+    for step in range(300):
+        command = 2.0 * math.sin(step * 0.03)
+        bank.step([command])
+        single.step(command)
+        m, g = single.measurement(), single.ground_truth()
+        assert tuple(bank.measurement()) == (m.time, m.position, m.velocity, m.spring_torque)
+        truth = bank.ground_truth()
+        assert all(getattr(truth, name)[0] == getattr(g, name) for name in TRUE)
+    assert bank.step_index == single.step_index == 300
+    assert np.array_equal(bank.state[:, 0], single._x)
+    bank.reset()
+    assert bank.step_index == 0 and bank.time == 0.0
+
+
+def test_joint_seeds_are_independent_and_reproducible():
+    assert joint_seeds(7, 1) == [7]                  # one joint: the node's seed itself
+    seeds = joint_seeds(7, 5)
+    assert seeds == joint_seeds(7, 5) and len(set(seeds)) == 5
+    assert seeds != joint_seeds(8, 5)
+    noise = NonIdealities(torque_noise_std=1.0)
+    bank = ActuatorBank([PlantParameters()] * 5, PERIOD, SUBSTEPS, [noise] * 5, seeds=seeds)
+    samples = []
+    for _ in range(400):
+        bank.step(np.zeros(5))
+        samples.append(bank.measurement().spring_torque)
+    correlation = np.corrcoef(np.array(samples).T)
+    assert np.max(np.abs(correlation - np.eye(5))) < 0.2
+
+
 def test_bad_input_is_refused_in_one_line():
     with pytest.raises(SeaParameterError, match='seeds has 1 entries for 2 joints'):
         ActuatorBank([PlantParameters()] * 2, PERIOD, SUBSTEPS, seeds=[0])
@@ -207,6 +248,8 @@ def test_bad_input_is_refused_in_one_line():
         ActuatorBank([], PERIOD, SUBSTEPS)
     with pytest.raises(SeaParameterError, match=r'joint 1: nonideal = None must be'):
         ActuatorBank([PlantParameters()] * 2, PERIOD, SUBSTEPS, nonideals=[NonIdealities(), None])
+    with pytest.raises(ValueError, match='vectorized = False steps one SimulatedActuator'):
+        ActuatorBank([PlantParameters()] * 2, PERIOD, SUBSTEPS, vectorized=False)
     bank = ActuatorBank([PlantParameters()] * 3, PERIOD, SUBSTEPS)
     with pytest.raises(ValueError, match=r'current_commands has shape \(2,\); expected one '
                        r'value per joint, shape \(3,\)'):

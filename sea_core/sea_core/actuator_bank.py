@@ -8,6 +8,8 @@ mass): the linear part is bit for bit the same. numpy's tanh, exp and cos round 
 from the C library's in the last bit for some arguments, so with those the two agree to
 rounding. Every profile and window of SimulatedActuator runs here (a window's state is a
 function of time alone; a dropped mass switches its joint's matrices at the window's edges).
+One joint is stepped as its SimulatedActuator itself unless asked otherwise (``vectorized``):
+the same samples bit for bit, at a tenth of numpy's cost on arrays of one.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ import numpy as np
 from .actuator import EnvironmentConfig, NonIdealities, SimulatedActuator
 from .params import PlantParameters, SeaParameterError
 
-__all__ = ['ActuatorBank', 'BankMeasurement', 'BankGroundTruth']
+__all__ = ['ActuatorBank', 'BankMeasurement', 'BankGroundTruth', 'joint_seeds']
 
 #: Values of environment.torque_profile the bank runs, with their code.
 _PROFILES = {'none': 0, 'step': 1, 'ramp': 2, 'sine': 3, 'chirp': 4}
@@ -52,6 +54,19 @@ class BankGroundTruth(NamedTuple):
     applied_current: np.ndarray
 
 
+def joint_seeds(seed: int, count: int) -> list[int]:
+    """Noise seeds of ``count`` joints from one node-wide ``seed`` (>= 0).
+
+    One joint keeps ``seed`` itself (its samples are a single actuator's of that seed);
+    several get the first word of ``numpy.random.SeedSequence(seed).spawn(count)``'s
+    children: independent streams, the same for the same seed and joint index.
+    """
+    if count == 1:
+        return [int(seed)]
+    return [int(child.generate_state(1)[0])
+            for child in np.random.SeedSequence(int(seed)).spawn(count)]
+
+
 def _quantized(value: np.ndarray, step: np.ndarray, quantizing: np.ndarray) -> np.ndarray:
     # actuator._quantized per joint: round half up where the step is > 0.
     return np.where(quantizing, np.floor(value / step + 0.5) * step, value)
@@ -73,13 +88,19 @@ class ActuatorBank:
     environments : sequence of EnvironmentConfig, optional
         One per joint (default: nothing at the outputs).
     seeds : sequence of int >= 0, optional
-        Noise seed of each joint (default: 0, 1, ..., N - 1).
+        Noise seed of each joint (default: 0, 1, ..., N - 1; see :func:`joint_seeds`).
+    vectorized : bool, optional
+        False steps the one joint as its SimulatedActuator (N = 1 only); True runs numpy's
+        arrays whatever N (the tests' way to check them at N = 1). Default: False for one
+        joint, True for several.
 
     Raises
     ------
     SeaParameterError
-        If the sequences differ in length, a configuration is refused by SimulatedActuator
-        (the message names the joint), or a joint uses a profile the bank does not run.
+        If the sequences differ in length, or a configuration is refused by SimulatedActuator
+        (the message names the joint by its index, ``joint 2: ...``).
+    ValueError
+        If ``vectorized`` is False for several joints.
 
     Notes
     -----
@@ -91,9 +112,12 @@ class ActuatorBank:
     def __init__(self, plants: Sequence[PlantParameters], period: float, substeps: int = 10,
                  nonideals: Sequence[NonIdealities] | None = None,
                  environments: Sequence[EnvironmentConfig] | None = None,
-                 seeds: Sequence[int] | None = None):
+                 seeds: Sequence[int] | None = None, vectorized: bool | None = None):
         plants = tuple(plants)
         n = len(plants)
+        if vectorized is False and n != 1:
+            raise ValueError(f'vectorized = False steps one SimulatedActuator: it needs one '
+                             f'joint, not {n}')
         if n == 0:
             raise SeaParameterError('an actuator bank needs at least one joint (plants is '
                                     'empty)')
@@ -119,6 +143,9 @@ class ActuatorBank:
         self.plants, self.nonideals, self.environments = plants, nonideals, environments
         self.seeds = tuple(int(s) for s in seeds)
         first = singles[0]
+        # N = 1 (by default): the single actuator steps; the arrays below stay at rest.
+        self._single = first if (vectorized is None and n == 1) or vectorized is False \
+            else None
         self.period, self.substeps = first.period, first.substeps
         self._shape = (n,)
         self._h, self._eps = first._h, first._eps
@@ -218,20 +245,26 @@ class ActuatorBank:
     @property
     def time(self) -> float:
         """Present simulation time [s], ``step_index * period``."""
-        return self._time
+        return self._time if self._single is None else self._single.time
 
     @property
     def step_index(self) -> int:
         """Number of steps taken since the start (or the last reset)."""
-        return self._step_index
+        return self._step_index if self._single is None else self._single.step_index
 
     @property
     def state(self) -> np.ndarray:
         """``[theta_m, omega_m, theta_L, omega_L]`` of every joint, shape (4, N) (a copy)."""
+        if self._single is not None:
+            return np.array(self._single._x).reshape(4, 1)
         return self._x.copy()
 
     def reset(self) -> None:
         """Back to t = 0 at rest, the sensor history at rest, the noise sequences restarted."""
+        if self._single is not None:
+            self._single.reset()
+            self._measurement = None
+            return
         n = len(self)
         self._step_index = 0
         self._time = 0.0
@@ -412,11 +445,18 @@ class ActuatorBank:
 
     def external_torque(self) -> np.ndarray:
         """tau_ext applied at the present time [N*m], shape (N,): profile plus hand."""
+        if self._single is not None:
+            return np.array([self._single.external_torque()])
         return self._external(self._time_terms(self._time), self._x[2], self._x[3])
 
     def measurement(self) -> BankMeasurement:
         """Sensor readings at the present time (of ``measurement_delay_steps`` ago per joint)."""
-        if self._measurement is None:
+        if self._measurement is None and self._single is not None:
+            m = self._single.measurement()
+            self._measurement = BankMeasurement(m.time, np.array([m.position]),
+                                                np.array([m.velocity]),
+                                                np.array([m.spring_torque]))
+        elif self._measurement is None:
             # The slot written last is ring_next - 1; a delay of d reads d slots before it.
             slots = (self._ring_next - 1 - self._delay) % self._ring_length
             columns = np.arange(len(self))
@@ -426,6 +466,10 @@ class ActuatorBank:
 
     def ground_truth(self) -> BankGroundTruth:
         """True state and torques of every joint at the present time."""
+        if self._single is not None:
+            g = self._single.ground_truth()
+            return BankGroundTruth(g.time, *(np.array([getattr(g, name)])
+                                             for name in BankGroundTruth._fields[1:]))
         x0, x1, x2, x3 = self._x
         motor_friction = -self._motor_viscous * x1 - self._coulomb_stribeck(x1) * \
             np.tanh(x1 * self._inv_vs)
@@ -461,6 +505,10 @@ class ActuatorBank:
         if bad.any():
             joints = ', '.join(f'{j} ({float(command[j])!r})' for j in np.flatnonzero(bad)[:5])
             raise ValueError(f'current_commands must be finite; not at joint(s) {joints} A')
+        if self._single is not None:
+            self._single.step(command[0])
+            self._measurement = None
+            return
         command = np.minimum(np.maximum(command, -self._limit), self._limit)
 
         A, M, add_reduce = self._A, self._M, np.add.reduce
