@@ -1,46 +1,56 @@
-"""sea_plant_sim_node: the simulated SEA hardware (the paper's single-axis testbed, Fig. 2).
+"""sea_plant_sim_node: N simulated SEAs (the paper's single-axis testbed, Fig. 2, N times).
 
-A thin adapter around :class:`sea_core.actuator.SimulatedActuator` (eqs. 1-2 with the
-non-idealities and the environment at the output). Each step it publishes the output joint
-as ``joint_states`` (position, velocity, and the spring torque as effort), the spring torque,
-the external torque and the private ground truth, all stamped with the step's time; then it
-holds the motor current command over the step (zero-order hold). Time modes, monitoring
-topics and the amplifier's fail-safe: :class:`SeaPlantSimNode`.
+A thin adapter around :class:`sea_core.actuator_bank.ActuatorBank` (eqs. 1-2 with each
+joint's non-idealities and environment at its output; one joint is a SimulatedActuator).
+Each step it publishes all joints in one ``joint_states`` (position, velocity, spring torque
+as effort), one spring_torque, and as monitoring one external_torque and the private ground
+truth, all stamped with the step's time; then it holds the motor current commands over the
+step (zero-order hold). Time modes, monitoring topics, per-joint parameters and the
+amplifiers' fail-safe: :class:`SeaPlantSimNode`.
 """
 
 from __future__ import annotations
 
-import math
+import re
 import time
 
 from builtin_interfaces.msg import Time
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import WrenchStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
-from sea_core.actuator import (ACTUATOR_TABLE, ENVIRONMENT_TABLE, SimulatedActuator,
-                               environment_from_mapping, nonidealities_from_mapping)
-from sea_core.params import (PLANT_TABLE, ChoiceSpec, ParameterSpec, TextSpec,
+from sea_core.actuator import (ACTUATOR_TABLE, ENVIRONMENT_TABLE, environment_from_mapping,
+                               nonidealities_from_mapping)
+from sea_core.actuator_bank import ActuatorBank, joint_seeds
+from sea_core.params import (PLANT_TABLE, ChoiceSpec, JointNamesSpec, ParameterSpec,
+                             SeaParameterError, joint_mappings, joint_prefixes,
                              plant_from_mapping)
-from sea_msgs.msg import MotorCurrentCommand, PlantGroundTruth, SpringTorque
+from sea_msgs.msg import JointTorque, MotorCurrentCommand, PlantGroundTruth
 from sea_ros_common import diagnostics, interfaces as io
-from sea_ros_common.parameters import ParameterBinding, table_specs
+from sea_ros_common.parameters import (ParameterBinding, StartupParameterError,
+                                        joint_table_specs, table_specs)
 from sea_ros_common.hotpath import HotPath, HotPathOwner
 from sea_ros_common.realtime import REALTIME_TABLE, configure_thread
 from sea_ros_common.runner import run_node
 
 from .messages import step_messages
 
-__all__ = ['SeaPlantSimNode', 'NODE_TABLE', 'main']
+__all__ = ['SeaPlantSimNode', 'NODE_TABLE', 'JOINT_TABLES', 'main']
 
-#: Parameters of the simulator's plumbing (the physics are sea_core's tables).
+#: Each joint's physics, as ``<prefix><row>`` (one joint) or ``<joint>.<prefix><row>``.
+JOINT_TABLES = ((PLANT_TABLE, 'plant.'), (ACTUATOR_TABLE, 'nonideal.'),
+                (ENVIRONMENT_TABLE, 'environment.'))
+
+#: Parameters of the simulator's plumbing, node-wide (the physics are sea_core's tables).
 NODE_TABLE = (
-    TextSpec('joint_name', str, default='sea_joint', unit='-', read_only=True,
-             description='name of the output joint in joint_states'),
+    JointNamesSpec('joints', list, default=['sea_joint'], unit='-', read_only=True,
+                   description='the simulated joints, in the order of joint_states; one '
+                   'joint has the plain plant.*, nonideal.*, environment.* parameters, '
+                   'several have <joint>.plant.k and so on'),
     ChoiceSpec('time_mode', str, default='lockstep', unit='-', read_only=True,
                description='lockstep: the simulator owns time and waits for each command; '
                'realtime: steps on the wall clock', choices=('lockstep', 'realtime')),
@@ -50,7 +60,8 @@ NODE_TABLE = (
                   description='integration sub-steps per step (friction and the hand are '
                   'evaluated at each)'),
     ParameterSpec('seed', int, default=0, unit='-', low=0, high=2 ** 31 - 1, read_only=True,
-                  description='seed of the sensor noise'),
+                  description='seed of the sensor noise (several joints: one independent '
+                  'stream each, drawn from it)'),
     ParameterSpec('command_timeout', float, default=2.0, unit='s', low=1e-4, high=60.0,
                   description='lockstep: wait this long for a step\'s command before going on '
                   'with the last (long: on a loaded machine a live controller can take 0.5 s)'),
@@ -61,9 +72,9 @@ NODE_TABLE = (
                   'matched on joint_states (the controller, plus a recorder or a test that must '
                   'see step 0)'),
     ParameterSpec('command_watchdog', float, default=0.05, unit='s', low=0.0, high=10.0,
-                  description='amplifier watchdog: no valid command for this long (wall clock) '
-                  'and the amplifier applies zero current until the next one, in both time '
-                  'modes (0: off)'),
+                  description='amplifier watchdog: no valid command for a joint for this long '
+                  '(wall clock) and its amplifier applies zero current until the next one, in '
+                  'both time modes (0: off)'),
     ParameterSpec('real_time_factor', float, default=0.0, unit='-', low=0.0, high=1000.0,
                   description='lockstep: 0 steps as fast as the controller answers; r > 0 never '
                   'lets sim time run ahead of r times the wall time (1: as Gazebo does)'),
@@ -101,20 +112,31 @@ class SeaPlantSimNode(HotPathOwner, Node):
     (and /clock) are monitoring and go every ``monitor_decimation`` steps (1: every step,
     what an experiment records).
 
-    The amplifier fails safe, as a motor drive does: a command that is not finite or beyond
-    ``nonideal.amplifier_current_limit`` is an amplifier fault (counted, zero current for
-    it), and no valid command for ``command_watchdog`` seconds of wall time (a dead
-    controller) applies zero current until a valid one comes, in both modes; both are
-    reported in ``/diagnostics``.
+    Joints: ``joints`` names them (default one, ``sea_joint``); each has its own plant,
+    non-idealities and environment (``plant.k`` for one joint, ``knee.plant.k`` for several)
+    and its own noise stream (:func:`~sea_core.actuator_bank.joint_seeds` of ``seed``).
+
+    The amplifiers fail safe, as motor drives do, each joint on its own. A command is
+    ``name[]``/``current[]`` (an empty ``name`` means the joints in order); a joint whose
+    entry is not finite or beyond its ``nonideal.amplifier_current_limit``, that the command
+    does not name, that it names more than once, or whose entry is missing (``current``
+    shorter than the names) applies zero current: an amplifier fault, counted per joint and
+    per kind, warned once per kind (an unknown name or a surplus entry is counted and warned
+    too; it has no joint to zero). The other joints follow the command. A joint with no valid
+    command for ``command_watchdog`` seconds of wall time (a dead controller) applies zero
+    current until a valid one comes, in both modes. All of it is in ``/diagnostics``.
     """
 
     def __init__(self, **kwargs):
         super().__init__('sea_plant_sim_node', **kwargs)
-        specs = {**table_specs(PLANT_TABLE, 'plant.'), **table_specs(ACTUATOR_TABLE, 'nonideal.'),
-                 **table_specs(ENVIRONMENT_TABLE, 'environment.'), **table_specs(NODE_TABLE)}
+        joints_spec = NODE_TABLE[0]
+        joints = ParameterBinding(self, {joints_spec.name: joints_spec}).values()['joints']
+        self._joints = tuple(joints)
+        specs = {name: spec for table, prefix in JOINT_TABLES
+                 for name, spec in joint_table_specs(self._joints, table, prefix).items()}
+        specs.update(table_specs(NODE_TABLE[1:]))
         self._params = ParameterBinding(self, specs, apply=self._apply_parameters)
         values = self._params.values()
-        self._joint_name = values['joint_name']
         self._lockstep = values['time_mode'] == 'lockstep'
         self._period = 1.0 / values['rate_hz']
         self._steps_total = (round(values['duration'] / self._period)
@@ -123,26 +145,30 @@ class SeaPlantSimNode(HotPathOwner, Node):
         self._command_watchdog = values['command_watchdog']
         self._wait_for_subscribers = values['wait_for_subscribers']
         self._start_retry = values['start_retry']
-        self._amplifier_limit = values['nonideal.amplifier_current_limit']
         self._real_time_factor = values['real_time_factor']
         self._monitor_decimation = values['monitor_decimation']
         self._thread_settings = (values['realtime_priority'], values['cpu_core'])
-        self._actuator = SimulatedActuator(
-            plant_from_mapping(values), self._period, values['substeps'],
-            nonideal=nonidealities_from_mapping(values),
-            environment=environment_from_mapping(values), seed=values['seed'])
+        self._actuator = _actuator_bank(self._joints, values, self._period, values['substeps'])
+        n = len(self._joints)
+        self._amplifier_limits = np.array([ni.amplifier_current_limit
+                                           for ni in self._actuator.nonideals])
         self.finished = False
-        self._current = 0.0
+        self._current = np.zeros(n)
+        self._commands = _CommandMap(self._joints)
         self._awaiting = None          # stamp key of the published step awaiting its command
         self._answered = False         # some step answered: from then on one can be late
         self._deadline = None          # lockstep: steady time [s] the awaited step times out
         self._started = False          # realtime: step 0 published
         self._late = 0
-        self._last_valid_command = None   # steady time [s] of the last valid command
-        self._amplifier_faults = 0
+        # Steady time [s] of each joint's last valid command (nan: none yet).
+        self._last_valid_command = np.full(n, np.nan)
+        self._any_valid_command = False
+        self._amplifier_faults = 0     # joint-commands zeroed by a fault, all joints
+        self._joint_faults = np.zeros(n, dtype=np.int64)
+        self._fault_kinds = dict.fromkeys(_FAULT_KINDS, 0)
         self._watchdog_trips = 0
-        self._watchdog_tripped = False
-        self._fault_warned = False
+        self._watchdog_tripped = np.zeros(n, dtype=bool)
+        self._any_tripped = False
         self._overruns = 0             # realtime: deadlines skipped, the loop a step behind
         self._pace_origin = None       # lockstep, real_time_factor > 0: wall time of sim t = 0
         self._held = None              # lockstep: wall time [s] a held step may be taken
@@ -155,9 +181,8 @@ class SeaPlantSimNode(HotPathOwner, Node):
         self._report_time = time.monotonic()
 
         self._joint_pub = self.create_publisher(JointState, io.JOINT_STATES, io.LOOP_QOS)
-        self._torque_pub = self.create_publisher(SpringTorque, io.SPRING_TORQUE, io.LOOP_QOS)
-        self._external_pub = self.create_publisher(WrenchStamped, io.EXTERNAL_TORQUE,
-                                                   io.LOOP_QOS)
+        self._torque_pub = self.create_publisher(JointTorque, io.SPRING_TORQUE, io.LOOP_QOS)
+        self._external_pub = self.create_publisher(JointTorque, io.EXTERNAL_TORQUE, io.LOOP_QOS)
         self._truth_pub = self.create_publisher(PlantGroundTruth, io.GROUND_TRUTH, io.LOOP_QOS)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, io.DIAGNOSTICS, 10)
         self._command_sub = self._hot.subscribe(
@@ -170,8 +195,10 @@ class SeaPlantSimNode(HotPathOwner, Node):
         # awaited command (lockstep): a drifting executor timer lost steps, and an executor
         # round per command cost more than the step.
         self._hot.start(self._run_thread, 'sea_sim_steps')
+        what = (f'joint {self._joints[0]!r}' if n == 1 else
+                f'{n} joints ({", ".join(self._joints[:5])}{", ..." if n > 5 else ""})')
         self.get_logger().info(
-            f'simulating joint {self._joint_name!r} at {values["rate_hz"]:g} Hz, '
+            f'simulating {what} at {values["rate_hz"]:g} Hz, '
             f'{values["time_mode"]}, {values["substeps"]} sub-steps, seed {values["seed"]}')
 
     def _apply_parameters(self, values: dict) -> None:
@@ -198,13 +225,13 @@ class SeaPlantSimNode(HotPathOwner, Node):
     def _publish_step(self) -> None:
         nanoseconds = self._stamp()
         stamp = _time_msg(nanoseconds)
-        header = Header(stamp=stamp, frame_id=self._joint_name)
+        header = Header(stamp=stamp)
         # Awaited before it is out: the answer may come (on the executor's thread) at once.
         self._awaiting = nanoseconds
         monitor = self._actuator.step_index % self._monitor_decimation == 0
         if monitor and self._lockstep:
             self._clock_pub.publish(ClockMsg(clock=stamp))
-        joint, torque, external, truth = step_messages(self._actuator, header, self._joint_name,
+        joint, torque, external, truth = step_messages(self._actuator, header, self._joints,
                                                        monitor)
         self._joint_pub.publish(joint)
         self._torque_pub.publish(torque)
@@ -227,37 +254,75 @@ class SeaPlantSimNode(HotPathOwner, Node):
 
     # -- the amplifier --------------------------------------------------------------------------
 
-    def _command_value(self, msg: MotorCurrentCommand) -> float:
-        """The current the amplifier applies for ``msg`` [A]: the command, or zero for a
-        faulty one (not finite, or beyond the amplifier's limit), counted."""
-        current = msg.current
-        if math.isfinite(current) and abs(current) <= self._amplifier_limit:
-            self._last_valid_command = time.monotonic()
-            if self._watchdog_tripped:
-                self._watchdog_tripped = False
-                self.get_logger().info('valid commands again: the amplifier follows them')
-            return current
-        self._amplifier_faults += 1
-        if not self._fault_warned:
-            self._fault_warned = True
-            self.get_logger().warning(
-                f'amplifier fault: current command {current} A is not finite or beyond '
-                f'nonideal.amplifier_current_limit = {self._amplifier_limit:g} A: zero current '
-                'applied (reported once; counted in /diagnostics)')
-        return 0.0
+    def _command_value(self, msg: MotorCurrentCommand) -> np.ndarray:
+        """The currents the amplifiers apply for ``msg`` [A], one per joint: the command, or
+        zero for a joint whose entry is faulty (see the class notes), counted."""
+        entry, faults = self._commands.plan(msg.name, len(msg.current))
+        currents = np.array(msg.current, dtype=float)
+        if entry is None:
+            values = currents               # every joint in order, one entry each
+        else:
+            values = np.where(entry >= 0, np.take(currents, entry, mode='clip')
+                              if currents.size else np.nan, np.nan)
+        # Not finite or beyond the limit: False (a NaN compares False).
+        valid = np.abs(values) <= self._amplifier_limits
+        now = time.monotonic()
+        if faults is None and valid.all():
+            self._last_valid_command[:] = now
+            if self._any_tripped:
+                self._untrip(valid)
+            self._any_valid_command = True
+            return values
+        self._last_valid_command[valid] = now
+        self._any_valid_command = self._any_valid_command or bool(valid.any())
+        if self._any_tripped:
+            self._untrip(valid)
+        zeroed = ~valid
+        self._joint_faults += zeroed
+        self._amplifier_faults += int(zeroed.sum())
+        kinds = dict(faults or {})
+        value_faults = zeroed & (entry >= 0) if entry is not None else zeroed
+        if value_faults.any():
+            joint = int(np.flatnonzero(value_faults)[0])
+            kinds['value'] = (int(value_faults.sum()), f'joint {self._joints[joint]!r}: current '
+                              f'{values[joint]} A is not finite or beyond '
+                              f'{self._joint_prefix(joint)}nonideal.amplifier_current_limit = '
+                              f'{self._amplifier_limits[joint]:g} A')
+        for kind, (count, detail) in kinds.items():
+            if self._fault_kinds[kind] == 0:
+                self.get_logger().warning(
+                    f'amplifier fault ({_FAULT_KINDS[kind]}): {detail}: zero current for it '
+                    '(reported once per kind; counted in /diagnostics)')
+            self._fault_kinds[kind] += count
+        return np.where(valid, values, 0.0)
+
+    def _joint_prefix(self, joint: int) -> str:
+        return joint_prefixes(self._joints)[joint]
+
+    def _untrip(self, valid: np.ndarray) -> None:
+        back = self._watchdog_tripped & valid
+        if back.any():
+            self._watchdog_tripped &= ~valid
+            self._any_tripped = bool(self._watchdog_tripped.any())
+            self.get_logger().info(f'valid commands again for {_joint_list(self._joints, back)}: '
+                                   'the amplifier follows them')
 
     def _check_watchdog(self) -> None:
-        """Zero current once no valid command came for ``command_watchdog`` seconds."""
-        if self._command_watchdog <= 0.0 or self._last_valid_command is None:
+        """Zero current for each joint whose last valid command is ``command_watchdog``
+        seconds old."""
+        if self._command_watchdog <= 0.0 or not self._any_valid_command:
             return
-        if (not self._watchdog_tripped
-                and time.monotonic() - self._last_valid_command > self._command_watchdog):
-            self._watchdog_tripped = True
-            self._watchdog_trips += 1
+        stale = time.monotonic() - self._last_valid_command > self._command_watchdog
+        tripping = stale & ~self._watchdog_tripped    # (nan: never valid, never stale)
+        if tripping.any():
+            self._watchdog_tripped |= tripping
+            self._any_tripped = True
+            self._watchdog_trips += int(tripping.sum())
             self.get_logger().error(f'no valid command for {self._command_watchdog:g} s '
-                                    '(command_watchdog): zero current')
-        if self._watchdog_tripped:
-            self._current = 0.0
+                                    f'(command_watchdog) for {_joint_list(self._joints, tripping)}'
+                                    ': zero current')
+        if self._any_tripped:
+            self._current = np.where(self._watchdog_tripped, 0.0, self._current)
 
     # -- lockstep -----------------------------------------------------------------------------
 
@@ -380,7 +445,7 @@ class SeaPlantSimNode(HotPathOwner, Node):
         now = time.monotonic()
         rate = (self._steps - self._steps_at_report) / max(now - self._report_time, 1e-9)
         self._steps_at_report, self._report_time = self._steps, now
-        if self._watchdog_tripped:
+        if self._any_tripped:
             level = diagnostics.ERROR
             message = 'amplifier watchdog: no valid command, zero current'
         elif self._late or self._amplifier_faults:
@@ -389,17 +454,27 @@ class SeaPlantSimNode(HotPathOwner, Node):
             level, message = diagnostics.OK, 'running'
         if self._lockstep and not self._answered:
             message = 'waiting for a controller'
+        joints = self._joints
+        values = {'steps_per_second': f'{rate:.1f}', 'steps': self._steps,
+                  'sim_time': f'{self._actuator.time:.4f}', 'late_commands': self._late,
+                  'amplifier_faults': self._amplifier_faults,
+                  'watchdog_trips': self._watchdog_trips,
+                  'watchdog': 'tripped' if self._any_tripped else 'ok',
+                  'overruns': self._overruns,
+                  'real_time_factor': f'{self._real_time_factor:g}',
+                  'time_mode': 'lockstep' if self._lockstep else 'realtime',
+                  'joints': len(joints)}
+        values.update({f'amplifier_faults_{kind}': count
+                       for kind, count in self._fault_kinds.items()})
+        values['watchdog_tripped_joints'] = ','.join(
+            joints[j] for j in np.flatnonzero(self._watchdog_tripped))
+        # Per joint only where there is something to say: 100 joints stay one short status.
+        values.update({f'{joints[j]}.amplifier_faults': int(self._joint_faults[j])
+                       for j in np.flatnonzero(self._joint_faults)})
+        label = joints[0] if len(joints) == 1 else f'{len(joints)} joints'
         self._diagnostics_pub.publish(diagnostics.status_array(
-            self.get_clock().now().to_msg(), f'{self.get_fully_qualified_name()}: '
-            f'{self._joint_name}', self._joint_name, level, message,
-            {'steps_per_second': f'{rate:.1f}', 'steps': self._steps,
-             'sim_time': f'{self._actuator.time:.4f}', 'late_commands': self._late,
-             'amplifier_faults': self._amplifier_faults,
-             'watchdog_trips': self._watchdog_trips,
-             'watchdog': 'tripped' if self._watchdog_tripped else 'ok',
-             'overruns': self._overruns,
-             'real_time_factor': f'{self._real_time_factor:g}',
-             'time_mode': 'lockstep' if self._lockstep else 'realtime'}))
+            self.get_clock().now().to_msg(), f'{self.get_fully_qualified_name()}: {label}',
+            ','.join(joints), level, message, values))
 
     def stop(self) -> None:
         """End the stepping thread (before the node goes)."""
@@ -415,7 +490,122 @@ class SeaPlantSimNode(HotPathOwner, Node):
         """Step and late-command counters (for tests and the benchmark)."""
         return {'steps': self._steps, 'late_commands': self._late,
                 'sim_time': self._actuator.time, 'amplifier_faults': self._amplifier_faults,
-                'watchdog_trips': self._watchdog_trips}
+                'watchdog_trips': self._watchdog_trips,
+                'joint_faults': dict(zip(self._joints, self._joint_faults.tolist())),
+                **{f'faults_{kind}': count for kind, count in self._fault_kinds.items()}}
+
+
+#: Kinds of amplifier faults (the keys of /diagnostics' amplifier_faults_<kind>), described.
+_FAULT_KINDS = {'value': 'current not finite or beyond the limit',
+                'missing': 'joint not in the command',
+                'unknown': 'name not a joint of this simulator',
+                'duplicate': 'joint named more than once',
+                'length': 'name and current of different lengths'}
+#: A group name in a message of sea_core (``plant.k``), to be given the joint's prefix.
+_GROUP = re.compile(r'(?<![\w.])(?:plant|nonideal|environment)\.(?=\w)')
+
+
+def _joint_list(joints, mask) -> str:
+    chosen = [joints[j] for j in np.flatnonzero(mask)]
+    text = ', '.join(repr(name) for name in chosen[:5])
+    return ('joint ' if len(chosen) == 1 else 'joints ') + text + \
+        (f' and {len(chosen) - 5} more' if len(chosen) > 5 else '')
+
+
+def _for_joint(error: Exception, prefix: str) -> str:
+    """``error``'s message with its parameters named as the joint's (``knee.plant.k``)."""
+    text = str(error)
+    if not prefix:
+        return text
+    named = _GROUP.sub(lambda match: prefix + match.group(0), text)
+    return named if named != text else f'{prefix[:-1]}: {text}'
+
+
+def _actuator_bank(joints, values: dict, period: float, substeps: int) -> ActuatorBank:
+    """The joints' ActuatorBank from the node's parameters; a refusal names the joint's
+    parameter (StartupParameterError)."""
+    per_joint = [prefix + spec.name for table, prefix in JOINT_TABLES for spec in table]
+    prefixes = joint_prefixes(joints)
+    plants, nonideals, environments = [], [], []
+    for prefix, mapping in zip(prefixes, joint_mappings(values, joints, per_joint)):
+        try:
+            plants.append(plant_from_mapping(mapping))
+            nonideals.append(nonidealities_from_mapping(mapping))
+            environments.append(environment_from_mapping(mapping))
+        except SeaParameterError as error:
+            raise StartupParameterError(_for_joint(error, prefix)) from None
+    try:
+        return ActuatorBank(plants, period, substeps, nonideals, environments,
+                            joint_seeds(values['seed'], len(joints)))
+    except SeaParameterError as error:
+        # 'joint 2: nonideal.... ' from the bank: named by the joint's parameters instead.
+        match = re.match(r'joint (\d+): ', str(error))
+        if match is None:
+            raise StartupParameterError(str(error)) from None
+        rest = str(error)[match.end():]
+        raise StartupParameterError(_for_joint(rest, prefixes[int(match.group(1))])) from None
+
+
+class _CommandMap:
+    """Where each joint's entry is in a command, cached per distinct (names, length).
+
+    ``plan(names, length)`` returns ``(entry, faults)``: ``entry`` (N,) int, the index of
+    each joint's current in the message or -1 (no valid entry), or None when the message is
+    the joints in order, one entry each; ``faults`` None or ``{kind: (count, detail)}`` of
+    the structural faults (missing, unknown, duplicate, length), as the class notes of
+    SeaPlantSimNode say.
+    """
+
+    #: Distinct name tuples kept; past it the cache starts again (a fuzzer's random names).
+    LIMIT = 256
+
+    def __init__(self, joints):
+        self._joints = tuple(joints)
+        self._index = {name: j for j, name in enumerate(self._joints)}
+        self._cache: dict = {}
+
+    def plan(self, names, length: int):
+        key = (tuple(names), length)
+        plan = self._cache.get(key)
+        if plan is None:
+            if len(self._cache) >= self.LIMIT:
+                self._cache.clear()
+            plan = self._cache[key] = self._plan(*key)
+        return plan
+
+    def _plan(self, names: tuple, length: int):
+        n = len(self._joints)
+        faults = {}
+        if not names:
+            names = self._joints             # the reference convention: the joints in order
+            if length != n:
+                faults['length'] = (1, f'{length} currents for the {n} joints of an unnamed '
+                                       'command')
+        elif length != len(names):
+            faults['length'] = (1, f'{len(names)} names and {length} currents')
+        entry = np.full(n, -1)
+        unknown, seen = [], {}
+        for i, name in enumerate(names):
+            j = self._index.get(name)
+            if j is None:
+                unknown.append(name)
+            else:
+                seen.setdefault(j, []).append(i)
+        for j, positions in seen.items():
+            if len(positions) == 1 and positions[0] < length:
+                entry[j] = positions[0]
+        duplicate = [self._joints[j] for j, positions in seen.items() if len(positions) > 1]
+        missing = [name for j, name in enumerate(self._joints) if j not in seen]
+        if unknown:
+            faults['unknown'] = (len(unknown), f'unknown joint(s) {unknown[:5]!r}')
+        if duplicate:
+            faults['duplicate'] = (len(duplicate), f'joint(s) {duplicate[:5]!r} named more '
+                                                   'than once')
+        if missing:
+            faults['missing'] = (len(missing), f'joint(s) {missing[:5]!r} not in the command')
+        if not faults and np.array_equal(entry, np.arange(n)):
+            return None, None
+        return entry, faults or None
 
 
 def _time_msg(nanoseconds: int) -> Time:

@@ -1,0 +1,250 @@
+"""sea_plant_sim_node with several joints, driven by this test as the controller would be.
+
+The test answers every joint state with one MotorCurrentCommand for all joints, in lockstep,
+and checks what the simulator did per joint: against a SimulatedActuator per joint (the
+samples), and with commands that miss, mistake or mis-size a joint (zero for that joint only,
+counted). The simulator runs as its own process (``NodeProcess``: stopped by its id, also
+when a test fails).
+"""
+
+import math
+
+import numpy as np
+import pytest
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from sensor_msgs.msg import JointState
+
+from sea_bringup.client import client_node, wait_for
+from sea_bringup.processes import NodeProcess
+from sea_core.actuator import (SimulatedActuator, environment_from_mapping,
+                               nonidealities_from_mapping)
+from sea_core.actuator_bank import joint_seeds
+from sea_core.params import flatten, plant_from_mapping
+from sea_msgs.msg import JointTorque, MotorCurrentCommand, PlantGroundTruth
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sea_ros_common import interfaces as io
+
+pytestmark = pytest.mark.process  # every test here starts the simulator
+
+KEEP_ALL = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+PERIOD = 1.0 / 5000.0              # [s] rate_hz's default
+PERIOD_NS = round(PERIOD * 1e9)
+GROUND_TRUTH = '/sea_plant_sim_node/' + io.GROUND_TRUTH[2:]
+JOINTS = ['hip', 'knee', 'ankle']
+#: Three joints of different plants, non-idealities and environments (each profile kind the
+#: bank switches at edges: a dropped mass, a repeating chirp, a hand).
+PHYSICS = {
+    'hip': {'plant': {'k': 3700.0, 'JL': 0.15},
+            'nonideal': {'motor_coulomb': 0.0535, 'torque_noise_std': 0.02,
+                         'encoder_resolution': 4.79e-05},
+            'environment': {'hand_enabled': True, 'hand_frequency_hz': 3.0,
+                            'hand_amplitude': 0.05}},
+    'knee': {'plant': {'k': 5000.0, 'JL': 0.3, 'N': 160.0},
+             'nonideal': {'torque_noise_std': 0.05, 'torque_hysteresis': 0.1,
+                          'amplifier_bandwidth_hz': 2000.0},
+             'environment': {'torque_profile': 'mass_drop', 'torque_start': 0.01,
+                             'torque_duration': 0.02, 'torque_period': 0.03}},
+    'ankle': {'plant': {'k': 2000.0, 'Jm': 0.0001},
+              'nonideal': {'output_coulomb': 0.5, 'torque_bias': 0.1},
+              'environment': {'torque_profile': 'chirp', 'torque_amplitude': 2.0,
+                              'chirp_start_hz': 5.0, 'chirp_end_hz': 80.0,
+                              'chirp_duration': 0.02, 'torque_start': 0.005,
+                              'torque_duration': 0.02, 'torque_period': 0.025}},
+}
+
+
+def _stamp_ns(msg) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def _params_file(tmp_path, joints, physics, **node):
+    path = tmp_path / 'joints.yaml'
+    path.write_text(yaml.safe_dump({'sea_plant_sim_node': {'ros__parameters': {
+        'joints': joints, **physics, **node}}}))
+    return str(path)
+
+
+def _currents(k: int) -> np.ndarray:
+    """The test's open-loop command of step ``k`` [A], one per joint of JOINTS."""
+    t = k * PERIOD
+    return np.array([2.0 * math.sin(2 * math.pi * 7.0 * t), 1.5 * math.cos(2 * math.pi * 11.0 * t),
+                     3.0 * math.sin(2 * math.pi * 23.0 * t) + 0.5])
+
+
+def _lockstep(tmp_path, tag, params_file, command, steps, reported=0):
+    """Run the simulator for ``steps`` steps, answering each joint state at once with
+    ``command(k)`` (a MotorCurrentCommand); return the joint states, ground truths, spring
+    and external torques and /diagnostics received, and the process. ``reported``: wait for
+    a /diagnostics report from at least this step on."""
+    with client_node() as tn:
+        states = tn.collect(JointState, io.JOINT_STATES, KEEP_ALL)
+        truths = tn.collect(PlantGroundTruth, GROUND_TRUTH, KEEP_ALL)
+        torques = tn.collect(JointTorque, io.SPRING_TORQUE, KEEP_ALL)
+        externals = tn.collect(JointTorque, io.EXTERNAL_TORQUE, KEEP_ALL)
+        diagnostics = tn.collect(DiagnosticArray, io.DIAGNOSTICS, 100)
+        publisher = tn.node.create_publisher(MotorCurrentCommand, io.MOTOR_CURRENT_COMMAND,
+                                             io.LOOP_QOS)
+
+        def answer(msg):
+            reply = command(round(_stamp_ns(msg) / PERIOD_NS))
+            reply.header.stamp = msg.header.stamp
+            publisher.publish(reply)
+        tn.node.create_subscription(JointState, io.JOINT_STATES, answer, KEEP_ALL)
+        sim = NodeProcess('sea_plant_sim_node', 'sea_plant_sim_node',
+                          ['--params-file', params_file, '-p', f'duration:={steps * PERIOD}',
+                           '-p', 'wait_for_subscribers:=2', '-p', 'diagnostics_period:=0.05'],
+                          tmp_path, tag=tag)
+        with sim:
+            code = sim.wait(timeout=60.0)
+        wait_for(lambda: len({_stamp_ns(m) for m in states}) >= steps
+                 and len({_stamp_ns(m) for m in truths}) >= steps, 10.0, f'{steps} steps')
+        wait_for(lambda: any(int(_values(d).get('steps', 0)) >= reported for d in diagnostics),
+                 10.0, f'a /diagnostics report from step {reported} on')
+        with tn.lock:
+            received = [list(x) for x in (states, truths, torques, externals, diagnostics)]
+    assert code == 0, sim.output()
+    assert 'Traceback' not in sim.output(), sim.output()
+    return (*received, sim)
+
+
+def _last_report(diagnostics) -> dict:
+    """The values of the /diagnostics report of the most steps."""
+    return max((_values(d) for d in diagnostics if _values(d)), key=lambda v: int(v['steps']))
+
+
+def _values(msg) -> dict:
+    status = [s for s in msg.status if s.name.startswith('/sea_plant_sim_node')]
+    return {kv.key: kv.value for kv in status[0].values} if status else {}
+
+
+def _by_step(messages):
+    """One message per step index (step 0 may come again until answered; identical)."""
+    return {round(_stamp_ns(m) / PERIOD_NS): m for m in messages}
+
+
+def test_three_joints_in_lockstep_are_three_simulated_actuators(tmp_path):
+    steps, seed = 400, 11
+    order = ['knee', 'ankle', 'hip']          # the command names them in an order of its own
+
+    def command(k):
+        currents = dict(zip(JOINTS, _currents(k)))
+        return MotorCurrentCommand(name=order, current=[float(currents[j]) for j in order])
+    params = _params_file(tmp_path, JOINTS, PHYSICS, seed=seed)
+    states, truths, torques, externals, diagnostics, sim = _lockstep(
+        tmp_path, 'three', params, command, steps)
+    assert "simulating 3 joints (hip, knee, ankle)" in sim.output()
+
+    # The reference: one SimulatedActuator per joint, each with its joint's noise seed.
+    singles = []
+    for name, seed_j in zip(JOINTS, joint_seeds(seed, 3)):
+        flat = flatten(PHYSICS[name])
+        singles.append(SimulatedActuator(plant_from_mapping(flat), PERIOD, 10,
+                                         nonidealities_from_mapping(flat),
+                                         environment_from_mapping(flat), seed_j))
+    states, truths = _by_step(states), _by_step(truths)
+    torques, externals = _by_step(torques), _by_step(externals)
+    assert sorted(states) == list(range(steps)) == sorted(truths)
+    want = {key: np.empty((steps, 3)) for key in ('position', 'velocity', 'spring_torque',
+                                                   'load_velocity', 'external_torque',
+                                                   'applied_current')}
+    for k in range(steps):
+        if k:
+            for j, single in enumerate(singles):
+                single.step(_currents(k - 1)[j])
+        for j, single in enumerate(singles):
+            m, g = single.measurement(), single.ground_truth()
+            for key, value in (('position', m.position), ('velocity', m.velocity),
+                               ('spring_torque', m.spring_torque),
+                               ('load_velocity', g.load_velocity),
+                               ('external_torque', g.external_torque),
+                               ('applied_current', g.applied_current)):
+                want[key][k, j] = value
+    got = {'position': [states[k].position for k in range(steps)],
+           'velocity': [states[k].velocity for k in range(steps)],
+           'spring_torque': [states[k].effort for k in range(steps)],
+           'load_velocity': [truths[k].load_velocity for k in range(steps)],
+           'external_torque': [truths[k].external_torque for k in range(steps)],
+           'applied_current': [truths[k].applied_current for k in range(steps)]}
+    for key, values in got.items():
+        values = np.array(values)
+        assert values.shape == (steps, 3), key
+        peak = np.max(np.abs(want[key]), axis=0)
+        error = np.abs(values - want[key])
+        assert np.all(error <= 1e-9 * (np.abs(want[key]) + peak)), (
+            key, np.unravel_index(np.argmax(error), error.shape))
+    # Every message names the joints in the simulator's order, frame_id empty.
+    for k in range(steps):
+        for msg in (states[k], truths[k], torques[k], externals[k]):
+            assert list(msg.name) == JOINTS and msg.header.frame_id == ''
+        assert list(torques[k].torque) == list(states[k].effort)
+        assert list(externals[k].torque) == list(truths[k].external_torque)
+    # The environments really acted: the mass drops and lifts, the chirp repeats.
+    external = np.array(got['external_torque'])
+    assert np.count_nonzero(np.diff(external[:, 1] != 0.0)) >= 4
+    assert np.count_nonzero(np.diff(external[:, 2] != 0.0)) >= 4
+
+
+def test_a_faulty_entry_zeroes_its_joint_only_and_is_counted(tmp_path):
+    """Per step band, one fault: the other joints follow their commands, the faulty joint
+    applies zero (read back as the ground truth's applied current one step later)."""
+    steps = 400           # faults in the first 100 steps; reports during the rest
+    plain = {name: {'plant': {'k': 3700.0}} for name in JOINTS}
+    good = [1.0, 2.0, 3.0]
+
+    def command(k):
+        band = k // 20
+        if band == 1:      # knee missing
+            return MotorCurrentCommand(name=['hip', 'ankle'], current=[1.0, 3.0])
+        if band == 2:      # an unknown joint besides the three: counted, all three follow
+            return MotorCurrentCommand(name=['elbow', *JOINTS], current=[9.0, *good])
+        if band == 3:      # three names, two currents: ankle has no entry
+            return MotorCurrentCommand(name=JOINTS, current=[1.0, 2.0])
+        if band == 4:      # NaN for hip, beyond the limit for ankle
+            return MotorCurrentCommand(name=JOINTS, current=[math.nan, 2.0, 1.0e6])
+        return MotorCurrentCommand(name=[], current=good)   # empty name: the joints in order
+    params = _params_file(tmp_path, JOINTS, plain)
+    _, truths, _, _, diagnostics, sim = _lockstep(tmp_path, 'faults', params, command, steps,
+                                                  reported=100)
+    truths = _by_step(truths)
+    applied = np.array([truths[k].applied_current for k in range(1, steps)])  # of step k - 1
+    expected = {1: [1.0, 0.0, 3.0], 3: [1.0, 2.0, 0.0], 4: [0.0, 2.0, 0.0]}
+    for k in range(steps - 1):
+        assert list(applied[k]) == expected.get(k // 20, good), (k, applied[k])
+    final = _last_report(diagnostics)
+    assert int(final['steps']) >= 100
+    assert final['amplifier_faults_missing'] == '20'
+    assert final['amplifier_faults_unknown'] == '20'
+    assert final['amplifier_faults_length'] == '20'
+    assert final['amplifier_faults_value'] == '40'     # two joints per command of band 4
+    assert final['amplifier_faults'] == str(20 + 20 + 40)  # joint-commands zeroed
+    assert (final['hip.amplifier_faults'], final['knee.amplifier_faults'],
+            final['ankle.amplifier_faults']) == ('20', '20', '40')
+    output = sim.output()
+    for kind in ('joint not in the command', 'name not a joint of this simulator',
+                 'name and current of different lengths',
+                 'current not finite or beyond the limit'):
+        assert output.count(f'amplifier fault ({kind})') == 1, (kind, output)
+    assert "unknown joint(s) ['elbow']" in output and "joint(s) ['knee'] not in" in output
+
+
+@pytest.mark.parametrize('override, message', [
+    ('knee.plant.k:=-1.0', 'knee.plant.k = -1.0 is out of range [10, 1e+06] N*m/rad'),
+    ('ankle.environment.torque_period:=0.01',
+     'ankle.environment.torque_duration = 0.02 s must be > 0 and < '
+     'ankle.environment.torque_period = 0.01 s'),
+    ('hip.nonideal.motor_coulomb:=50.0',
+     'hip.nonideal.friction_smoothing_velocity = 0.02 rad/s is too small for '
+     'hip.nonideal.motor_coulomb + hip.nonideal.motor_stribeck = 50 N*m'),
+    ('joints:=[hip, hip]', "joints: joint 'hip' is named more than once"),
+], ids=['range', 'window', 'friction', 'joints'])
+def test_startup_errors_name_the_joints_parameter(tmp_path, override, message):
+    params = _params_file(tmp_path, JOINTS, PHYSICS)
+    with NodeProcess('sea_plant_sim_node', 'sea_plant_sim_node',
+                     ['--params-file', params, '-p', override], tmp_path) as bad:
+        code = bad.wait(timeout=60.0)
+    assert code == 2, bad.output()
+    with open(bad.stderr_path, encoding='utf-8') as stderr:
+        lines = [line for line in stderr.read().splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith(f'sea_plant_sim_node: error: {message}'), \
+        lines
