@@ -237,9 +237,10 @@ def test_a_faulty_entry_zeroes_its_joint_only_and_is_counted(tmp_path):
      'hip.nonideal.friction_smoothing_velocity = 0.02 rad/s is too small for '
      'hip.nonideal.motor_coulomb + hip.nonideal.motor_stribeck = 50 N*m'),
     ('joints:=[hip, hip]', "joints: joint 'hip' is named more than once"),
-], ids=['range', 'window', 'friction', 'joints'])
+    ('joints:=[sea_joint]', 'plant.k = -1.0 is out of range [10, 1e+06] N*m/rad'),
+], ids=['range', 'window', 'friction', 'joints', 'one joint: plain names'])
 def test_startup_errors_name_the_joints_parameter(tmp_path, override, message):
-    params = _params_file(tmp_path, JOINTS, PHYSICS)
+    params = _params_file(tmp_path, JOINTS, {**PHYSICS, 'plant': {'k': -1.0}})
     with NodeProcess('sea_plant_sim_node', 'sea_plant_sim_node',
                      ['--params-file', params, '-p', override], tmp_path) as bad:
         code = bad.wait(timeout=60.0)

@@ -14,6 +14,8 @@ from sea_plant_sim_node.node import NODE_TABLE as SIM_NODE_TABLE
 
 
 def _default(spec) -> str:
+    if spec.type is list:                    # JointNamesSpec: a string array
+        return f'`[{", ".join(spec.default)}]`'
     if spec.type is bool:
         return str(spec.default).lower()
     if spec.type is str:
@@ -34,7 +36,8 @@ def markdown(table, prefix='', read_only=None) -> str:
              '| --- | --- | --- | --- | --- | --- | --- |']
     for spec in table:
         fixed = spec.read_only if read_only is None else read_only
-        lines.append(f'| `{prefix}{spec.name}` | {spec.type.__name__} | {_default(spec)} | '
+        kind = 'string[]' if spec.type is list else spec.type.__name__
+        lines.append(f'| `{prefix}{spec.name}` | {kind} | {_default(spec)} | '
                      f'{spec.unit} | {_range(spec)} | {"read-only" if fixed else "dynamic"} | '
                      f'{spec.description} |')
     return '\n'.join(lines)

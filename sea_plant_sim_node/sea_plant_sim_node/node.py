@@ -49,8 +49,8 @@ JOINT_TABLES = ((PLANT_TABLE, 'plant.'), (ACTUATOR_TABLE, 'nonideal.'),
 NODE_TABLE = (
     JointNamesSpec('joints', list, default=['sea_joint'], unit='-', read_only=True,
                    description='the simulated joints, in the order of joint_states; one '
-                   'joint has the plain plant.*, nonideal.*, environment.* parameters, '
-                   'several have <joint>.plant.k and so on'),
+                   'joint has the plain plant.*, nonideal.*, environment.* parameters, each '
+                   'of several its own (knee.plant.k for the joint knee)'),
     ChoiceSpec('time_mode', str, default='lockstep', unit='-', read_only=True,
                description='lockstep: the simulator owns time and waits for each command; '
                'realtime: steps on the wall clock', choices=('lockstep', 'realtime')),
