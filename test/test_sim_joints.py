@@ -8,6 +8,7 @@ when a test fails).
 """
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -249,3 +250,58 @@ def test_startup_errors_name_the_joints_parameter(tmp_path, override, message):
         lines = [line for line in stderr.read().splitlines() if line.strip()]
     assert len(lines) == 1 and lines[0].startswith(f'sea_plant_sim_node: error: {message}'), \
         lines
+
+
+def test_watchdog_trips_per_joint_in_realtime(tmp_path):
+    """Commands for all three joints, then for hip alone, then all three again, then none:
+    knee and ankle trip while hip follows; all come back; then all three trip."""
+    plain = {name: {'plant': {'k': 3700.0}} for name in JOINTS}
+    params = _params_file(tmp_path, JOINTS, plain)
+    phases = []                     # (name, wall time [s] it began)
+    with client_node() as tn, NodeProcess(
+            'sea_plant_sim_node', 'sea_plant_sim_node',
+            ['--params-file', params, '-p', 'time_mode:=realtime', '-p', 'rate_hz:=1000.0',
+             '-p', 'diagnostics_period:=0.05', '-p', 'command_watchdog:=0.05'],
+            tmp_path, tag='watchdog') as sim:
+        truths = tn.collect(PlantGroundTruth, GROUND_TRUTH, KEEP_ALL)
+        diagnostics = []
+        tn.node.create_subscription(DiagnosticArray, io.DIAGNOSTICS,
+                                    lambda m: diagnostics.append((time.monotonic(), m)), 100)
+        publisher = tn.node.create_publisher(MotorCurrentCommand, io.MOTOR_CURRENT_COMMAND,
+                                             io.LOOP_QOS)
+        wait_for(lambda: publisher.get_subscription_count() > 0 and len(truths) > 10, 30.0,
+                 'the simulator')
+        for name, command in (('all', MotorCurrentCommand(name=JOINTS, current=[1.0, 2.0, 3.0])),
+                              ('hip', MotorCurrentCommand(name=['hip'], current=[1.0])),
+                              ('again', MotorCurrentCommand(name=JOINTS,
+                                                            current=[1.0, 2.0, 3.0]))):
+            phases.append((name, time.monotonic()))
+            while time.monotonic() < phases[-1][1] + 0.5:
+                publisher.publish(command)
+                time.sleep(0.005)
+        phases.append(('none', time.monotonic()))
+        time.sleep(0.5)
+        with tn.lock:
+            reports = [(rx, _values(d)) for rx, d in diagnostics if _values(d)]
+            applied = [np.array(t.applied_current) for t in truths]
+        code = sim.stop()
+    assert code == 0 and 'Traceback' not in sim.output(), sim.output()
+    began = dict(phases)
+
+    def during(phase, after=0.2):
+        start = began[phase] + after
+        end = start + 0.25
+        return [values for rx, values in reports if start < rx < end]
+    for values in during('all') + during('again'):
+        assert values['watchdog'] == 'ok' and values['watchdog_tripped_joints'] == '', values
+    for values in during('hip'):
+        assert values['watchdog_tripped_joints'] == 'knee,ankle', values
+        assert values['amplifier_faults_missing'] != '0'
+    for values in during('none'):
+        assert values['watchdog_tripped_joints'] == 'hip,knee,ankle', values
+    assert reports[-1][1]['watchdog_trips'] == '5'
+    assert any(list(a) == [1.0, 0.0, 0.0] for a in applied)        # hip alone followed
+    assert list(applied[-1]) == [0.0, 0.0, 0.0]
+    output = sim.output()
+    assert "(command_watchdog) for joints 'knee', 'ankle': zero current" in output, output
+    assert "valid commands again for joints 'knee', 'ankle'" in output, output

@@ -1,15 +1,13 @@
 """N simulated SEAs (:class:`~sea_core.actuator.SimulatedActuator`) stepped together, in numpy.
 
 Each joint has its own plant, non-idealities, environment and noise seed (one generator per
-joint, drawn in the single actuator's blocks); the control period and the number of sub-steps
-are common. A sub-step updates all joints with the single actuator's arithmetic term by term,
-in the same order (eq. (1)-(2)'s ZOH sums, friction, amplifier, hand, torque profile, dropped
-mass): the linear part is bit for bit the same. numpy's tanh, exp and cos round differently
-from the C library's in the last bit for some arguments, so with those the two agree to
-rounding. Every profile and window of SimulatedActuator runs here (a window's state is a
-function of time alone; a dropped mass switches its joint's matrices at the window's edges).
-One joint is stepped as its SimulatedActuator itself unless asked otherwise (``vectorized``):
-the same samples bit for bit, at a tenth of numpy's cost on arrays of one.
+joint, drawn in the single actuator's blocks); period and sub-steps are common. A sub-step
+updates all joints with the single actuator's arithmetic term by term, in its order: the
+linear part is bit for bit the same; numpy's tanh, exp and cos differ from the C library's
+in the last bit for some arguments, so friction, hand and a dropped mass agree to rounding.
+Every profile and window of SimulatedActuator runs here (a window's state is a function of
+time alone; a dropped mass switches its joint's matrices at the edges). One joint steps its
+SimulatedActuator itself unless told otherwise (``vectorized``): bit for bit, ~10x cheaper.
 """
 
 from __future__ import annotations
