@@ -186,6 +186,37 @@ def test_three_joints_in_lockstep_are_three_simulated_actuators(tmp_path):
     assert np.count_nonzero(np.diff(external[:, 2] != 0.0)) >= 4
 
 
+def test_one_joint_gives_a_simulated_actuators_samples_exactly(tmp_path):
+    """The default joint with plain parameter names: every sample bit for bit a
+    SimulatedActuator's of the same seed (what a one-joint run gave before joints)."""
+    steps, seed = 300, 4
+    physics = PHYSICS['hip']
+    path = tmp_path / 'one.yaml'
+    path.write_text(yaml.safe_dump({'sea_plant_sim_node': {'ros__parameters': {
+        **physics, 'seed': seed}}}))
+
+    def command(k):
+        return MotorCurrentCommand(name=['sea_joint'], current=[float(_currents(k)[0])])
+    states, truths, torques, _, _, sim = _lockstep(tmp_path, 'one', str(path), command, steps)
+    assert "simulating joint 'sea_joint'" in sim.output()
+    flat = flatten(physics)
+    single = SimulatedActuator(plant_from_mapping(flat), PERIOD, 10,
+                               nonidealities_from_mapping(flat), environment_from_mapping(flat),
+                               seed)
+    states, truths, torques = _by_step(states), _by_step(truths), _by_step(torques)
+    for k in range(steps):
+        if k:
+            single.step(_currents(k - 1)[0])
+        m, g = single.measurement(), single.ground_truth()
+        assert (list(states[k].name), states[k].position[0], states[k].velocity[0],
+                states[k].effort[0], torques[k].torque[0]) == (
+            ['sea_joint'], m.position, m.velocity, m.spring_torque, m.spring_torque), k
+        assert [getattr(truths[k], field)[0] for field in (
+            'motor_position', 'load_velocity', 'external_torque', 'motor_friction_torque',
+            'applied_current')] == [g.motor_position, g.load_velocity, g.external_torque,
+                                    g.motor_friction_torque, g.applied_current], k
+
+
 def test_a_faulty_entry_zeroes_its_joint_only_and_is_counted(tmp_path):
     """Per step band, one fault: the other joints follow their commands, the faulty joint
     applies zero (read back as the ground truth's applied current one step later)."""

@@ -238,6 +238,12 @@ class ActuatorBank:
     def __len__(self) -> int:
         return self._shape[0]
 
+    @property
+    def single(self) -> SimulatedActuator | None:
+        """The SimulatedActuator that steps the one joint (not vectorized), else None: what
+        reads its floats directly (the simulator's messages) skips the arrays of one."""
+        return self._single
+
     # -- state ---------------------------------------------------------------------------------
 
     @property

@@ -58,6 +58,8 @@ def step_messages(actuator: ActuatorBank | SimulatedActuator, header: Header,
         torques on ``spring_torque`` [N*m]; the external torques about the joint axes on
         ``external_torque`` [N*m]; the ground truth. Entry i of every array is ``names[i]``.
     """
+    if isinstance(actuator, ActuatorBank) and actuator.single is not None:
+        actuator = actuator.single           # one joint: its floats, no arrays of one
     sample = actuator.measurement()
     effort = _doubles(sample.spring_torque)
     loop = (JointState(header=header, name=names, position=_doubles(sample.position),
