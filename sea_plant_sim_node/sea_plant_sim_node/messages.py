@@ -45,8 +45,9 @@ def step_messages(actuator: ActuatorBank | SimulatedActuator, header: Header,
         The N simulated joints (a SimulatedActuator is one joint).
     header : std_msgs/Header
         Stamp of the step (frame_id empty); shared by all four messages.
-    names : sequence of str, length N
-        The joints' names, in the actuator's order (a tuple is stored as is).
+    names : sequence of str, length N, or str
+        The joints' names, in the actuator's order (a tuple is stored as is); a str is the
+        name of a single joint.
     monitor : bool
         False: only the two messages that close the loop (the others are None).
 
@@ -58,6 +59,8 @@ def step_messages(actuator: ActuatorBank | SimulatedActuator, header: Header,
         torques on ``spring_torque`` [N*m]; the external torques about the joint axes on
         ``external_torque`` [N*m]; the ground truth. Entry i of every array is ``names[i]``.
     """
+    if isinstance(names, str):
+        names = (names,)
     if isinstance(actuator, ActuatorBank) and actuator.single is not None:
         actuator = actuator.single           # one joint: its floats, no arrays of one
     sample = actuator.measurement()

@@ -291,8 +291,9 @@ class SeaPlantSimNode(HotPathOwner, Node):
         for kind, (count, detail) in kinds.items():
             if self._fault_kinds[kind] == 0:
                 self.get_logger().warning(
-                    f'amplifier fault ({_FAULT_KINDS[kind]}): {detail}: zero current for it '
-                    '(reported once per kind; counted in /diagnostics)')
+                    f'amplifier fault ({_FAULT_KINDS[kind]}): {detail}: zero current for the '
+                    'joint(s) concerned, the others follow (reported once per kind; counted '
+                    'in /diagnostics)')
             self._fault_kinds[kind] += count
         return np.where(valid, values, 0.0)
 
