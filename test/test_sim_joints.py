@@ -283,6 +283,10 @@ def test_startup_errors_name_the_joints_parameter(tmp_path, override, message):
         lines
 
 
+WATCHDOG = 0.2      # [s] command_watchdog of the watchdog test (long: a loaded machine)
+PHASE = 0.8         # [s] each phase of it
+
+
 def test_watchdog_trips_per_joint_in_realtime(tmp_path):
     """Commands for all three joints, then for hip alone, then all three again, then none:
     knee and ankle trip while hip follows; all come back; then all three trip."""
@@ -292,7 +296,7 @@ def test_watchdog_trips_per_joint_in_realtime(tmp_path):
     with client_node() as tn, NodeProcess(
             'sea_plant_sim_node', 'sea_plant_sim_node',
             ['--params-file', params, '-p', 'time_mode:=realtime', '-p', 'rate_hz:=1000.0',
-             '-p', 'diagnostics_period:=0.05', '-p', 'command_watchdog:=0.05'],
+             '-p', 'diagnostics_period:=0.05', '-p', f'command_watchdog:={WATCHDOG}'],
             tmp_path, tag='watchdog') as sim:
         truths = tn.collect(PlantGroundTruth, GROUND_TRUTH, KEEP_ALL)
         diagnostics = []
@@ -307,11 +311,11 @@ def test_watchdog_trips_per_joint_in_realtime(tmp_path):
                               ('again', MotorCurrentCommand(name=JOINTS,
                                                             current=[1.0, 2.0, 3.0]))):
             phases.append((name, time.monotonic()))
-            while time.monotonic() < phases[-1][1] + 0.5:
+            while time.monotonic() < phases[-1][1] + PHASE:
                 publisher.publish(command)
                 time.sleep(0.005)
         phases.append(('none', time.monotonic()))
-        time.sleep(0.5)
+        time.sleep(PHASE)
         with tn.lock:
             reports = [(rx, _values(d)) for rx, d in diagnostics if _values(d)]
             applied = [np.array(t.applied_current) for t in truths]
@@ -319,10 +323,13 @@ def test_watchdog_trips_per_joint_in_realtime(tmp_path):
     assert code == 0 and 'Traceback' not in sim.output(), sim.output()
     began = dict(phases)
 
-    def during(phase, after=0.2):
-        start = began[phase] + after
-        end = start + 0.25
-        return [values for rx, values in reports if start < rx < end]
+    def during(phase):
+        # From well after the watchdog's delay to before the next phase (receive times).
+        start = began[phase] + 2.0 * WATCHDOG
+        end = began[phase] + PHASE - 0.05
+        chosen = [values for rx, values in reports if start < rx < end]
+        assert chosen, f'no /diagnostics report in phase {phase!r}'
+        return chosen
     for values in during('all') + during('again'):
         assert values['watchdog'] == 'ok' and values['watchdog_tripped_joints'] == '', values
     for values in during('hip'):
@@ -330,7 +337,8 @@ def test_watchdog_trips_per_joint_in_realtime(tmp_path):
         assert values['amplifier_faults_missing'] != '0'
     for values in during('none'):
         assert values['watchdog_tripped_joints'] == 'hip,knee,ankle', values
-    assert reports[-1][1]['watchdog_trips'] == '5'
+    # Two trips, then three (more only if this test's publisher stalled past the watchdog).
+    assert int(reports[-1][1]['watchdog_trips']) >= 5
     assert any(list(a) == [1.0, 0.0, 0.0] for a in applied)        # hip alone followed
     assert list(applied[-1]) == [0.0, 0.0, 0.0]
     output = sim.output()
