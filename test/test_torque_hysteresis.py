@@ -47,12 +47,17 @@ def _samples(module, steps=600):
     return rows
 
 
-def test_off_by_default_gives_the_samples_of_before_bit_for_bit():
+def test_off_by_default_gives_the_samples_of_before():
     assert NonIdealities().torque_hysteresis == 0.0
-    # Every other non-ideality on, noise included: the same floats, sample for sample, as
-    # GOLDEN, recorded from the actuator before the band existed (commit 61b6670; the file was
-    # written at 3400b44, whose actuator gave 61b6670's samples bit for bit).
-    assert np.array_equal(np.array(_samples(sea_core.actuator)), np.load(GOLDEN))
+    # Every other non-ideality on, noise included: the samples of GOLDEN, recorded from the
+    # actuator before the band existed (commit 61b6670; the file was written at 3400b44, whose
+    # actuator gave 61b6670's samples bit for bit, on an Intel Xeon). Bit for bit on the CPU
+    # it was recorded on; on another the plant's matrix exponential (scipy.linalg.expm through
+    # OpenBLAS, whose kernels depend on the CPU) differs in the last bits: 4.8e-12 N*m at most
+    # on an AMD EPYC. A changed model moves them by far more than 1e-9 of a signal's peak.
+    samples, golden = np.array(_samples(sea_core.actuator)), np.load(GOLDEN)
+    peak = np.abs(golden).max(axis=0)
+    assert np.all(np.abs(samples - golden) <= 1e-9 * peak), np.abs(samples - golden).max(axis=0)
 
 
 def _slow_sweep(band, cycles=3, steps_per_cycle=4000, peak_current=20.0):

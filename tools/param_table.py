@@ -20,8 +20,6 @@ def _default(spec) -> str:
         return str(spec.default).lower()
     if spec.type is str:
         return f'`{spec.default}`'
-    if spec.type is list:
-        return '`[' + ', '.join(spec.default) + ']`'
     return f'{spec.default:g}'
 
 

@@ -38,7 +38,9 @@ from sea_core.params import (ControllerConfig, PlantParameters, controller_from_
 from sea_msgs.msg import ControllerState, ImpedanceReference, MotorCurrentCommand
 from sea_ros_common import interfaces as io
 
+from sea_control_node.node import PER_JOINT_NAMES as CONTROL_PER_JOINT
 from sea_plant_sim_node.messages import step_messages
+from sea_plant_sim_node.node import JOINT_TABLES as SIM_JOINT_TABLES
 from sea_plant_sim_node.node import NODE_TABLE as SIM_NODE_TABLE
 
 from .client import wait_for
@@ -84,6 +86,10 @@ def compute_times(ticks: int = 50000) -> list[str]:
     return lines
 
 
+#: Each node's per-joint parameters (plain names), which joints_params_file copies per joint.
+PER_JOINT = {'sea_control_node': CONTROL_PER_JOINT,
+             'sea_plant_sim_node': tuple(prefix + spec.name for table, prefix in SIM_JOINT_TABLES
+                                         for spec in table)}
 #: The joint counts of the many_joints section (issue 9: a limb to a Valkyrie and beyond).
 JOINT_COUNTS = (1, 5, 25, 100)
 

@@ -21,8 +21,6 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.parameter import Parameter
-from rcl_interfaces.msg import ParameterDescriptor
 from sensor_msgs.msg import JointState
 
 from sea_core.controller import DobImpedanceController
@@ -34,8 +32,8 @@ from sea_core.params import (CONTROLLER_TABLE, PLANT_TABLE, JointNamesSpec, Para
 from sea_msgs.msg import ControllerState, ImpedanceReference, JointTorque, MotorCurrentCommand
 from sea_ros_common import diagnostics, interfaces as io
 from sea_ros_common.hotpath import HotPath, HotPathOwner
-from sea_ros_common.parameters import (ParameterBinding, StartupParameterError, descriptor_for,
-                                       joint_table_specs, table_specs)
+from sea_ros_common.parameters import (ParameterBinding, declare_joints, joint_table_specs,
+                                       table_specs)
 from sea_ros_common.realtime import REALTIME_TABLE, configure_thread
 from sea_ros_common.runner import run_node
 
@@ -196,34 +194,6 @@ def _check_stability(config, gains: str) -> None:
 
 
 
-def _declare_joints(node: Node) -> list[str]:
-    """Declare ``joints`` (read-only) and return its value, validated.
-
-    Declared before the others, by hand: the per-joint parameters' names depend on it.
-
-    Raises
-    ------
-    StartupParameterError
-        If the value given at startup is not a list of valid, unique joint names.
-    """
-    descriptor = descriptor_for(JOINTS.name, JOINTS)
-    # As ParameterBinding does: declared without read-only first, so that a bad override gets
-    # the table's message (not rclpy's), then the real descriptor.
-    plain = ParameterDescriptor(name=JOINTS.name, type=descriptor.type,
-                                description=descriptor.description, dynamic_typing=True)
-    try:
-        node.declare_parameter(JOINTS.name, list(JOINTS.default), plain)
-    except Exception as error:   # rclpy raises several types for bad overrides
-        raise StartupParameterError(f'{JOINTS.name}: {error}') from None
-    try:
-        joints = JOINTS.validate(node.get_parameter(JOINTS.name).value)
-    except SeaParameterError as error:
-        raise StartupParameterError(str(error)) from None
-    node.set_descriptor(JOINTS.name, descriptor,
-                        Parameter(JOINTS.name, value=joints).get_parameter_value())
-    return joints
-
-
 class _Mapping:
     """Where a message's entries go, for one tuple of names (built once, then cached).
 
@@ -289,7 +259,7 @@ class SeaControlNode(HotPathOwner, Node):
 
     def __init__(self, **kwargs):
         super().__init__('sea_control_node', **kwargs)
-        joints = self._joints = _declare_joints(self)
+        joints = self._joints = declare_joints(self, JOINTS)
         n = len(joints)
         plain = [spec for spec in NODE_TABLE if spec is not JOINTS and spec not in LIMITS_TABLE]
         specs = {**joint_table_specs(joints, _JOINT_CONTROLLER),

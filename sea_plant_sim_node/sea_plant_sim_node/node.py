@@ -17,10 +17,8 @@ import time
 from builtin_interfaces.msg import Time
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
@@ -34,7 +32,7 @@ from sea_core.params import (PLANT_TABLE, ChoiceSpec, JointNamesSpec, ParameterS
 from sea_msgs.msg import JointTorque, MotorCurrentCommand, PlantGroundTruth
 from sea_ros_common import diagnostics, interfaces as io
 from sea_ros_common.parameters import (ParameterBinding, StartupParameterError,
-                                        descriptor_for, joint_table_specs, table_specs)
+                                        declare_joints, joint_table_specs, table_specs)
 from sea_ros_common.hotpath import HotPath, HotPathOwner
 from sea_ros_common.realtime import REALTIME_TABLE, configure_thread
 from sea_ros_common.runner import run_node
@@ -131,7 +129,7 @@ class SeaPlantSimNode(HotPathOwner, Node):
 
     def __init__(self, **kwargs):
         super().__init__('sea_plant_sim_node', **kwargs)
-        self._joints = tuple(_declare_joints(self, NODE_TABLE[0]))
+        self._joints = tuple(declare_joints(self, NODE_TABLE[0]))
         specs = {name: spec for table, prefix in JOINT_TABLES
                  for name, spec in joint_table_specs(self._joints, table, prefix).items()}
         specs.update(table_specs(NODE_TABLE[1:]))
@@ -520,27 +518,6 @@ def _for_joint(error: Exception, prefix: str) -> str:
         return text
     named = _GROUP.sub(lambda match: prefix + match.group(0), text)
     return named if named != text else f'{prefix[:-1]}: {text}'
-
-
-def _declare_joints(node: Node, spec) -> list[str]:
-    """Declare the read-only ``joints`` (first: it names the other parameters) and return it.
-
-    Not through a ParameterBinding: rclpy hands every pre-set callback the request and
-    concatenates what they return, so a second binding on the node would undo the first
-    one's placeholders. Read-only, it needs no guard at runtime (rclpy refuses every set).
-    """
-    try:
-        node.declare_parameter(spec.name, spec.default, ParameterDescriptor(
-            name=spec.name, type=ParameterType.PARAMETER_STRING_ARRAY, dynamic_typing=True))
-    except Exception as error:   # rclpy raises several types for bad overrides
-        raise StartupParameterError(f'{spec.name}: {error}') from None
-    try:
-        joints = spec.validate(node.get_parameter(spec.name).value)
-    except SeaParameterError as error:
-        raise StartupParameterError(str(error)) from None
-    node.set_descriptor(spec.name, descriptor_for(spec.name, spec),
-                        Parameter(spec.name, value=joints).get_parameter_value())
-    return joints
 
 
 def _actuator_bank(joints, values: dict, period: float, substeps: int) -> ActuatorBank:

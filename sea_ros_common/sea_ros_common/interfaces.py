@@ -17,11 +17,11 @@ __all__ = ['JOINT_STATES', 'SPRING_TORQUE', 'MOTOR_CURRENT_COMMAND', 'CONTROLLER
            'LOOP_QOS', 'REFERENCE_QOS', 'REFERENCE_SUBSCRIPTION_QOS', 'CLOCK_QOS']
 
 JOINT_STATES = 'joint_states'                 # sensor_msgs/JointState
-SPRING_TORQUE = 'spring_torque'               # sea_msgs/SpringTorque
+SPRING_TORQUE = 'spring_torque'               # sea_msgs/JointTorque
 MOTOR_CURRENT_COMMAND = 'motor_current_command'  # sea_msgs/MotorCurrentCommand
 CONTROLLER_STATE = 'controller_state'         # sea_msgs/ControllerState
 IMPEDANCE_REFERENCE = 'impedance_reference'   # sea_msgs/ImpedanceReference
-EXTERNAL_TORQUE = 'external_torque'           # geometry_msgs/WrenchStamped, torque.z
+EXTERNAL_TORQUE = 'external_torque'           # sea_msgs/JointTorque
 GROUND_TRUTH = '~/ground_truth'               # sea_msgs/PlantGroundTruth (private)
 CLOCK = '/clock'                              # rosgraph_msgs/Clock
 DIAGNOSTICS = '/diagnostics'                  # diagnostic_msgs/DiagnosticArray

@@ -19,7 +19,7 @@ from rclpy.parameter import Parameter
 from sea_core.params import SeaParameterError, joint_prefixes
 
 __all__ = ['ParameterBinding', 'descriptor_for', 'StartupParameterError', 'table_specs',
-           'joint_table_specs']
+           'joint_table_specs', 'declare_joints']
 
 _ROS_TYPES = {
     float: ParameterType.PARAMETER_DOUBLE,
@@ -210,3 +210,34 @@ def joint_table_specs(joints, table: Iterable, prefix: str = '') -> dict[str, An
     the plain ``{<prefix><row>: row}`` for one (see ``sea_core.params.joint_prefixes``)."""
     return {name: spec for joint_prefix in joint_prefixes(joints)
             for name, spec in table_specs(table, joint_prefix + prefix).items()}
+
+
+def declare_joints(node: Node, spec) -> list[str]:
+    """Declare a node's read-only ``joints`` (a ``JointNamesSpec``) and return its value.
+
+    Declared first and apart from the node's ParameterBinding: the per-joint parameters'
+    names depend on it, and a second binding on one node would undo the first one's
+    placeholders (rclpy hands every pre-set callback the request and concatenates what they
+    return). Read-only, it needs no guard at runtime (rclpy refuses every set). As the
+    binding does, it is declared without the range first, so a bad override gets the spec's
+    one-line message, not rclpy's.
+
+    Raises
+    ------
+    StartupParameterError
+        If the value given at startup is not a list of valid, unique joint names.
+    """
+    descriptor = descriptor_for(spec.name, spec)
+    plain = ParameterDescriptor(name=spec.name, type=descriptor.type,
+                                description=descriptor.description, dynamic_typing=True)
+    try:
+        node.declare_parameter(spec.name, list(spec.default), plain)
+    except Exception as error:   # rclpy raises several types for bad overrides
+        raise StartupParameterError(f'{spec.name}: {error}') from None
+    try:
+        joints = spec.validate(node.get_parameter(spec.name).value)
+    except SeaParameterError as error:
+        raise StartupParameterError(str(error)) from None
+    node.set_descriptor(spec.name, descriptor,
+                        Parameter(spec.name, value=joints).get_parameter_value())
+    return joints
