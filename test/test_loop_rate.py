@@ -85,11 +85,15 @@ def test_monitoring_topics_follow_their_decimation(tmp_path):
 @pytest.mark.process
 def test_thread_settings_never_fail_a_node(tmp_path):
     """A core that does not exist: a one-line warning, and the realtime loop runs."""
-    with controller_process(tmp_path, 'core_controller', '-p', 'cpu_core:=1023') as controller, \
-            sim_process(tmp_path, 'core_sim', '-p', 'time_mode:=realtime', '-p', 'rate_hz:=200.0',
-                        '-p', 'duration:=1.0', '-p', 'cpu_core:=1023',
-                        '-p', 'realtime_priority:=10') as sim:
-        assert sim.wait(timeout=120.0) == 0, sim.output()
+    with controller_process(tmp_path, 'core_controller', '-p', 'cpu_core:=1023') as controller:
+        # Up first: the simulator's 1 s run could end while the controller still imports (some
+        # seconds on a loaded machine), and the stop would then interrupt the import.
+        wait_for(lambda: 'controlling joint' in controller.output(), 120.0,
+                 'the controller\'s start line')
+        with sim_process(tmp_path, 'core_sim', '-p', 'time_mode:=realtime', '-p',
+                         'rate_hz:=200.0', '-p', 'duration:=1.0', '-p', 'cpu_core:=1023',
+                         '-p', 'realtime_priority:=10') as sim:
+            assert sim.wait(timeout=120.0) == 0, sim.output()
         assert controller.stop() == 0, controller.output()
     for output in (sim.output(), controller.output()):
         assert 'cpu_core = 1023: cannot pin the control thread' in output, output
