@@ -3,7 +3,7 @@
 ``test/data/fig9_head`` is a recorded bag: the first 30 messages of each topic (4 of
 /diagnostics) of a ``sea_study`` run of config/experiments/fig9.yaml, their recorded bytes,
 times, schemas and channel metadata copied by ``sea_bagfile.writer.BagWriter`` (8 KiB chunks,
-so that it has several). mcap-ros2-support decodes each message alone; the columnar reader
+so that it has several; ``tools/head_of_bag.py`` makes it). mcap-ros2-support decodes each message alone; the columnar reader
 must give the same values, every field of every message.
 """
 
@@ -263,7 +263,7 @@ def test_the_tiny_bag_is_a_rosbag2_folder(tmp_path):
     copy = tmp_path / 'bag'
     shutil.copytree(TINY.parent, copy)
     bag = locate_bag(str(copy))
-    assert bag.metadata['message_count'] == 260 and len(bag.files) == 1
+    assert bag.metadata['message_count'] == 264 and len(bag.files) == 1
 
 
 def _exec_depends(package):

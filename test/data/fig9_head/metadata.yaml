@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 8334200000
+    nanoseconds: 13999800000
   starting_time:
     nanoseconds_since_epoch: 0
-  message_count: 260
+  message_count: 264
   topics_with_message_count:
     - topic_metadata:
         name: /parameter_events
@@ -42,23 +42,8 @@ rosbag2_bagfile_information:
               sec: 9223372036
               nsec: 854775807
             avoid_ros_namespace_conventions: false
-          - history: unknown
-            depth: 0
-            reliability: reliable
-            durability: volatile
-            deadline:
-              sec: 9223372036
-              nsec: 854775807
-            lifespan:
-              sec: 9223372036
-              nsec: 854775807
-            liveliness: automatic
-            liveliness_lease_duration:
-              sec: 9223372036
-              nsec: 854775807
-            avoid_ros_namespace_conventions: false
         type_description_hash: RIHS01_043e627780fcad87a22d225bc2a037361dba713fca6a6b9f4b869a5aa0393204
-      message_count: 16
+      message_count: 30
     - topic_metadata:
         name: /rosout
         type: rcl_interfaces/msg/Log
@@ -94,23 +79,8 @@ rosbag2_bagfile_information:
               sec: 9223372036
               nsec: 854775807
             avoid_ros_namespace_conventions: false
-          - history: unknown
-            depth: 0
-            reliability: reliable
-            durability: transient_local
-            deadline:
-              sec: 9223372036
-              nsec: 854775807
-            lifespan:
-              sec: 10
-              nsec: 0
-            liveliness: automatic
-            liveliness_lease_duration:
-              sec: 9223372036
-              nsec: 854775807
-            avoid_ros_namespace_conventions: false
         type_description_hash: RIHS01_e28ce254ca8abc06abf92773b74602cdbf116ed34fbaf294fb9f81da9f318eac
-      message_count: 30
+      message_count: 20
     - topic_metadata:
         name: /diagnostics
         type: diagnostic_msgs/msg/DiagnosticArray
@@ -153,7 +123,7 @@ rosbag2_bagfile_information:
               sec: 9223372036
               nsec: 854775807
             avoid_ros_namespace_conventions: false
-        type_description_hash: RIHS01_323d63876499d03e71f2b026a6f87eedb0f6b8859623423aaef6206a063628e7
+        type_description_hash: RIHS01_34bdab3a243eafd0256379ec928ea4e8376aa277a0f98ad030d7dec173b489eb
       message_count: 30
     - topic_metadata:
         name: /controller_state
@@ -175,17 +145,17 @@ rosbag2_bagfile_information:
               sec: 9223372036
               nsec: 854775807
             avoid_ros_namespace_conventions: false
-        type_description_hash: RIHS01_a95b82b67e23bb2f40d76243f268cd64d42dee1cfbe3783c32e5db2cbf76327d
+        type_description_hash: RIHS01_b1cbbd07fb0e218593f14e94a3bea766c33755d0eb661ee2e7b5558374cce2b8
       message_count: 30
     - topic_metadata:
-        name: /spring_torque
-        type: sea_msgs/msg/SpringTorque
+        name: /impedance_reference
+        type: sea_msgs/msg/ImpedanceReference
         serialization_format: cdr
         offered_qos_profiles:
           - history: unknown
             depth: 0
             reliability: reliable
-            durability: volatile
+            durability: transient_local
             deadline:
               sec: 9223372036
               nsec: 854775807
@@ -197,52 +167,8 @@ rosbag2_bagfile_information:
               sec: 9223372036
               nsec: 854775807
             avoid_ros_namespace_conventions: false
-        type_description_hash: RIHS01_6cdc7a3cf26bd51c556e3cde25cc4815223cf308761b0927ef48cfbef8b504b5
-      message_count: 30
-    - topic_metadata:
-        name: /external_torque
-        type: geometry_msgs/msg/WrenchStamped
-        serialization_format: cdr
-        offered_qos_profiles:
-          - history: unknown
-            depth: 0
-            reliability: reliable
-            durability: volatile
-            deadline:
-              sec: 9223372036
-              nsec: 854775807
-            lifespan:
-              sec: 9223372036
-              nsec: 854775807
-            liveliness: automatic
-            liveliness_lease_duration:
-              sec: 9223372036
-              nsec: 854775807
-            avoid_ros_namespace_conventions: false
-        type_description_hash: RIHS01_8dc3deaf06b2ab281f9f9a742a8961c328ca7cec16e3fd6586d3a5c83fa78f77
-      message_count: 30
-    - topic_metadata:
-        name: /sea_plant_sim_node/ground_truth
-        type: sea_msgs/msg/PlantGroundTruth
-        serialization_format: cdr
-        offered_qos_profiles:
-          - history: unknown
-            depth: 0
-            reliability: reliable
-            durability: volatile
-            deadline:
-              sec: 9223372036
-              nsec: 854775807
-            lifespan:
-              sec: 9223372036
-              nsec: 854775807
-            liveliness: automatic
-            liveliness_lease_duration:
-              sec: 9223372036
-              nsec: 854775807
-            avoid_ros_namespace_conventions: false
-        type_description_hash: RIHS01_e71a66c0514150648b7f41da68b99a2b91a8556be258acd507be88f5983a3e0e
-      message_count: 30
+        type_description_hash: RIHS01_c94d294127ac71b67229bca4804adb154ae3d5f58d1ac0ac6b3969c7e61f372d
+      message_count: 0
     - topic_metadata:
         name: /clock
         type: rosgraph_msgs/msg/Clock
@@ -264,6 +190,72 @@ rosbag2_bagfile_information:
               nsec: 854775807
             avoid_ros_namespace_conventions: false
         type_description_hash: RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
+      message_count: 30
+    - topic_metadata:
+        name: /spring_torque
+        type: sea_msgs/msg/JointTorque
+        serialization_format: cdr
+        offered_qos_profiles:
+          - history: unknown
+            depth: 0
+            reliability: reliable
+            durability: volatile
+            deadline:
+              sec: 9223372036
+              nsec: 854775807
+            lifespan:
+              sec: 9223372036
+              nsec: 854775807
+            liveliness: automatic
+            liveliness_lease_duration:
+              sec: 9223372036
+              nsec: 854775807
+            avoid_ros_namespace_conventions: false
+        type_description_hash: RIHS01_ca06720b0b02119b1de10f3ff63fcf4e5ebd16475c591977fa7a8ea1ca0652a6
+      message_count: 30
+    - topic_metadata:
+        name: /external_torque
+        type: sea_msgs/msg/JointTorque
+        serialization_format: cdr
+        offered_qos_profiles:
+          - history: unknown
+            depth: 0
+            reliability: reliable
+            durability: volatile
+            deadline:
+              sec: 9223372036
+              nsec: 854775807
+            lifespan:
+              sec: 9223372036
+              nsec: 854775807
+            liveliness: automatic
+            liveliness_lease_duration:
+              sec: 9223372036
+              nsec: 854775807
+            avoid_ros_namespace_conventions: false
+        type_description_hash: RIHS01_ca06720b0b02119b1de10f3ff63fcf4e5ebd16475c591977fa7a8ea1ca0652a6
+      message_count: 30
+    - topic_metadata:
+        name: /sea_plant_sim_node/ground_truth
+        type: sea_msgs/msg/PlantGroundTruth
+        serialization_format: cdr
+        offered_qos_profiles:
+          - history: unknown
+            depth: 0
+            reliability: reliable
+            durability: volatile
+            deadline:
+              sec: 9223372036
+              nsec: 854775807
+            lifespan:
+              sec: 9223372036
+              nsec: 854775807
+            liveliness: automatic
+            liveliness_lease_duration:
+              sec: 9223372036
+              nsec: 854775807
+            avoid_ros_namespace_conventions: false
+        type_description_hash: RIHS01_6d51387486166f23ed63c1d4bfde1aec0dd29d050d4c8307b5cefce00ffe0d6a
       message_count: 30
     - topic_metadata:
         name: /joint_states
@@ -296,7 +288,7 @@ rosbag2_bagfile_information:
       starting_time:
         nanoseconds_since_epoch: 0
       duration:
-        nanoseconds: 8334200000
-      message_count: 260
+        nanoseconds: 13999800000
+      message_count: 264
   custom_data: ~
   ros_distro: jazzy
