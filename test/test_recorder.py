@@ -22,11 +22,13 @@ lockstep run is repeated (at most three runs) when a busy machine made DDS drop 
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import os
 import re
 import signal
 import struct
+import time
 from dataclasses import dataclass, field
 
 import pytest
@@ -784,6 +786,14 @@ def ros_context():
     rclpy.try_shutdown(context=context)
 
 
+
+def _spin_until(executor, condition, timeout=30.0):
+    """Spin ``executor`` until ``condition()`` holds; fail after ``timeout`` [s]."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < deadline, 'timed out'
+        executor.spin_once(timeout_sec=0.01)
+
 def _recorder_node(ros_context, folder, namespace='/', **parameters):
     from rclpy.parameter import Parameter
 
@@ -813,8 +823,6 @@ def test_default_topics_resolve_in_the_recorder_namespace(tmp_path, ros_context)
 @pytest.mark.process
 def test_messages_that_cannot_be_written_are_counted_and_reported(tmp_path, ros_context,
                                                                  capfd, monkeypatch):
-    import time
-
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
@@ -828,13 +836,7 @@ def test_messages_that_cannot_be_written_are_counted_and_reported(tmp_path, ros_
     executor = SingleThreadedExecutor(context=ros_context[0])
     executor.add_node(recorder)
     executor.add_node(source)
-
-    def spin_until(condition, timeout=30.0):
-        deadline = time.monotonic() + timeout
-        while not condition():
-            assert time.monotonic() < deadline, 'timed out'
-            executor.spin_once(timeout_sec=0.01)
-
+    spin_until = functools.partial(_spin_until, executor)
     spin_until(lambda: publisher.get_subscription_count() > 0)
     write = recorder._bag.write
     calls = []
@@ -867,8 +869,6 @@ def test_messages_that_cannot_be_written_are_counted_and_reported(tmp_path, ros_
 def test_the_joint_arrays_of_several_joints_are_recorded_and_analysed(tmp_path, ros_context):
     """The recorder is type-agnostic: the sea_msgs arrays of three joints go into the bag as
     published (mcap-ros2-support decodes them back), and the analysis reads each joint."""
-    import time
-
     import numpy as np
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
@@ -889,13 +889,7 @@ def test_the_joint_arrays_of_several_joints_are_recorded_and_analysed(tmp_path, 
     executor = SingleThreadedExecutor(context=ros_context[0])
     executor.add_node(recorder)
     executor.add_node(source)
-
-    def spin_until(condition, timeout=30.0):
-        deadline = time.monotonic() + timeout
-        while not condition():
-            assert time.monotonic() < deadline, 'timed out'
-            executor.spin_once(timeout_sec=0.01)
-
+    spin_until = functools.partial(_spin_until, executor)
     spin_until(lambda: all(p.get_subscription_count() > 0 for p in publishers.values()))
     count = 40
     for k in range(count):
