@@ -258,14 +258,10 @@ def report_markdown(summary: dict, rows: Sequence[Sequence[str]], plot_name) -> 
         return _joints_markdown(summary, rows, plot_name)
     if isinstance(plot_name, dict):
         plot_name = next(iter(plot_name.values()))
-    reading = summary['reading']
     lines = [
         f'# Analysis of {summary["experiment"]}',
         '',
-        f'Bag: `{summary["bag"]}` ({", ".join(summary["files"])}): '
-        f'{reading["messages_in_bag"]} messages, {reading["messages_decoded"]} decoded, '
-        f'{reading["seconds"]:.2f} s ({reading["messages_per_second"]:.0f} messages/s); '
-        f'recorded time {summary["end_time_s"]:.4f} s.',
+        _bag_line(summary) + '.',
         '',
         f'Segments: {len(summary["segments"])}; each starts at a step of the reference or of '
         'the external torque and ends at the next step, the next parameter change or the end '
@@ -310,17 +306,22 @@ def report_markdown(summary: dict, rows: Sequence[Sequence[str]], plot_name) -> 
     return '\n'.join(lines)
 
 
+def _bag_line(summary: dict) -> str:
+    """The report's sentence on the bag: its files, messages, reading speed, recorded time."""
+    reading = summary['reading']
+    return (f'Bag: `{summary["bag"]}` ({", ".join(summary["files"])}): '
+            f'{reading["messages_in_bag"]} messages, {reading["messages_decoded"]} decoded, '
+            f'{reading["seconds"]:.2f} s ({reading["messages_per_second"]:.0f} messages/s); '
+            f'recorded time {summary["end_time_s"]:.4f} s')
+
+
 def _joints_markdown(summary: dict, rows: Sequence[Sequence[str]], plots: dict) -> str:
     """report.md of several joints: the common lines, the tables, then a section per joint."""
-    reading = summary['reading']
     lines = [
         f'# Analysis of {summary["experiment"]}',
         '',
-        f'Bag: `{summary["bag"]}` ({", ".join(summary["files"])}): '
-        f'{reading["messages_in_bag"]} messages, {reading["messages_decoded"]} decoded, '
-        f'{reading["seconds"]:.2f} s ({reading["messages_per_second"]:.0f} messages/s); '
-        f'recorded time {summary["end_time_s"]:.4f} s; joints {", ".join(summary["joints"])}, '
-        'each analysed on its own (the first column names the joint).',
+        _bag_line(summary) + f'; joints {", ".join(summary["joints"])}, each analysed on its '
+        'own (the first column names the joint).',
         '',
         f'Segments: {len(summary["segments"])}; each starts at a step of the joint\'s reference '
         'or external torque and ends at its next step, the next change of its parameters or '
