@@ -142,12 +142,12 @@ def _apply(event, bank, singles, inputs):
             singles[index].reconfigure(config)
 
 
-def _run(seed, n, ticks=TICKS):
+def _run(seed, n, ticks=TICKS, vectorized=None):
     """Bank and singles over the same inputs and events; outputs as (ticks, n) arrays."""
     rng = np.random.default_rng(seed)
     rate = float(rng.choice([1000.0, 5000.0, 10000.0]))
     configs = [_random_config(rng, rate, j % 2 == 0) for j in range(n)]
-    bank = ControllerBank(configs)
+    bank = ControllerBank(configs, vectorized=vectorized)
     singles = [DobImpedanceController(c) for c in configs]
     period = 1.0 / rate
     theta_L = np.stack([_smooth(rng, ticks, period, 0.1) for _ in range(n)], axis=1)
@@ -235,10 +235,33 @@ def test_padded_pn_inverse_q_of_order_two_equals_the_single_controller():
 
 
 @pytest.mark.parametrize('seed', range(3))
-def test_one_joint_bank_equals_the_single_controller(seed):
-    bank, singles, got, want, _ = _run(100 + seed, n=1)
+def test_one_joint_bank_on_arrays_equals_the_single_controller(seed):
+    bank, singles, got, want, _ = _run(100 + seed, n=1, vectorized=True)
+    assert bank.single is None
     _assert_equal(got, want)
     _assert_same_state(bank, singles)
+
+
+@pytest.mark.parametrize('seed', range(3))
+def test_one_joint_bank_ticks_its_single_controller_bit_for_bit(seed):
+    """One joint by default: the bank's own DobImpedanceController ticks (every event of the
+    run delegated to it), exactly as a separate one does."""
+    bank, singles, got, want, _ = _run(100 + seed, n=1)
+    assert isinstance(bank.single, DobImpedanceController)
+    for name in FLOATS + FLAGS:
+        np.testing.assert_array_equal(got[name], want[name], err_msg=name)
+    mine, theirs = bank.single, singles[0]
+    assert (mine._dob_on, mine._fading, mine._last_estimate, mine.config) == \
+        (theirs._dob_on, theirs._fading, theirs._last_estimate, theirs.config)
+    for name in BANK_FILTERS:
+        f, g = getattr(mine, '_' + name), getattr(theirs, '_' + name)
+        assert (f.b, f.a, f.state, f.last_input) == (g.b, g.a, g.state, g.last_input), name
+
+
+def test_vectorized_false_needs_one_joint():
+    _one_line_error(ValueError, 'needs one joint, not 2', ControllerBank,
+                    [ControllerConfig()] * 2, vectorized=False)
+    assert ControllerBank([ControllerConfig()] * 2).single is None
 
 
 def test_outputs_are_fresh_arrays():

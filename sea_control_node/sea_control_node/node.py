@@ -105,6 +105,10 @@ MAX_PENDING_REFERENCES = 1000
 _MAPPINGS_KEPT = 256
 #: Stamp key of a joint never measured validly.
 _NO_KEY = np.iinfo(np.int64).min
+#: ControllerState's float64[] fields, in the order _publish_state takes them.
+_STATE_FIELDS = ('reference_position', 'reference_velocity', 'position', 'velocity',
+                 'spring_torque', 'position_error', 'impedance_torque', 'disturbance_estimate',
+                 'torque_command', 'current_command', 'current_unlimited')
 
 
 def _pair_check_period(pair_timeout: float) -> float:
@@ -117,10 +121,17 @@ def _stamp_key(stamp) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
-def _doubles(values: np.ndarray) -> array.array:
-    """A float64 ndarray as a message's float64[] field takes it without a per-entry check
-    (every array of the tick is float64 already)."""
+def _doubles(values) -> array.array:
+    """A float64 ndarray (or one joint's float) as a message's float64[] field takes it
+    without a per-entry check (every array of the tick is float64 already)."""
+    if type(values) is float:
+        return array.array('d', (values,))
     return array.array('d', values.tobytes())
+
+
+def _arrays(*values) -> tuple:
+    """One joint's floats (and valid flag) of the float lane as the general path's arrays."""
+    return tuple(np.array((v,)) if type(v) in (float, bool) else v for v in values)
 
 
 def _floats(field) -> np.ndarray:
@@ -292,6 +303,10 @@ class SeaControlNode(HotPathOwner, Node):
         self._sensor_timeout = values['sensor_timeout']
         self._pair_timeout = values['pair_timeout']
         self._state_decimation = values['state_decimation']
+        # One joint: the usual sample (valid, its name or none, no fault) runs on floats,
+        # without numpy (arrays of one cost more than the arithmetic); the rest, and any
+        # number of joints, on the general path of arrays, which gives the same numbers.
+        self._one = n == 1
         self._set_limits(mappings)
         self._mappings: dict[tuple, _Mapping] = {}
 
@@ -312,6 +327,7 @@ class SeaControlNode(HotPathOwner, Node):
         self._references: list[tuple] = []
         self._reference_count = 0
         self._reference = (np.zeros(n), np.zeros(n), np.zeros(n))
+        self._reference_one = (0.0, 0.0, 0.0)   # one joint: the same as floats
         self._faulted = np.ones(n, dtype=bool)
         self._any_fault = True
         self._faults = ['waiting for measurements'] * n
@@ -447,6 +463,8 @@ class SeaControlNode(HotPathOwner, Node):
         self._position_max = limits('position_max')
         self._velocity_limit = limits('velocity_limit')
         self._torque_range = limits('torque_sensor_range')
+        self._limits_one = (float(self._position_min[0]), float(self._position_max[0]),
+                            float(self._velocity_limit[0]), float(self._torque_range[0]))
 
     def _set_gain_fields(self) -> None:
         configs = self._bank.configs
@@ -484,6 +502,20 @@ class SeaControlNode(HotPathOwner, Node):
 
     def _on_joint_state(self, msg: JointState) -> None:
         self._received_ns = time.perf_counter_ns()
+        if self._one:
+            # One joint, the usual message: one valid entry, named as the joint or unnamed.
+            position, velocity = msg.position, msg.velocity
+            if len(position) == 1 and len(velocity) <= 1 and \
+                    (not msg.name or msg.name == self._joints):
+                p = position[0]
+                v = velocity[0] if len(velocity) else 0.0
+                low, high, fastest, _ = self._limits_one
+                if low <= p <= high and abs(v) <= fastest:
+                    if self._joint is not None:
+                        self._flush_older()
+                    self._joint = (_stamp_key(msg.header.stamp), msg.header.stamp, p, v, True)
+                    self._try_tick()
+                    return
         mapping = self._mapping(msg.name)
         position, velocity = _floats(msg.position), _floats(msg.velocity)
         if mapping.unknown or mapping.twice:
@@ -547,6 +579,14 @@ class SeaControlNode(HotPathOwner, Node):
 
     def _on_spring_torque(self, msg: JointTorque) -> None:
         self._received_ns = time.perf_counter_ns()
+        if self._one and len(msg.torque) == 1 and (not msg.name or msg.name == self._joints):
+            t = msg.torque[0]
+            if abs(t) <= self._limits_one[3]:       # False for NaN and inf
+                if self._torque is not None:
+                    self._flush_older()
+                self._torque = (_stamp_key(msg.header.stamp), msg.header.stamp, t, True)
+                self._try_tick()
+                return
         mapping = self._mapping(msg.name)
         torque = _floats(msg.torque)
         if mapping.unknown or mapping.twice:
@@ -718,6 +758,13 @@ class SeaControlNode(HotPathOwner, Node):
               torque: np.ndarray, valid: np.ndarray) -> None:
         self._joint = self._torque = None
         self._ticked = True
+        if valid is True and type(torque) is float and type(position) is float:
+            if self._tick_one(key, stamp, position, velocity, torque):
+                return
+            position, velocity, torque, valid = _arrays(position, velocity, torque, valid)
+        elif type(valid) is bool or type(position) is float or type(torque) is float:
+            # One half of the float lane, the other held or invalid.
+            position, velocity, torque, valid = _arrays(position, velocity, torque, valid)
         if key == self._last_tick_key:
             # The same sample again: a simulator that did not get our answer re-sends it.
             # Once the watchdog has zeroed a joint, a re-sent old sample never brings its old
@@ -746,8 +793,10 @@ class SeaControlNode(HotPathOwner, Node):
         else:
             self._last_valid_rx.fill(now)
             self._last_valid_key.fill(key)
-            self._last_position, self._last_velocity, self._last_torque = \
-                position, velocity, torque
+            # Copied into the node's own arrays (the float lane writes them in place).
+            np.copyto(self._last_position, position)
+            np.copyto(self._last_velocity, velocity)
+            np.copyto(self._last_torque, torque)
         references = self._references
         if references and references[0][0] <= key:
             self._take_references(key)
@@ -771,21 +820,57 @@ class SeaControlNode(HotPathOwner, Node):
         self._last_command = current
         if self._ticks % self._state_decimation:
             return
+        self._publish_state(stamp, (theta_ref, omega_ref, position, velocity, torque,
+                                    out.position_error, out.impedance_torque,
+                                    out.disturbance_estimate, out.torque_command, current,
+                                    out.current_unlimited),
+                            saturated.tolist(), out.dob_enabled.tolist())
+
+    def _tick_one(self, key: int, stamp, position: float, velocity: float,
+                  torque: float) -> bool:
+        """The tick of one joint's valid sample on floats: what the general path computes,
+        in the same operations. Returns False, having done nothing, for what only the general
+        path handles (a fault, a prime, a re-sent or older sample)."""
+        last = self._last_tick_key
+        if self._any_fault or self._any_prime or (last is not None and key <= last):
+            return False
+        self._last_tick_key = key
+        self._last_valid_rx[0] = time.monotonic()
+        self._last_valid_key[0] = key
+        self._last_position[0], self._last_velocity[0], self._last_torque[0] = \
+            position, velocity, torque
+        references = self._references
+        if references and references[0][0] <= key:
+            self._take_references(key)
+        theta_ref, omega_ref, tau_ff = self._reference_one
+        out = self._bank.single.step(position, torque, theta_ref, 0.0, tau_ff)
+        current = out.current
+        if not math.isfinite(current):
+            self._output_fault(*_arrays(current, position, torque))
+            self._publish_current(self._zeros, stamp)
+            self._last_command = self._zeros
+            return True
+        self._ticks += 1
+        self._saturated_ticks[0] += out.saturated
+        self._publish_current(current, stamp)
+        self._last_command = current
+        if self._ticks % self._state_decimation == 0:
+            self._publish_state(stamp, (theta_ref, omega_ref, position, velocity, torque,
+                                        out.position_error, out.impedance_torque,
+                                        out.disturbance_estimate, out.torque_command, current,
+                                        out.current_unlimited),
+                                [out.saturated], [out.dob_enabled])
+        return True
+
+    def _publish_state(self, stamp, values: tuple, saturated: list, dob_enabled: list) -> None:
+        """controller_state of this tick: ``values`` in the order of _STATE_FIELDS (arrays,
+        or one joint's floats)."""
         state = self._state_msg
         state.header.stamp = stamp
-        state.reference_position = _doubles(theta_ref)
-        state.reference_velocity = _doubles(omega_ref)
-        state.position = _doubles(position)
-        state.velocity = _doubles(velocity)
-        state.spring_torque = _doubles(torque)
-        state.position_error = _doubles(out.position_error)
-        state.impedance_torque = _doubles(out.impedance_torque)
-        state.disturbance_estimate = _doubles(out.disturbance_estimate)
-        state.torque_command = _doubles(out.torque_command)
-        state.current_command = _doubles(current)
-        state.current_unlimited = _doubles(out.current_unlimited)
-        state.saturated = saturated.tolist()
-        state.dob_enabled = out.dob_enabled.tolist()
+        for field, value in zip(_STATE_FIELDS, values):
+            setattr(state, field, _doubles(value))
+        state.saturated = saturated
+        state.dob_enabled = dob_enabled
         self._state_pub.publish(state)
 
     def _joint_faults(self, key, now, position, velocity, torque, valid, stamp) -> bool:
@@ -831,6 +916,8 @@ class SeaControlNode(HotPathOwner, Node):
         while references and references[0][0] <= key:
             _, _, joints, theta_ref, omega_ref, tau_ff = references.pop(0)
             position[joints], velocity[joints], torque[joints] = theta_ref, omega_ref, tau_ff
+        if self._one:
+            self._reference_one = (float(position[0]), float(velocity[0]), float(torque[0]))
 
     def _prime(self, position: np.ndarray, torque: np.ndarray) -> None:
         # Joints starting afresh: a new controller's state, primed on this sample (no kick).
@@ -859,7 +946,7 @@ class SeaControlNode(HotPathOwner, Node):
         last = self._zeros if self._last_command is None else self._last_command
         return np.where(self._faulted, 0.0, last)
 
-    def _publish_current(self, current: np.ndarray, stamp=None) -> None:
+    def _publish_current(self, current, stamp=None) -> None:
         if stamp is None:
             stamp = self.get_clock().now().to_msg()
         msg = self._command_msg

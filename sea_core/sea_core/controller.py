@@ -163,6 +163,16 @@ class DobImpedanceController:
                 self._fade.prime(estimate)
         self.config = config
 
+    def reset(self) -> None:
+        """Start afresh, as a new controller of this config starts: every filter at zero
+        state and zero last input, the observer off (it switches on, primed, at the next tick
+        if requested), no fading, a zero estimate; config and DOB switch are kept."""
+        for f in (self._d_error, self._d_torque, self._pn_inv_q, self._q, self._fade):
+            f.reset()
+        self._dob_on = False
+        self._fading = False
+        self._last_estimate = 0.0
+
     def prime(self, theta_L: float, tau_k: float, theta_ref: float = 0.0,
               tau_ff: float = 0.0) -> None:
         """Set the derivative filters at rest on these signals, so the first tick has no kick.

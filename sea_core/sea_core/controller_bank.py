@@ -88,6 +88,11 @@ def _one_line(array: np.ndarray) -> str:
     return '[' + ', '.join(values) + ']'
 
 
+def _first(value) -> float:
+    # The one joint's value of a float or an array of one (or of shape ()).
+    return value if type(value) is float else float(np.ravel(value)[0])
+
+
 class ControllerBank:
     """N discrete DOB impedance controllers with explicit, stacked state.
 
@@ -95,12 +100,18 @@ class ControllerBank:
     ----------
     configs : sequence of ControllerConfig, length N >= 1
         One per joint, all with the same ``control_rate_hz``.
+    vectorized : bool, optional
+        False ticks the one joint as its DobImpedanceController (N = 1 only: :attr:`single`);
+        True runs numpy's arrays whatever N (the tests' way to check them at N = 1). Default:
+        False for one joint, True for several (one joint on arrays of one costs some 5x).
 
     Raises
     ------
     SeaParameterError
         If ``configs`` is empty, holds something else than ControllerConfig, or the rates
         differ (the message names the joints and both rates).
+    ValueError
+        If ``vectorized`` is False for several joints.
 
     Attributes
     ----------
@@ -122,16 +133,23 @@ class ControllerBank:
     (primed at steady state on enable, faded through a copy of Q on disable), reconfigure
     priming the rebuilt filters on their last input and carrying the estimate over, prime for
     a take-over without a derivative kick. Reading the attributes is fine; change them only
-    through the methods. Inputs are not checked for finiteness (as in the single controller,
+    through the methods. With :attr:`single` set (one joint, by default) the single
+    controller holds the state and ticks, and the arrays above stay at rest. Inputs are not checked for finiteness (as in the single controller,
     the node does that).
     """
 
     FADE_EPS = DobImpedanceController.FADE_EPS
 
-    def __init__(self, configs: Sequence[ControllerConfig]):
+    def __init__(self, configs: Sequence[ControllerConfig], vectorized: bool | None = None):
         configs = tuple(configs)
         self._check_configs(configs)
         n = len(configs)
+        if vectorized is False and n != 1:
+            raise ValueError(f'vectorized = False ticks one DobImpedanceController: it needs '
+                             f'one joint, not {n}')
+        # One joint (by default): its own controller ticks, on floats; the arrays stay at rest.
+        self._single = DobImpedanceController(configs[0]) \
+            if (vectorized is None and n == 1) or vectorized is False else None
         self._configs = configs
         self._shape = (n,)
         rows = len(BANK_FILTERS)
@@ -188,6 +206,11 @@ class ControllerBank:
 
     def __len__(self) -> int:
         return self._shape[0]
+
+    @property
+    def single(self) -> DobImpedanceController | None:
+        """The one joint's controller when it ticks alone (see ``vectorized``), else None."""
+        return self._single
 
     @property
     def configs(self) -> tuple[ControllerConfig, ...]:
@@ -276,6 +299,8 @@ class ControllerBank:
         self._dob_requested[j] = bool(enabled)
         self._dob_snapshot = self._frozen(self._dob_requested)
         self._switch_pending = True
+        if self._single is not None:
+            self._single.set_dob_enabled(enabled)
 
     def set_impedance_gains(self, index: int, Kpi: float, Kdi: float) -> None:
         """Change Kpi [N*m/rad] and Kdi [N*m*s/rad] of joint ``index`` from the next tick."""
@@ -318,7 +343,10 @@ class ControllerBank:
             checked[j] = config
         configs = list(self._configs)
         for j, config in checked.items():
-            self._reconfigure_joint(j, config)
+            if self._single is not None:
+                self._single.reconfigure(config)
+            else:
+                self._reconfigure_joint(j, config)
             configs[j] = config
         self._configs = tuple(configs)
 
@@ -367,6 +395,10 @@ class ControllerBank:
             The joints to reset (default: all).
         """
         chosen = self._chosen(joints)
+        if self._single is not None:
+            if chosen[0]:
+                self._single.reset()
+            return
         self._state_ext[:, :, chosen] = 0.0
         self.last_input[:, chosen] = 0.0
         self.dob_on[chosen] = False
@@ -393,6 +425,10 @@ class ControllerBank:
         theta_ref = self._joint_vector(theta_ref, 'theta_ref')
         tau_ff = self._joint_vector(tau_ff, 'tau_ff')
         chosen = self._chosen(joints)
+        if self._single is not None:
+            if chosen[0]:
+                self._single.prime(*map(_first, (theta_L, tau_k, theta_ref, tau_ff)))
+            return
         error = theta_ref - theta_L
         torque = self._gains['Kpi'] * error + tau_ff - tau_k
         self._prime(D_ERROR, chosen, error[chosen])
@@ -414,6 +450,16 @@ class ControllerBank:
             raise ValueError(f'{name} = {_one_line(array)} has shape {array.shape}; expected '
                              f'{what}one value per joint, shape ({len(self)},)')
         return array
+
+    def _step_single(self, theta_L, tau_k, theta_ref, tau_ff) -> BankOutput:
+        # The one joint's controller on floats, its output as arrays of one.
+        out = self._single.step(float(theta_L[0]), float(tau_k[0]), _first(theta_ref), 0.0,
+                                _first(tau_ff))
+        return BankOutput(np.array((out.current,)), np.array((out.current_unlimited,)),
+                          np.array((out.saturated,)), np.array((out.position_error,)),
+                          np.array((out.impedance_torque,)),
+                          np.array((out.disturbance_estimate,)),
+                          np.array((out.torque_command,)), self._dob_snapshot)
 
     def _apply_switch(self, tau_k: np.ndarray) -> None:
         requested, on = self._dob_requested, self.dob_on
@@ -483,6 +529,8 @@ class ControllerBank:
         no_feedforward = type(tau_ff) is float and tau_ff == 0.0
         if type(tau_ff) is not float:
             tau_ff = self._joint_vector(tau_ff, 'tau_ff')
+        if self._single is not None:
+            return self._step_single(theta_L, tau_k, theta_ref, tau_ff)
         if self._switch_pending:
             self._apply_switch(tau_k)
         Kpi, Kdi, Kpt, Kdt, ff, limit, neg_limit, slope, q_gap = self._constants

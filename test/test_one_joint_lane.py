@@ -1,0 +1,174 @@
+"""sea_control_node with one joint: the float lane gives what the general (array) path gives.
+
+One joint's usual sample (valid, named as the joint or unnamed, no fault) is ticked on
+floats, without numpy; everything else on the general path. Two nodes in this process take
+the same messages, handlers called directly (no executor, no timers: deterministic), one with
+the lane, one without; every command and controller state they publish must be the same, bit
+for bit, through references, parameter sets, invalid, lost, re-sent and older samples, a
+fault and the re-prime after it, and saturation.
+"""
+
+import math
+
+import pytest
+import rclpy
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+
+from sea_msgs.msg import ImpedanceReference, JointTorque
+
+pytestmark = pytest.mark.process  # rclpy.init in this process
+
+PERIOD_NS = 200_000     # [ns] one tick at the default 5 kHz
+START_NS = 10_000_000_000
+STATE_FIELDS = ('reference_position', 'reference_velocity', 'position', 'velocity',
+                'spring_torque', 'position_error', 'impedance_torque', 'disturbance_estimate',
+                'torque_command', 'current_command', 'current_unlimited', 'saturated',
+                'dob_enabled', 'kpi', 'kdi')
+
+
+class _Capture:
+    """Stands in for a publisher: keeps a copy of each message's values (the node reuses
+    its message objects)."""
+
+    def __init__(self, fields):
+        self.fields, self.taken = fields, []
+
+    def publish(self, msg):
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        self.taken.append((stamp, *(tuple(getattr(msg, f)) for f in self.fields)))
+
+    def wait_for_all_acked(self, *_):
+        return True
+
+
+def _stamp(msg, nanoseconds):
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(nanoseconds, 1_000_000_000)
+    return msg
+
+
+def _joint_state(k, position, velocity=(0.0,), names=('sea_joint',)):
+    return _stamp(JointState(name=list(names), position=list(position),
+                             velocity=list(velocity)), START_NS + k * PERIOD_NS)
+
+
+def _torque(k, torque, names=('sea_joint',)):
+    return _stamp(JointTorque(name=list(names), torque=list(torque)), START_NS + k * PERIOD_NS)
+
+
+def _script():
+    """(kind, argument) steps: samples, references, parameter sets, a fault."""
+    steps = []
+    for k in range(1, 330):
+        theta = 0.02 * math.sin(0.05 * k)
+        tau = 3.0 * math.cos(0.03 * k)
+        names = ('sea_joint',) if k % 3 else ()          # unnamed: the joints in order
+        velocity = (0.1 * math.cos(0.05 * k),) if k % 5 else ()   # none: 0
+        if k == 40:
+            steps.append(('reference', _stamp(ImpedanceReference(position=[0.05]),
+                                              START_NS + 60 * PERIOD_NS)))
+            steps.append(('reference', _stamp(ImpedanceReference(
+                name=['sea_joint'], position=[-0.03], velocity=[0.2],
+                feedforward_torque=[1.5]), START_NS + 90 * PERIOD_NS)))
+        if k == 100:
+            steps.append(('parameters', [Parameter('Kpi', value=300.0),
+                                         Parameter('dob_enabled', value=False)]))
+        if k == 140:
+            steps.append(('parameters', [Parameter('dob_enabled', value=True)]))
+        if k == 120:
+            steps.append(('joint', _joint_state(k, (math.nan,), velocity, names)))
+            steps.append(('torque', _torque(k, (tau,), names)))
+            continue
+        if k == 121:
+            steps.append(('joint', _joint_state(k, (theta,), velocity, names)))
+            steps.append(('torque', _torque(k, (1.0e9,), names)))     # beyond the sensor
+            continue
+        if k == 122:
+            steps.append(('joint', _joint_state(k, (theta,), velocity, names)))
+            continue                                                 # its torque lost
+        if k == 124:
+            steps.append(('torque', _torque(k, (tau,), names)))       # its joint state lost
+            continue
+        if k == 130:
+            steps.append(('joint', _joint_state(129, (theta,), velocity, names)))   # re-sent
+            steps.append(('torque', _torque(129, (tau,), names)))
+            continue
+        if k == 131:
+            steps.append(('joint', _joint_state(125, (theta,), velocity, names)))   # older
+            steps.append(('torque', _torque(125, (tau,), names)))
+            continue
+        if k == 135:
+            steps.append(('joint', _joint_state(k, (theta,), velocity, ('elbow',))))
+        if k == 201:
+            steps.append(('fault', None))
+        if 201 <= k <= 205:
+            continue                                # a gap: the joint resumes, re-primed
+        if k == 260:
+            steps.append(('parameters', [Parameter('current_limit', value=0.5)]))
+            steps.append(('reference', _stamp(ImpedanceReference(position=[2.5]), 0)))
+        steps.append(('joint', _joint_state(k, (theta,), velocity, names)))
+        steps.append(('torque', _torque(k, (tau,), names)))
+    return steps
+
+
+def _run(node, steps):
+    node._hot.stop()        # the handlers are called here, one at a time
+    node._command_pub = commands = _Capture(('current',))
+    node._state_pub = states = _Capture(STATE_FIELDS)
+    for kind, argument in steps:
+        if kind == 'parameters':
+            results = node.set_parameters(argument)
+            assert all(result.successful for result in results), results
+            continue
+        with node._lock:
+            if kind == 'joint':
+                node._on_joint_state(argument)
+            elif kind == 'torque':
+                node._on_spring_torque(argument)
+            elif kind == 'reference':
+                node._on_reference(argument)
+            elif kind == 'fault':
+                node._enter_fault(0, 'a fault of the test')
+    return commands.taken, states.taken
+
+
+def test_the_float_lane_publishes_what_the_general_path_does():
+    rclpy.init()
+    from sea_control_node.node import SeaControlNode
+    overrides = [Parameter('sensor_timeout', value=10.0)]
+    lane = SeaControlNode(parameter_overrides=overrides)
+    general = SeaControlNode(parameter_overrides=overrides)
+    try:
+        general._one = False
+        used = []
+        tick_one = lane._tick_one
+
+        def counted(*args):
+            ticked = tick_one(*args)
+            used.append(ticked)
+            return ticked
+        lane._tick_one = counted
+        steps = _script()
+        got = _run(lane, steps)
+        want = _run(general, steps)
+        assert lane.counters == general.counters
+        for name, mine, theirs in zip(('command', 'controller_state'), got, want):
+            assert len(mine) == len(theirs), name
+            for i, (a, b) in enumerate(zip(mine, theirs)):
+                assert a == b, f'{name} {i} (stamp {a[0]}): lane {a}, general {b}'
+        # The run went through what it is meant to test.
+        commands, states = got
+        assert sum(used) > 250 and not all(used)
+        assert lane.counters['invalid_samples'] == 3 and lane.counters['late_samples'] >= 2
+        field = {name: i + 1 for i, name in enumerate(STATE_FIELDS)}
+        dob = [s[field['dob_enabled']] for s in states]
+        assert (True,) in dob and (False,) in dob
+        saturated = [s[field['saturated']] for s in states]
+        assert (True,) in saturated and (False,) in saturated
+        assert {s[field['reference_position']] for s in states} >= {(0.05,), (-0.03,), (2.5,)}
+        assert lane.counters['sensor_timeouts'] == 1
+    finally:
+        lane.destroy_node()
+        general.destroy_node()
+        rclpy.shutdown()
+
