@@ -109,3 +109,18 @@ def test_configure_thread_warns_where_the_process_may_not(monkeypatch):
     assert len(warnings) == 1 and '\n' not in warnings[0]
     assert warnings[0].startswith('realtime_priority = 50: SCHED_FIFO not permitted')
     assert realtime.configure_thread(0, -1) == []
+
+
+def test_the_bench_quotes_reaction_times_of_a_full_window():
+    """A run's last controller report often holds its few final ticks (p50 = max): the bench
+    quotes the last report with a window of a quarter of the largest or more."""
+    from sea_bringup.bench import _reaction_reports
+
+    def report(ticks, p50):
+        return {'ticks': str(ticks), 'reaction_time_p50_us': p50}
+    reports = [report(0, '-'), report(900, '210.0'), report(1900, '200.0'),
+               report(2900, '190.0'), report(2903, '150.0'), report(2903, '-')]
+    chosen = _reaction_reports(reports)
+    assert [r['reaction_time_p50_us'] for r in chosen] == ['210.0', '200.0', '190.0']
+    assert _reaction_reports([report(3, '99.0')]) == [report(3, '99.0')]
+    assert _reaction_reports([report(0, '-')]) == []

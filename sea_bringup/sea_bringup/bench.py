@@ -45,7 +45,7 @@ from sea_plant_sim_node.node import NODE_TABLE as SIM_NODE_TABLE
 
 from .client import wait_for
 from .processes import NodeProcess
-from .session import LockstepSession, wait_recorder_subscribed
+from .session import LockstepSession, wait_recorder_subscribed, wait_subscribed
 
 __all__ = ['main']
 
@@ -345,7 +345,7 @@ def realtime_run(params_file: str, log_dir: str, rate_hz: float, duration: float
     ``sea_record`` beside the nodes; read from the ``/diagnostics`` of both nodes.
 
     Late commands and steps: the simulator's final report; reaction times: the controller's
-    last report before the end. CPU per step: each process's CPU time from the simulator's
+    last report before the end with a full window (:func:`_reaction_reports`). CPU per step: each process's CPU time from the simulator's
     first report (and its step count there) to the end (the simulator's once it ended, the
     others' just before they are stopped), over the steps between. With the recorder, it is
     subscribed to the controller's topics before the simulator starts, and the run waits for
@@ -398,6 +398,10 @@ def realtime_run(params_file: str, log_dir: str, rate_hz: float, duration: float
         client.node.create_subscription(DiagnosticArray, io.DIAGNOSTICS, on_diagnostics, 50)
         try:
             processes['controller'] = controller.start()
+            # The simulator steps from its start on: a controller still importing would
+            # answer none of the first steps, and the late count starts at its first answer.
+            wait_subscribed(client.node, [f'/{io.JOINT_STATES}', f'/{io.SPRING_TORQUE}'],
+                            'sea_control_node')
             if recorder is not None:
                 processes['recorder'] = recorder.start()
                 wait_recorder_subscribed(client.node, [f'/{io.MOTOR_CURRENT_COMMAND}',
@@ -442,7 +446,7 @@ def realtime_run(params_file: str, log_dir: str, rate_hz: float, duration: float
             if recorder is not None:
                 codes['recorder'] = recorder.stop(signal.SIGTERM)
         with client.lock:
-            reports = [r for r in ctrl_reports if r.get('reaction_time_p50_us', '-') != '-']
+            reports = _reaction_reports(ctrl_reports)
             ticks = [int(r['ticks']) for r in ctrl_reports[-2:]]
             sim_reports = list(sim_reports)
     late = int(sim_final['late_commands'])
@@ -461,10 +465,28 @@ def realtime_run(params_file: str, log_dir: str, rate_hz: float, duration: float
     return result
 
 
+def _reaction_reports(reports: list[dict]) -> list[dict]:
+    """The controller reports whose reaction-time window is worth quoting, oldest first.
+
+    Each report's percentiles are of the ticks since the one before; the last of a run often
+    holds its few final ticks (one sample: p50 = max). Kept: the reports with a window of at
+    least a quarter of the largest one (the largest alone if that leaves none)."""
+    windows, previous = [], 0
+    for report in reports:
+        ticks = int(report['ticks'])
+        if report.get('reaction_time_p50_us', '-') != '-':
+            windows.append((ticks - previous, report))
+        previous = ticks
+    if not windows:
+        return []
+    largest = max(size for size, _ in windows)
+    return [report for size, report in windows if size >= largest / 4]
+
+
 def realtime_line(run: dict) -> str:
     """``realtime <rate> Hz[ + sea_record], <s> s: <late> late of <steps> steps ...``."""
     reaction = run['reaction_time_us']
-    text = ('' if reaction is None else '; controller reaction (last report) ' +
+    text = ('' if reaction is None else '; controller reaction (last full report) ' +
             ', '.join(f'{name} {value:.0f} us' for name, value in reaction.items()))
     label = f'{run["rate"]:5.0f} Hz{" + sea_record" if "bag" in run else ""}'
     return (f'realtime {label}, {run["duration"]:g} s: {run["late"]:6d} late of {run["steps"]} '

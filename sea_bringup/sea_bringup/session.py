@@ -26,19 +26,25 @@ __all__ = ['LockstepSession', 'KEEP_ALL', 'stamp_seconds', 'wait_recorder_subscr
 KEEP_ALL = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
 
 
+def wait_subscribed(node, topics, subscriber: str, timeout: float = 60.0) -> None:
+    """Block until the node named ``subscriber`` has subscribed to each of ``topics`` (the
+    ROS graph)."""
+    def subscribed():
+        return all(any(info.node_name == subscriber
+                       for info in node.get_subscriptions_info_by_topic(topic))
+                   for topic in topics)
+    wait_for(subscribed, timeout, f'{subscriber} to subscribe to {", ".join(topics)}')
+
+
 def wait_recorder_subscribed(node, topics, timeout: float = 60.0,
                              recorder: str = 'sea_recorder') -> None:
-    """Block until the recorder node has subscribed to each of ``topics`` (the ROS graph).
+    """Block until the recorder node has subscribed to each of ``topics``.
 
     A reliable, volatile writer does not keep what it sent before a reader matched: the
     controller publishes from its first tick, so a recorder must be subscribed before the
     simulator starts, or the bag misses the first ticks (and the first step with them).
     """
-    def subscribed():
-        return all(any(info.node_name == recorder
-                       for info in node.get_subscriptions_info_by_topic(topic))
-                   for topic in topics)
-    wait_for(subscribed, timeout, f'{recorder} to subscribe to {", ".join(topics)}')
+    wait_subscribed(node, topics, recorder, timeout)
 
 
 def stamp_seconds(stamp) -> float:
