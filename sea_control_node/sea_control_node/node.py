@@ -384,6 +384,7 @@ class SeaControlNode(HotPathOwner, Node):
                                              self._hot.locked(self._on_pair_timeout), clock=steady)
         self._ticked = False        # a sample came since the watchdog's last run
         self._stale_seen = np.zeros(n, dtype=bool)
+        self._watchdog_ran = -math.inf   # steady time [s] of the watchdog's last run
         self._watchdog = self.create_timer(self._sensor_timeout / 5.0,
                                            self._hot.locked(self._on_watchdog), clock=steady)
         self._diagnostics_timer = self.create_timer(
@@ -964,6 +965,14 @@ class SeaControlNode(HotPathOwner, Node):
         self._any_fault = self._any_prime = True
 
     def _on_watchdog(self) -> None:
+        now = time.monotonic()
+        if now - self._watchdog_ran < 0.5 * self._sensor_timeout / 5.0:
+            # A run right after the last: an rcl timer keeps its phase, so a run delayed by a
+            # long callback (a parameter set's check or reconfigure) is followed at once by
+            # the next, with no chance for the control thread to tick in between. Two such
+            # looks are one: the stale test needs two runs some period apart.
+            return
+        self._watchdog_ran = now
         if self._ticked:
             # Samples came since the last run: the executor was free to deliver them.
             self._stale_seen[:] = False
@@ -974,7 +983,7 @@ class SeaControlNode(HotPathOwner, Node):
         # Stale at two runs in a row, with the executor free to deliver samples in between:
         # a long callback of this node (a parameter change) is not a dead sensor. Period
         # timeout/5 and threshold 0.6 timeout keep the detection within the timeout.
-        stale = heard & (time.monotonic() - self._last_valid_rx > 0.6 * self._sensor_timeout)
+        stale = heard & (now - self._last_valid_rx > 0.6 * self._sensor_timeout)
         tripped = stale & self._stale_seen
         if tripped.any():
             for j in np.flatnonzero(tripped).tolist():

@@ -1,14 +1,16 @@
-"""sea_control_node with one joint: the float lane gives what the general (array) path gives.
+"""sea_control_node in this process, its handlers and timers called directly (deterministic).
 
-One joint's usual sample (valid, named as the joint or unnamed, no fault) is ticked on
+The float lane: one joint's usual sample (valid, named as the joint or unnamed, no fault) is ticked on
 floats, without numpy; everything else on the general path. Two nodes in this process take
 the same messages, handlers called directly (no executor, no timers: deterministic), one with
 the lane, one without; every command and controller state they publish must be the same, bit
 for bit, through references, parameter sets, invalid, lost, re-sent and older samples, a
-fault and the re-prime after it, and saturation.
+fault and the re-prime after it, and saturation. The watchdog: a burst of overdue runs is
+one look, not two.
 """
 
 import math
+import time
 
 import pytest
 import rclpy
@@ -172,3 +174,34 @@ def test_the_float_lane_publishes_what_the_general_path_does():
         general.destroy_node()
         rclpy.shutdown()
 
+
+
+def test_a_burst_of_watchdog_runs_is_one_look():
+    """Two watchdog runs back to back (the executor catching up on overdue timers after a
+    long callback, the control thread not scheduled in between) do not trip; two runs a
+    period apart with no sample do."""
+    rclpy.init()
+    from sea_control_node.node import SeaControlNode
+    node = SeaControlNode(parameter_overrides=[Parameter('sensor_timeout', value=0.1)])
+    try:
+        node._hot.stop()
+        node._command_pub = commands = _Capture(('current',))
+        with node._lock:
+            for k in range(1, 4):
+                node._on_joint_state(_joint_state(k, (0.01,)))
+                node._on_spring_torque(_torque(k, (1.0,)))
+        assert len(commands.taken) == 3 and not node._any_fault
+        node._last_valid_rx[0] = time.monotonic() - 1.0       # no sample for 1 s
+        node._ticked = False
+        with node._lock:
+            node._on_watchdog()
+            node._on_watchdog()                               # at once: a burst
+        assert not node._any_fault and node.counters['sensor_timeouts'] == 0
+        time.sleep(0.1 / 5.0)
+        with node._lock:
+            node._on_watchdog()                               # a period later: tripped
+        assert node._any_fault and node.counters['sensor_timeouts'] == 1
+        assert commands.taken[-1][1] == (0.0,)
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
