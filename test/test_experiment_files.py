@@ -149,6 +149,15 @@ def test_an_event_can_address_one_joint(tmp_path):
     assert (shared.joint, shared.parameters) == (None, {'control_rate_hz': 2000.0})
 
 
+def test_play_offline_refuses_several_joints_in_one_line(tmp_path):
+    from sea_bringup.offline import play_offline
+    experiment = load_experiment(_two_joint_file(tmp_path, ['{at: 0.1, reference: 0.05}']))
+    with pytest.raises(ExperimentError, match=r'play_offline runs one joint; this experiment '
+                       r'runs 2 \(hip, knee\): run it on the nodes') as info:
+        play_offline(experiment)
+    assert '\n' not in str(info.value)
+
+
 def test_one_joint_files_keep_the_plain_names(tmp_path):
     one = TWO_JOINTS.replace('joints: [hip, knee]', 'joints: [knee]').replace(
         '    knee: {Kpi: 300.0}\n', '')

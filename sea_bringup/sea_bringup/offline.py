@@ -16,7 +16,7 @@ from sea_core.closed_loop import Event, Trace, run_closed_loop, tick_at
 from sea_core.controller import DobImpedanceController
 from sea_core.params import CONTROLLER_TABLE, controller_from_mapping, plant_from_mapping
 
-from .experiment import Experiment, merged_parameters
+from .experiment import Experiment, ExperimentError, merged_parameters
 
 __all__ = ['play_offline']
 
@@ -56,7 +56,14 @@ def play_offline(experiment: Experiment, simulator_overrides=None,
     ------
     SeaParameterError
         If a parameter is invalid (the message names it).
+    ExperimentError
+        If the experiment runs several joints (this loop is one joint's).
     """
+    if len(experiment.joints) != 1:
+        raise ExperimentError(
+            f'{experiment.path}: play_offline runs one joint; this experiment runs '
+            f'{len(experiment.joints)} ({", ".join(experiment.joints)}): run it on the nodes '
+            '(sea_experiment)')
     model, simulator = _controller_values(experiment, simulator_overrides)
     config = controller_from_mapping(model)
     controller = DobImpedanceController(config)
