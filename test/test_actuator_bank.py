@@ -4,6 +4,7 @@ Every measurement and ground-truth field, every step, to RTOL relative with a fl
 times the peak magnitude of that signal on that joint (for values through 0).
 """
 
+import array
 import math
 
 import numpy as np
@@ -212,9 +213,13 @@ def test_one_joint_is_its_simulated_actuator_bit_for_bit():
     env = EnvironmentConfig(hand_enabled=True, hand_frequency_hz=0.15, hand_amplitude=0.33)
     bank = ActuatorBank([PlantParameters()], PERIOD, SUBSTEPS, [nonideal], [env], [9])
     single = SimulatedActuator(PlantParameters(), PERIOD, SUBSTEPS, nonideal, env, 9)
+    # Every form of one command the bank takes without numpy, and some it converts.
+    forms = (lambda c: [c], lambda c: c, lambda c: (c,), lambda c: np.array([c]),
+             lambda c: array.array('d', (c,)), np.float64, lambda c: [np.float64(c)],
+             lambda c: np.array([[c, 0.0]])[:, 0], lambda c: [str(c)])
     for step in range(300):
         command = 2.0 * math.sin(step * 0.03)
-        bank.step([command])
+        bank.step(forms[step % len(forms)](command))
         single.step(command)
         m, g = single.measurement(), single.ground_truth()
         assert tuple(bank.measurement()) == (m.time, m.position, m.velocity, m.spring_torque)
@@ -257,4 +262,27 @@ def test_bad_input_is_refused_in_one_line():
     with pytest.raises(ValueError, match=r'must be finite; not at joint\(s\) 1 \(nan\), '
                        r'2 \(inf\) A'):
         bank.step([0.0, math.nan, math.inf])
+    assert bank.step_index == 0
+
+
+@pytest.mark.parametrize('vectorized', [False, True])
+@pytest.mark.parametrize('command, message', [
+    (math.nan, r'must be finite; not at joint\(s\) 0 \(nan\) A'),
+    ([math.inf], r'must be finite; not at joint\(s\) 0 \(inf\) A'),
+    (np.array([-math.inf]), r'must be finite; not at joint\(s\) 0 \(-inf\) A'),
+    ((0.0, 1.0), r'current_commands has shape \(2,\); expected one value per joint, shape '
+                 r'\(1,\)'),
+    ([], r'current_commands has shape \(0,\)'),
+    (np.zeros((1, 1)), r'current_commands has shape \(1, 1\)'),
+    (['x'], r"current_commands = \['x'\] must be numbers, one per joint \(1\)"),
+    (None, r'current_commands has shape \(\)'),
+], ids=['nan', 'inf', 'ndarray -inf', 'two', 'none', '2-d', 'text', 'None'])
+def test_one_joint_refuses_what_several_do(vectorized, command, message):
+    """The single actuator's lane (floats, no numpy) refuses with the bank's own errors; a
+    float, which it takes, is refused by the arrays' shape check (vectorized) instead."""
+    bank = ActuatorBank([PlantParameters()], PERIOD, SUBSTEPS, vectorized=vectorized)
+    if vectorized and command is not None and np.ndim(command) == 0:
+        message = r'current_commands has shape \(\)'
+    with pytest.raises(ValueError, match=message):
+        bank.step(command)
     assert bank.step_index == 0

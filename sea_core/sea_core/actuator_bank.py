@@ -12,6 +12,7 @@ SimulatedActuator itself unless told otherwise (``vectorized``): bit for bit, ~1
 
 from __future__ import annotations
 
+import array
 import math
 from typing import NamedTuple, Sequence
 
@@ -63,6 +64,23 @@ def joint_seeds(seed: int, count: int) -> list[int]:
         return [int(seed)]
     return [int(child.generate_state(1)[0])
             for child in np.random.SeedSequence(int(seed)).spawn(count)]
+
+
+def _plain_float(values) -> float | None:
+    """``values`` as a float if it is one float (numpy's float64 too), a tuple, list or
+    array.array of one, or a float64 ndarray of shape (1,); else None."""
+    kind = type(values)
+    if kind is float:
+        return values
+    if kind is tuple or kind is list or kind is array.array:
+        if len(values) == 1 and isinstance(values[0], float):
+            return float(values[0])
+        return None
+    if kind is np.ndarray:
+        if values.shape == (1,) and values.dtype == np.float64:
+            return float(values[0])
+        return None
+    return float(values) if isinstance(values, float) else None     # numpy's float64
 
 
 def _quantized(value: np.ndarray, step: np.ndarray, quantizing: np.ndarray) -> np.ndarray:
@@ -488,8 +506,9 @@ class ActuatorBank:
 
         Parameters
         ----------
-        current_commands : array_like, shape (N,)
-            Motor current commands [A]; each amplifier limits and filters its own.
+        current_commands : array_like, shape (N,), or float
+            Motor current commands [A]; each amplifier limits and filters its own. A float
+            is taken for the one joint of a bank that is not vectorized.
 
         Raises
         ------
@@ -497,6 +516,18 @@ class ActuatorBank:
             If the commands are not one finite number per joint (the message names the
             joints; the node must hold a safe command instead).
         """
+        single = self._single
+        if single is not None:
+            # One joint: a plain float without numpy (np.array, isfinite, any: ~10 us of a
+            # lockstep step); anything else goes through the checks below.
+            value = _plain_float(current_commands)
+            if value is not None:
+                if not math.isfinite(value):
+                    raise ValueError(f'current_commands must be finite; not at joint(s) '
+                                     f'0 ({value!r}) A')
+                single.step(value)
+                self._measurement = None
+                return
         try:
             command = np.array(current_commands, dtype=float)
         except (TypeError, ValueError):
@@ -509,8 +540,8 @@ class ActuatorBank:
         if bad.any():
             joints = ', '.join(f'{j} ({float(command[j])!r})' for j in np.flatnonzero(bad)[:5])
             raise ValueError(f'current_commands must be finite; not at joint(s) {joints} A')
-        if self._single is not None:
-            self._single.step(command[0])
+        if single is not None:
+            single.step(command[0])
             self._measurement = None
             return
         command = np.minimum(np.maximum(command, -self._limit), self._limit)
