@@ -18,7 +18,7 @@ from sea_core.actuator import SimulatedActuator
 from sea_core.actuator_bank import ActuatorBank
 from sea_msgs.msg import JointTorque, PlantGroundTruth
 
-__all__ = ['step_messages', 'TRUTH_FIELDS']
+__all__ = ['StepMessages', 'step_messages', 'TRUTH_FIELDS']
 
 #: The ground-truth fields of PlantGroundTruth (GroundTruth's and BankGroundTruth's names).
 TRUTH_FIELDS = ('motor_position', 'motor_velocity', 'load_position', 'load_velocity',
@@ -28,11 +28,57 @@ TRUTH_FIELDS = ('motor_position', 'motor_velocity', 'load_position', 'load_veloc
 
 def _doubles(values) -> array.array:
     # One joint's float or N joints' array, as the float64[] field's own type.
+    if type(values) is float:
+        return array.array('d', (values,))
     if isinstance(values, np.ndarray):
         out = array.array('d')
         out.frombytes(np.ascontiguousarray(values, dtype=float).tobytes())
         return out
     return array.array('d', (values,))
+
+
+class StepMessages:
+    """The four messages of a step, made once with the joints' names and filled each step.
+
+    The node publishes them at once (rclpy's publish converts a message when called, so the
+    next step may refill it); :func:`step_messages` makes a new set per step.
+
+    Parameters
+    ----------
+    names : sequence of str, length N, or str
+        The joints' names, in the actuator's order (a tuple is stored as is); a str is the
+        name of a single joint.
+    """
+
+    def __init__(self, names: Sequence[str] | str):
+        if isinstance(names, str):
+            names = (names,)
+        self.messages = (JointState(name=names), JointTorque(name=names),
+                         JointTorque(name=names), PlantGroundTruth(name=names))
+
+    def fill(self, actuator: ActuatorBank | SimulatedActuator, header: Header,
+             monitor: bool = True) -> tuple:
+        """The messages of the present step of ``actuator`` (see :func:`step_messages`)."""
+        joint_state, torque, external, truth = self.messages
+        if isinstance(actuator, ActuatorBank) and actuator.single is not None:
+            actuator = actuator.single           # one joint: its floats, no arrays of one
+        sample = actuator.measurement()
+        effort = _doubles(sample.spring_torque)
+        joint_state.header = header
+        joint_state.position = _doubles(sample.position)
+        joint_state.velocity = _doubles(sample.velocity)
+        joint_state.effort = effort
+        torque.header = header
+        torque.torque = effort
+        if not monitor:
+            return joint_state, torque, None, None
+        ground = actuator.ground_truth()
+        external.header = header
+        external.torque = _doubles(ground.external_torque)
+        truth.header = header
+        for field in TRUTH_FIELDS:
+            setattr(truth, field, _doubles(getattr(ground, field)))
+        return self.messages
 
 
 def step_messages(actuator: ActuatorBank | SimulatedActuator, header: Header,
@@ -59,20 +105,4 @@ def step_messages(actuator: ActuatorBank | SimulatedActuator, header: Header,
         torques on ``spring_torque`` [N*m]; the external torques about the joint axes on
         ``external_torque`` [N*m]; the ground truth. Entry i of every array is ``names[i]``.
     """
-    if isinstance(names, str):
-        names = (names,)
-    if isinstance(actuator, ActuatorBank) and actuator.single is not None:
-        actuator = actuator.single           # one joint: its floats, no arrays of one
-    sample = actuator.measurement()
-    effort = _doubles(sample.spring_torque)
-    loop = (JointState(header=header, name=names, position=_doubles(sample.position),
-                       velocity=_doubles(sample.velocity), effort=effort),
-            JointTorque(header=header, name=names, torque=effort))
-    if not monitor:
-        return loop + (None, None)
-    truth = actuator.ground_truth()
-    return (*loop,
-            JointTorque(header=header, name=names, torque=_doubles(truth.external_torque)),
-            PlantGroundTruth(header=header, name=names,
-                             **{field: _doubles(getattr(truth, field))
-                                for field in TRUTH_FIELDS}))
+    return StepMessages(names).fill(actuator, header, monitor)

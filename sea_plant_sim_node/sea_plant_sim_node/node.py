@@ -37,7 +37,7 @@ from sea_ros_common.hotpath import HotPath, HotPathOwner
 from sea_ros_common.realtime import REALTIME_TABLE, configure_thread
 from sea_ros_common.runner import run_node
 
-from .messages import step_messages
+from .messages import StepMessages
 
 __all__ = ['SeaPlantSimNode', 'NODE_TABLE', 'JOINT_TABLES', 'main']
 
@@ -153,6 +153,10 @@ class SeaPlantSimNode(HotPathOwner, Node):
         self.finished = False
         self._current = np.zeros(n)
         self._commands = _CommandMap(self._joints)
+        # One joint stepped as its SimulatedActuator: the usual command takes a lane of
+        # floats (_command_value); None turns it off (the tests' way to the general path).
+        self._one_joint = self._joints[0] if self._actuator.single is not None else None
+        self._one_limit = float(self._amplifier_limits[0])
         self._awaiting = None          # stamp key of the published step awaiting its command
         self._answered = False         # some step answered: from then on one can be late
         self._deadline = None          # lockstep: steady time [s] the awaited step times out
@@ -178,6 +182,11 @@ class SeaPlantSimNode(HotPathOwner, Node):
         self._steps_at_report = 0
         self._report_time = time.monotonic()
 
+        # Filled anew each step and published at once (publish converts the message then):
+        # no new messages per step.
+        self._header = Header()
+        self._clock_msg = ClockMsg()
+        self._step_messages = StepMessages(self._joints)
         self._joint_pub = self.create_publisher(JointState, io.JOINT_STATES, io.LOOP_QOS)
         self._torque_pub = self.create_publisher(JointTorque, io.SPRING_TORQUE, io.LOOP_QOS)
         self._external_pub = self.create_publisher(JointTorque, io.EXTERNAL_TORQUE, io.LOOP_QOS)
@@ -223,14 +232,16 @@ class SeaPlantSimNode(HotPathOwner, Node):
     def _publish_step(self) -> None:
         nanoseconds = self._stamp()
         stamp = _time_msg(nanoseconds)
-        header = Header(stamp=stamp)
+        header = self._header
+        header.stamp = stamp
         # Awaited before it is out: the answer may come (on the executor's thread) at once.
         self._awaiting = nanoseconds
         monitor = self._actuator.step_index % self._monitor_decimation == 0
         if monitor and self._lockstep:
-            self._clock_pub.publish(ClockMsg(clock=stamp))
-        joint, torque, external, truth = step_messages(self._actuator, header, self._joints,
-                                                       monitor)
+            self._clock_msg.clock = stamp
+            self._clock_pub.publish(self._clock_msg)
+        joint, torque, external, truth = self._step_messages.fill(self._actuator, header,
+                                                                  monitor)
         self._joint_pub.publish(joint)
         self._torque_pub.publish(torque)
         if monitor:
@@ -252,9 +263,21 @@ class SeaPlantSimNode(HotPathOwner, Node):
 
     # -- the amplifier --------------------------------------------------------------------------
 
-    def _command_value(self, msg: MotorCurrentCommand) -> np.ndarray:
+    def _command_value(self, msg: MotorCurrentCommand) -> np.ndarray | float:
         """The currents the amplifiers apply for ``msg`` [A], one per joint: the command, or
-        zero for a joint whose entry is faulty (see the class notes), counted."""
+        zero for a joint whose entry is faulty (see the class notes), counted. One joint's
+        usual command gives a float (the same value, without numpy: ~6 us a step)."""
+        if self._one_joint is not None and not self._any_tripped:
+            current, names = msg.current, msg.name
+            # The joint by name or unnamed, one current, within the limit (NaN is not):
+            # valid as the general path would find it; anything else goes that way.
+            if len(current) == 1 and (not names or (len(names) == 1
+                                                    and names[0] == self._one_joint)):
+                value = float(current[0])
+                if abs(value) <= self._one_limit:
+                    self._last_valid_command[0] = time.monotonic()
+                    self._any_valid_command = True
+                    return value
         entry, faults = self._commands.plan(msg.name, len(msg.current))
         currents = np.array(msg.current, dtype=float)
         if entry is None:
