@@ -344,3 +344,122 @@ def test_watchdog_trips_per_joint_in_realtime(tmp_path):
     output = sim.output()
     assert "(command_watchdog) for joints 'knee', 'ankle': zero current" in output, output
     assert "valid commands again for joints 'knee', 'ankle'" in output, output
+
+
+def _snapshot(msg):
+    """Every field of ``msg`` at this moment, arrays as their bytes (bit for bit; -0.0 and
+    NaN too); serialized messages would differ in their padding."""
+    fields = []
+    for name in msg.get_fields_and_field_types():
+        value = getattr(msg, name)
+        if hasattr(value, 'get_fields_and_field_types'):
+            value = _snapshot(value)
+        elif hasattr(value, 'tobytes'):
+            value = value.tobytes()
+        elif isinstance(value, list):
+            value = tuple(value)
+        fields.append((name, value))
+    return tuple(fields)
+
+
+def _in_process_lockstep(general, steps):
+    """Run a one-joint lockstep simulator in this process for ``steps`` commands (valid ones
+    and, by step, each kind of faulty one, and one watchdog timeout), as HotPath would hand
+    them over; ``general``: the numpy path of today for every command and step (no float
+    lane, new messages per step). Returns what was published (:func:`_snapshot` at publish
+    time) per topic, the counters, and the types of the current the node held."""
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    import sea_core.actuator_bank as actuator_bank
+    from sea_plant_sim_node.messages import step_messages
+    from sea_plant_sim_node.node import SeaPlantSimNode
+
+    def command(k):
+        c = float(_currents(k)[0])
+        kind = k % 40
+        name, current = {7: ([], [c]), 11: (['sea_joint'], [math.nan]),
+                         13: (['sea_joint'], [2.0e5]), 14: ([], [-math.inf]),
+                         17: (['knee'], [c]), 19: (['sea_joint', 'sea_joint'], [c, c]),
+                         23: (['sea_joint'], [c, c]), 29: ([], []),
+                         31: (['sea_joint', 'knee'], [c, 1.0])}.get(kind, (['sea_joint'], [c]))
+        return MotorCurrentCommand(name=name, current=current)
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    physics = {key: value for key, value in flatten(PHYSICS['hip']).items()}
+    node = SeaPlantSimNode(context=context, parameter_overrides=[
+        Parameter(key, value=value) for key, value in {
+            **physics, 'seed': 5, 'monitor_decimation': 3, 'command_watchdog': 0.001,
+            'command_timeout': 60.0}.items()])
+    published, kinds = {}, []
+    plain_float = actuator_bank._plain_float
+    try:
+        node.stop()                     # this test takes the stepping thread's place
+        for attribute in ('_joint_pub', '_torque_pub', '_external_pub', '_truth_pub',
+                          '_clock_pub'):
+            publisher = getattr(node, attribute)
+            out = published.setdefault(attribute, [])
+            real = publisher.publish
+            publisher.publish = lambda msg, out=out, real=real: (
+                out.append(_snapshot(msg)), real(msg))
+        if general:
+            node._one_joint = None
+            actuator_bank._plain_float = lambda values: None
+
+            class Fresh:
+                def fill(self, actuator, header, monitor=True):
+                    return step_messages(actuator, header, node._joints, monitor)
+            node._step_messages = Fresh()
+        with node._lock:
+            node._publish_step()
+        for k in range(steps):
+            if k == 150:
+                # No answer within command_timeout with the watchdog's time gone by: the
+                # step is taken late with zero current, then the next valid one untrips.
+                time.sleep(0.005)
+                with node._lock:
+                    node._deadline = time.monotonic() - 1.0
+                    node._lockstep_due(time.monotonic())
+            msg = command(k)
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(node._awaiting, 10 ** 9)
+            with node._lock:
+                node._on_command(msg)
+                kinds.append(type(node._current).__name__)
+        counters = node.counters
+        counters['fault_kinds'] = dict(node._fault_kinds)
+    finally:
+        actuator_bank._plain_float = plain_float
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    return published, counters, kinds
+
+
+def test_one_joint_fast_lane_publishes_what_the_general_path_does():
+    """The one-joint lane (floats from the command to the messages, messages reused) against
+    the numpy path: the same values, bit for bit, on every topic, the same counters; faulty commands and
+    the watchdog take the general path in both."""
+    steps = 400
+    fast, fast_counters, fast_kinds = _in_process_lockstep(False, steps)
+    general, general_counters, general_kinds = _in_process_lockstep(True, steps)
+    assert fast_counters == general_counters
+    assert fast_counters['steps'] == steps + 1 and fast_counters['late_commands'] == 1
+    assert fast_counters['watchdog_trips'] == 1
+    # Per 40 steps: nan, 2e5, -inf (value), knee (unknown, missing), duplicate, 2 currents
+    # and none (length), an unknown name besides the joint.
+    assert fast_counters['fault_kinds'] == {'value': 30, 'missing': 10, 'unknown': 20,
+                                            'duplicate': 10, 'length': 20}
+    for topic in fast:
+        assert len(fast[topic]) == len(general[topic]) > 0, topic
+        different = [k for k, (a, b) in enumerate(zip(fast[topic], general[topic])) if a != b]
+        assert not different, (topic, different[:5])
+    assert len(fast['_joint_pub']) == steps + 2 and len(fast['_truth_pub']) == (steps + 2) // 3
+    # Each message carries its own step's values: external_torque as the ground truth's,
+    # spring_torque as the joint state's effort.
+    for external, truth in zip(fast['_external_pub'], fast['_truth_pub']):
+        assert dict(external)['torque'] == dict(truth)['external_torque'] != b''
+    for torque, state in zip(fast['_torque_pub'], fast['_joint_pub']):
+        assert dict(torque)['torque'] == dict(state)['effort'] != b''
+    # The lane was taken by the valid commands (a float held), and only then.
+    assert set(general_kinds) == {'ndarray'}
+    assert fast_kinds.count('float') == steps - 10 * 8 - 1     # less the untripping one
