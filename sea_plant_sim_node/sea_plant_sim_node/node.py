@@ -105,8 +105,8 @@ class SeaPlantSimNode(HotPathOwner, Node):
       controller never hangs it. ``real_time_factor`` > 0 keeps sim time from running ahead
       of that multiple of wall time.
     - ``realtime``: steps on the wall clock at ``rate_hz``, on absolute deadlines in a thread
-      of its own (optionally pinned and SCHED_FIFO); a command that has not answered the
-      previous step when the next one is due is counted late and the last one is kept.
+      of its own (optionally pinned and SCHED_FIFO); from the first command on, a step not
+      answered when the next one is due is counted late and the last command is kept.
 
     Only joint_states and spring_torque close the loop; external_torque and the ground truth
     (and /clock) are monitoring and go every ``monitor_decimation`` steps (1: every step,
@@ -158,7 +158,7 @@ class SeaPlantSimNode(HotPathOwner, Node):
         self._one_joint = self._joints[0] if self._actuator.single is not None else None
         self._one_limit = float(self._amplifier_limits[0])
         self._awaiting = None          # stamp key of the published step awaiting its command
-        self._answered = False         # some step answered: from then on one can be late
+        self._answered = False         # a command came (realtime) or a step was answered
         self._deadline = None          # lockstep: steady time [s] the awaited step times out
         self._started = False          # realtime: step 0 published
         self._late = 0
@@ -358,9 +358,12 @@ class SeaPlantSimNode(HotPathOwner, Node):
         key = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         if not self._lockstep:
             self._current = self._command_value(msg)
+            # Late commands count from the first command on, in time or not: a controller
+            # that always answers a step behind never matches the step awaited, and counting
+            # from the first match alone reported it as never late.
+            self._answered = True
             if key == self._awaiting:
                 self._awaiting = None      # answered in time
-                self._answered = True
             return
         if self.finished or key != self._awaiting:
             return      # an answer to a step already taken (after a timeout)
