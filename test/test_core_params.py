@@ -11,7 +11,7 @@ from sea_core.actuator import (ACTUATOR_TABLE, ENVIRONMENT_TABLE, EnvironmentCon
 from sea_core.params import (CONTROLLER_TABLE, PLANT_TABLE, ChoiceSpec, ControllerConfig,
                              ParameterSpec, PlantParameters, SeaParameterError, TableConfig,
                              TextSpec, controller_from_mapping, load_parameter_file,
-                             plant_from_mapping)
+                             match_names, plant_from_mapping)
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 CONFIG = os.path.join(HERE, '..', 'config', 'valkyrie_hip.yaml')
@@ -190,3 +190,19 @@ def test_a_config_cannot_write_a_row_again():
     with pytest.raises(TypeError, match=r'Twice: field\(s\) gain are table rows'):
         type('Twice', (TableConfig,), {'__annotations__': {'gain': float}, 'gain': 1.0},
              table=table)
+
+
+def test_match_names_maps_a_message_to_the_joints():
+    joints = ('hip', 'knee', 'ankle')
+    for names in ((), joints):      # none: the joints in order, as the names themselves
+        match = match_names(names, joints)
+        assert match.in_order and match.entry == match.targets == (0, 1, 2)
+        assert match.unknown == match.twice == match.missing == ()
+    match = match_names(('knee', 'toe', 'hip', 'knee', 'toe'), joints)
+    assert not match.in_order
+    assert match.entry == (2, -1, -1)          # knee named twice: no valid entry
+    assert match.targets == (-1, -1, 0, -1, -1)
+    assert match.unknown == ('toe', 'toe') and match.twice == ('knee',)
+    assert match.missing == ('ankle',)
+    swapped = match_names(('knee', 'hip', 'ankle'), joints)
+    assert not swapped.in_order and swapped.entry == (1, 0, 2) and swapped.targets == (1, 0, 2)

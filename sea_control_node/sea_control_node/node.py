@@ -10,7 +10,6 @@ bad input and lost sensors, joint by joint: :class:`SeaControlNode`.
 
 from __future__ import annotations
 
-import array
 import bisect
 import math
 import time
@@ -28,7 +27,7 @@ from sea_core.controller_bank import ControllerBank
 from sea_core.model import ClosedLoopModel, discrete_stability
 from sea_core.params import (CONTROLLER_TABLE, PLANT_TABLE, JointNamesSpec, ParameterSpec,
                              SeaParameterError, controller_from_mapping, joint_mappings,
-                             joint_prefixes)
+                             joint_prefixes, match_names)
 from sea_msgs.msg import ControllerState, ImpedanceReference, JointTorque, MotorCurrentCommand
 from sea_ros_common import diagnostics, interfaces as io
 from sea_ros_common.hotpath import HotPath, HotPathOwner
@@ -121,14 +120,6 @@ def _stamp_key(stamp) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
-def _doubles(values) -> array.array:
-    """A float64 ndarray (or one joint's float) as a message's float64[] field takes it
-    without a per-entry check (every array of the tick is float64 already)."""
-    if type(values) is float:
-        return array.array('d', (values,))
-    return array.array('d', values.tobytes())
-
-
 def _arrays(*values) -> tuple:
     """One joint's floats (and valid flag) of the float lane as the general path's arrays."""
     return tuple(np.array((v,)) if type(v) in (float, bool) else v for v in values)
@@ -211,33 +202,24 @@ class _Mapping:
     ``size``: entries the message must have per array (its names; the node's joints for an
     empty name list). ``index`` (None: the joints in order): entry of each joint;
     ``present`` (None: all): joints found once in the names; ``targets``: the joint of each
-    entry (-1: not one of the node's, or named twice); ``unknown``: names of no joint.
+    entry (-1: not one of the node's, or named twice); ``unknown``: names of no joint;
+    ``twice``: joints named more than once (sea_core.params.match_names).
     """
 
     __slots__ = ('size', 'index', 'present', 'targets', 'unknown', 'twice')
 
     def __init__(self, names: tuple, joints: list[str]):
-        n = len(joints)
-        self.unknown, self.twice = (), ()
-        if not names or names == tuple(joints):
-            self.size, self.index, self.present = n, None, None
-            self.targets = np.arange(n)
+        match = match_names(names, joints)
+        self.size = len(names) or len(joints)
+        self.targets = np.array(match.targets, dtype=np.intp)
+        self.unknown, self.twice = match.unknown, match.twice
+        if match.in_order:
+            self.index = self.present = None
             return
-        self.size = len(names)
-        where = {}
-        twice = set()
-        for i, name in enumerate(names):
-            if name in where:
-                twice.add(name)
-            where[name] = i
-        known = set(joints)
-        self.unknown = tuple(dict.fromkeys(name for name in names if name not in known))
-        self.twice = tuple(sorted(twice & known))
-        self.index = np.array([where.get(joint, 0) for joint in joints], dtype=np.intp)
-        self.present = np.array([joint in where and joint not in twice for joint in joints])
-        position = {joint: j for j, joint in enumerate(joints)}
-        self.targets = np.array([position.get(name, -1) if name not in twice else -1
-                                 for name in names], dtype=np.intp)
+        entry = np.array(match.entry, dtype=np.intp)
+        self.present = entry >= 0
+        # A joint without an entry reads entry 0 (there is one), never used: not present.
+        self.index = np.maximum(entry, 0)
 
 
 class SeaControlNode(HotPathOwner, Node):
@@ -471,8 +453,8 @@ class SeaControlNode(HotPathOwner, Node):
         configs = self._bank.configs
         self._kpi = np.array([config.Kpi for config in configs])
         self._kdi = np.array([config.Kdi for config in configs])
-        self._state_msg.kpi = _doubles(self._kpi)
-        self._state_msg.kdi = _doubles(self._kdi)
+        self._state_msg.kpi = io.doubles(self._kpi)
+        self._state_msg.kdi = io.doubles(self._kdi)
 
     # -- measurements -------------------------------------------------------------------------
 
@@ -869,7 +851,7 @@ class SeaControlNode(HotPathOwner, Node):
         state = self._state_msg
         state.header.stamp = stamp
         for field, value in zip(_STATE_FIELDS, values):
-            setattr(state, field, _doubles(value))
+            setattr(state, field, io.doubles(value))
         state.saturated = saturated
         state.dob_enabled = dob_enabled
         self._state_pub.publish(state)
@@ -952,7 +934,7 @@ class SeaControlNode(HotPathOwner, Node):
             stamp = self.get_clock().now().to_msg()
         msg = self._command_msg
         msg.header.stamp = stamp
-        msg.current = _doubles(current)
+        msg.current = io.doubles(current)
         self._command_pub.publish(msg)
 
     def _enter_fault(self, j: int, reason: str) -> None:

@@ -17,7 +17,7 @@ import math
 import os
 import re
 from dataclasses import dataclass
-from typing import Any, ClassVar, Iterable, Mapping
+from typing import Any, ClassVar, Iterable, Mapping, NamedTuple
 
 import yaml
 
@@ -29,6 +29,8 @@ __all__ = [
     'JointNamesSpec',
     'joint_prefixes',
     'joint_mappings',
+    'NameMatch',
+    'match_names',
     'PLANT_TABLE',
     'CONTROLLER_TABLE',
     'TableConfig',
@@ -230,6 +232,59 @@ def joint_mappings(values: Mapping[str, Any], joints: Iterable[str],
     return [{**shared, **{name: values[prefix + name] for name in per_joint
                           if prefix + name in values}}
             for prefix in joint_prefixes(joints)]
+
+
+class NameMatch(NamedTuple):
+    """Where the entries of a message's ``name[]`` go among a node's joints.
+
+    Attributes
+    ----------
+    entry : tuple of int, one per joint
+        The entry of each joint in the message; -1 for a joint it does not name, or names
+        more than once (such a joint has no valid entry).
+    targets : tuple of int, one per entry
+        The joint of each entry; -1 for a name of no joint, or of a joint named twice.
+    unknown : tuple of str
+        The names of no joint, every occurrence, in the message's order.
+    twice : tuple of str
+        The joints named more than once, in the order they first appear.
+    missing : tuple of str
+        The joints not named at all, in the node's order.
+    in_order : bool
+        The names are the joints in order, or none (the convention: the joints in order).
+    """
+
+    entry: tuple
+    targets: tuple
+    unknown: tuple
+    twice: tuple
+    missing: tuple
+    in_order: bool
+
+
+def match_names(names: Iterable[str], joints: Iterable[str]) -> NameMatch:
+    """Match a message's ``name[]`` to a node's joints (an empty list: the joints in order).
+
+    The nodes cache the result per distinct name list: it is the part of reading a
+    JointState-like message that does not change from sample to sample.
+    """
+    names, joints = tuple(names), tuple(joints)
+    if not names or names == joints:
+        every = tuple(range(len(joints)))
+        return NameMatch(every, every, (), (), (), True)
+    position = {joint: j for j, joint in enumerate(joints)}
+    entries: dict[int, list[int]] = {}
+    for i, name in enumerate(names):
+        if name in position:
+            entries.setdefault(position[name], []).append(i)
+    twice = tuple(joints[j] for j, where in entries.items() if len(where) > 1)
+    entry = tuple(where[0] if len(where := entries.get(j, ())) == 1 else -1
+                  for j in range(len(joints)))
+    targets = tuple(position[name] if name in position and name not in twice else -1
+                    for name in names)
+    return NameMatch(entry, targets, tuple(name for name in names if name not in position),
+                     twice, tuple(joint for j, joint in enumerate(joints) if j not in entries),
+                     False)
 
 
 #: Physical parameters of the SEA (Table I, left). The simulator uses them as ``plant.<name>``,

@@ -7,7 +7,6 @@ the message as an ``array.array('d')``, which rclpy takes without a check per el
 
 from __future__ import annotations
 
-import array
 from typing import Sequence
 
 import numpy as np
@@ -17,6 +16,7 @@ from std_msgs.msg import Header
 from sea_core.actuator import SimulatedActuator
 from sea_core.actuator_bank import ActuatorBank
 from sea_msgs.msg import JointTorque, PlantGroundTruth
+from sea_ros_common.interfaces import doubles
 
 __all__ = ['StepMessages', 'step_messages', 'TRUTH_FIELDS']
 
@@ -24,17 +24,6 @@ __all__ = ['StepMessages', 'step_messages', 'TRUTH_FIELDS']
 TRUTH_FIELDS = ('motor_position', 'motor_velocity', 'load_position', 'load_velocity',
                 'spring_torque', 'external_torque', 'motor_friction_torque',
                 'output_friction_torque', 'applied_current')
-
-
-def _doubles(values) -> array.array:
-    # One joint's float or N joints' array, as the float64[] field's own type.
-    if type(values) is float:
-        return array.array('d', (values,))
-    if isinstance(values, np.ndarray):
-        out = array.array('d')
-        out.frombytes(np.ascontiguousarray(values, dtype=float).tobytes())
-        return out
-    return array.array('d', (values,))
 
 
 class StepMessages:
@@ -63,10 +52,10 @@ class StepMessages:
         if isinstance(actuator, ActuatorBank) and actuator.single is not None:
             actuator = actuator.single           # one joint: its floats, no arrays of one
         sample = actuator.measurement()
-        effort = _doubles(sample.spring_torque)
+        effort = doubles(sample.spring_torque)
         joint_state.header = header
-        joint_state.position = _doubles(sample.position)
-        joint_state.velocity = _doubles(sample.velocity)
+        joint_state.position = doubles(sample.position)
+        joint_state.velocity = doubles(sample.velocity)
         joint_state.effort = effort
         torque.header = header
         torque.torque = effort
@@ -74,10 +63,10 @@ class StepMessages:
             return joint_state, torque, None, None
         ground = actuator.ground_truth()
         external.header = header
-        external.torque = _doubles(ground.external_torque)
+        external.torque = doubles(ground.external_torque)
         truth.header = header
         for field in TRUTH_FIELDS:
-            setattr(truth, field, _doubles(getattr(ground, field)))
+            setattr(truth, field, doubles(getattr(ground, field)))
         return self.messages
 
 

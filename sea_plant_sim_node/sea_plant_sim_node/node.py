@@ -28,7 +28,7 @@ from sea_core.actuator import (ACTUATOR_TABLE, ENVIRONMENT_TABLE, environment_fr
 from sea_core.actuator_bank import ActuatorBank, joint_seeds
 from sea_core.params import (PLANT_TABLE, ChoiceSpec, JointNamesSpec, ParameterSpec,
                              SeaParameterError, joint_mappings, joint_prefixes,
-                             plant_from_mapping)
+                             match_names, plant_from_mapping)
 from sea_msgs.msg import JointTorque, MotorCurrentCommand, PlantGroundTruth
 from sea_ros_common import diagnostics, interfaces as io
 from sea_ros_common.parameters import (ParameterBinding, StartupParameterError,
@@ -586,7 +586,6 @@ class _CommandMap:
 
     def __init__(self, joints):
         self._joints = tuple(joints)
-        self._index = {name: j for j, name in enumerate(self._joints)}
         self._cache: dict = {}
 
     def plan(self, names, length: int):
@@ -602,33 +601,24 @@ class _CommandMap:
         n = len(self._joints)
         faults = {}
         if not names:
-            names = self._joints             # the reference convention: the joints in order
+            # The reference convention: the joints in order.
             if length != n:
                 faults['length'] = (1, f'{length} currents for the {n} joints of an unnamed '
                                        'command')
         elif length != len(names):
             faults['length'] = (1, f'{len(names)} names and {length} currents')
-        entry = np.full(n, -1)
-        unknown, seen = [], {}
-        for i, name in enumerate(names):
-            j = self._index.get(name)
-            if j is None:
-                unknown.append(name)
-            else:
-                seen.setdefault(j, []).append(i)
-        for j, positions in seen.items():
-            if len(positions) == 1 and positions[0] < length:
-                entry[j] = positions[0]
-        duplicate = [self._joints[j] for j, positions in seen.items() if len(positions) > 1]
-        missing = [name for j, name in enumerate(self._joints) if j not in seen]
-        if unknown:
-            faults['unknown'] = (len(unknown), f'unknown joint(s) {unknown[:5]!r}')
-        if duplicate:
-            faults['duplicate'] = (len(duplicate), f'joint(s) {duplicate[:5]!r} named more '
-                                                   'than once')
-        if missing:
-            faults['missing'] = (len(missing), f'joint(s) {missing[:5]!r} not in the command')
-        if not faults and np.array_equal(entry, np.arange(n)):
+        match = match_names(names, self._joints)
+        # An entry past the currents is missing too (counted as a length fault).
+        entry = np.array([i if i < length else -1 for i in match.entry])
+        unknown, twice, missing = (list(listed[:5]) for listed in
+                                   (match.unknown, match.twice, match.missing))
+        if match.unknown:
+            faults['unknown'] = (len(match.unknown), f'unknown joint(s) {unknown!r}')
+        if match.twice:
+            faults['duplicate'] = (len(match.twice), f'joint(s) {twice!r} named more than once')
+        if match.missing:
+            faults['missing'] = (len(match.missing), f'joint(s) {missing!r} not in the command')
+        if not faults and match.in_order:
             return None, None
         return entry, faults or None
 

@@ -10,9 +10,12 @@ what a slow reader has not acknowledged once its history is full, so the depth (
 at 100 a recorder lost samples when three test runs shared the 2 cores.
 """
 
+import array
+
+import numpy as np
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 
-__all__ = ['JOINT_STATES', 'SPRING_TORQUE', 'MOTOR_CURRENT_COMMAND', 'CONTROLLER_STATE',
+__all__ = ['doubles', 'JOINT_STATES', 'SPRING_TORQUE', 'MOTOR_CURRENT_COMMAND', 'CONTROLLER_STATE',
            'IMPEDANCE_REFERENCE', 'EXTERNAL_TORQUE', 'GROUND_TRUTH', 'CLOCK', 'DIAGNOSTICS',
            'LOOP_QOS', 'REFERENCE_QOS', 'REFERENCE_SUBSCRIPTION_QOS', 'CLOCK_QOS']
 
@@ -48,3 +51,13 @@ REFERENCE_SUBSCRIPTION_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
+
+
+def doubles(values) -> array.array:
+    """A float (one joint) or an array of floats (N joints) as a message's float64[] field
+    takes it: an ``array.array('d')``, which rclpy stores without a check per entry."""
+    if type(values) is float:
+        return array.array('d', (values,))
+    if type(values) is not np.ndarray or values.dtype != np.float64:
+        values = np.asarray(values, dtype=np.float64)
+    return array.array('d', values.tobytes())
