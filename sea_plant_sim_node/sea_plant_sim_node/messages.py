@@ -9,7 +9,6 @@ from __future__ import annotations
 
 from typing import Sequence
 
-import numpy as np
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
