@@ -116,10 +116,10 @@ def test_the_bench_quotes_reaction_times_of_a_full_window():
     quotes the last report with a window of a quarter of the largest or more."""
     from sea_bringup.bench import _reaction_reports
 
-    def report(ticks, p50):
-        return {'ticks': str(ticks), 'reaction_time_p50_us': p50}
-    reports = [report(0, '-'), report(900, '210.0'), report(1900, '200.0'),
-               report(2900, '190.0'), report(2903, '150.0'), report(2903, '-')]
+    def report(samples, p50):
+        return {'reaction_time_samples': str(samples), 'reaction_time_p50_us': p50}
+    reports = [report(0, '-'), report(900, '210.0'), report(1000, '200.0'),
+               report(1000, '190.0'), report(3, '150.0'), report(0, '-')]
     chosen = _reaction_reports(reports)
     assert [r['reaction_time_p50_us'] for r in chosen] == ['210.0', '200.0', '190.0']
     assert _reaction_reports([report(3, '99.0')]) == [report(3, '99.0')]

@@ -468,18 +468,12 @@ def realtime_run(params_file: str, log_dir: str, rate_hz: float, duration: float
 def _reaction_reports(reports: list[dict]) -> list[dict]:
     """The controller reports whose reaction-time window is worth quoting, oldest first.
 
-    Each report's percentiles are of the ticks since the one before; the last of a run often
-    holds its few final ticks (one sample: p50 = max). Kept: the reports with a window of at
-    least a quarter of the largest one (the largest alone if that leaves none)."""
-    windows, previous = [], 0
-    for report in reports:
-        ticks = int(report['ticks'])
-        if report.get('reaction_time_p50_us', '-') != '-':
-            windows.append((ticks - previous, report))
-        previous = ticks
-    if not windows:
-        return []
-    largest = max(size for size, _ in windows)
+    Each report's percentiles are of the samples since the one before
+    (``reaction_time_samples``); the last of a run often holds its few final ticks (one
+    sample: p50 = max). Kept: the reports with a window of at least a quarter of the largest."""
+    windows = [(int(report.get('reaction_time_samples', 0)), report) for report in reports
+               if report.get('reaction_time_p50_us', '-') != '-']
+    largest = max((size for size, _ in windows), default=0)
     return [report for size, report in windows if size >= largest / 4]
 
 

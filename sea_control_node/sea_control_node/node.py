@@ -1071,12 +1071,15 @@ def _checked(mapping: dict) -> tuple:
 
 
 def _reaction_report(window) -> dict:
-    """Percentiles [us] of a window of reaction times [us] ('-' for an empty one)."""
+    """Percentiles [us] of a window of reaction times [us] ('-' for an empty one), and how
+    many samples it holds (ticks of a paired sample; a flushed half has no reaction)."""
     if len(window) == 0:
-        return {f'reaction_time_{name}_us': '-' for name in ('p50', 'p99', 'p999', 'max')}
+        return {**{f'reaction_time_{name}_us': '-' for name in ('p50', 'p99', 'p999', 'max')},
+                'reaction_time_samples': 0}
     p50, p99, p999 = np.percentile(window, (50.0, 99.0, 99.9))
     return {'reaction_time_p50_us': f'{p50:.1f}', 'reaction_time_p99_us': f'{p99:.1f}',
-            'reaction_time_p999_us': f'{p999:.1f}', 'reaction_time_max_us': f'{window.max():.1f}'}
+            'reaction_time_p999_us': f'{p999:.1f}', 'reaction_time_max_us': f'{window.max():.1f}',
+            'reaction_time_samples': len(window)}
 
 
 
