@@ -144,6 +144,35 @@ def test_ideal_bank_equals_simulated_actuators_exactly():
             assert single.measurement().position == bank.measurement().position[j]
 
 
+def test_a_common_delay_and_no_environment_read_as_the_single_actuators():
+    """Every joint delayed alike (the sensors read one slot of the ring), no profile, hand
+    or mass, viscous friction only: the bank's shortcuts give the single actuators' values."""
+    plants = [PlantParameters(), PlantParameters(k=2.0e4, N=160.0, kt=0.1),
+              PlantParameters(Jm=1.0e-5, k=200.0, N=50.0, kt=0.02)]
+    nonideal = NonIdealities(measurement_delay_steps=2, motor_viscous=0.004,
+                             output_viscous=0.3)
+    bank = ActuatorBank(plants, PERIOD, SUBSTEPS, [nonideal] * 3)
+    assert bank._common_delay == 2 and not bank._environment
+    singles = [SimulatedActuator(p, PERIOD, SUBSTEPS, nonideal) for p in plants]
+    kept = []
+    for step in range(400):
+        command = np.array([math.sin(step * 0.01), 2.0 * math.cos(step * 0.02), 0.5])
+        bank.step(command)
+        measured, truth = bank.measurement(), bank.ground_truth()
+        kept.append((measured, measured.position.copy()))
+        for j, single in enumerate(singles):
+            single.step(command[j])
+            m, g = single.measurement(), single.ground_truth()
+            for name in MEASURED:
+                assert getattr(measured, name)[j] == getattr(m, name), (step, j, name)
+            for name in TRUE:
+                assert getattr(truth, name)[j] == pytest.approx(getattr(g, name), rel=RTOL,
+                                                                abs=1e-300), (step, j, name)
+    # A measurement is not a view of the ring: later steps leave it as it was.
+    for measured, position in kept:
+        np.testing.assert_array_equal(measured.position, position)
+
+
 def _pair(plant, nonideal, environment, steps, commands, seed=3):
     """(bank, single) of one joint stepped with ``commands(step)``; yields after each step.
     The bank runs its arrays (vectorized): one joint would step a SimulatedActuator."""

@@ -206,6 +206,9 @@ class ActuatorBank:
         self._any_enc = bool(self._enc_on.any())
         self._delay = np.array([x.measurement_delay_steps for x in ni], dtype=int)
         self._ring_length = int(self._delay.max()) + 1
+        # One delay for all joints (the usual case): the sensors read one slot of the ring.
+        self._common_delay = int(self._delay[0]) if (self._delay == self._delay[0]).all() \
+            else None
         # Environment: profile code, parameters, hand; all 0 where unused.
         env = environments
         self._kind = np.array([_PROFILES[e.torque_profile] if s._has_profile else 0
@@ -469,6 +472,8 @@ class ActuatorBank:
         """tau_ext applied at the present time [N*m], shape (N,): profile plus hand."""
         if self._single is not None:
             return np.array([self._single.external_torque()])
+        if not self._environment:
+            return np.zeros(self._shape)        # no profile, hand or mass on any joint
         return self._external(self._time_terms(self._time), self._x[2], self._x[3])
 
     def measurement(self) -> BankMeasurement:
@@ -478,6 +483,11 @@ class ActuatorBank:
             self._measurement = BankMeasurement(m.time, np.array([m.position]),
                                                 np.array([m.velocity]),
                                                 np.array([m.spring_torque]))
+        elif self._measurement is None and self._common_delay is not None:
+            # A copy: the slot is written again by a later step.
+            slot = (self._ring_next - 1 - self._common_delay) % self._ring_length
+            angle, velocity, tau = self._ring[slot].copy()
+            self._measurement = BankMeasurement(self._time, angle, velocity, tau)
         elif self._measurement is None:
             # The slot written last is ring_next - 1; a delay of d reads d slots before it.
             slots = (self._ring_next - 1 - self._delay) % self._ring_length
@@ -493,8 +503,11 @@ class ActuatorBank:
             return BankGroundTruth(g.time, *(np.array([getattr(g, name)])
                                              for name in BankGroundTruth._fields[1:]))
         x0, x1, x2, x3 = self._x
-        motor_friction = -self._motor_viscous * x1 - self._coulomb_stribeck(x1) * \
-            np.tanh(x1 * self._inv_vs)
+        # As the single actuator: the Coulomb-Stribeck part only where some joint has one.
+        motor_friction = -self._motor_viscous * x1
+        if self._any_motor_friction:
+            motor_friction = motor_friction - self._coulomb_stribeck(x1) * \
+                np.tanh(x1 * self._inv_vs)
         output_friction = -self._output_viscous * x3 - self._fc_out * np.tanh(x3 * self._inv_vs)
         return BankGroundTruth(
             self._time, x0.copy(), x1.copy(), x2.copy(), x3.copy(),
