@@ -1195,7 +1195,7 @@ def main(argv=None) -> int:
                              % ', '.join(f'{r:g}' for r in REALTIME_RATES))
     parser.add_argument('--lockstep-seconds', type=float, default=4.0,
                         help='simulated time of each lockstep run (default: %(default)s s)')
-    parser.add_argument('--many-joints-lockstep-seconds', type=float, default=2.0,
+    parser.add_argument('--many-joints-lockstep-seconds', type=float, default=6.0,
                         help='simulated time of each lockstep run of the many_joints section '
                              '(default: %(default)s s)')
     parser.add_argument('--many-joints-realtime-seconds', type=float, default=20.0,
