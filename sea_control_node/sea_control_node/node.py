@@ -104,10 +104,12 @@ MAX_PENDING_REFERENCES = 1000
 _MAPPINGS_KEPT = 256
 #: Stamp key of a joint never measured validly.
 _NO_KEY = np.iinfo(np.int64).min
-#: ControllerState's float64[] fields, in the order _publish_state takes them.
-_STATE_FIELDS = ('reference_position', 'reference_velocity', 'position', 'velocity',
-                 'spring_torque', 'position_error', 'impedance_torque', 'disturbance_estimate',
-                 'torque_command', 'current_command', 'current_unlimited')
+#: ControllerState's float64[] fields of the tick's inputs, in the order _publish_state takes
+#: them, and those named as the tick's output fields (ControllerOutput, BankOutput).
+_STATE_INPUTS = ('reference_position', 'reference_velocity', 'position', 'velocity',
+                 'spring_torque')
+_STATE_OUTPUTS = ('position_error', 'impedance_torque', 'disturbance_estimate',
+                  'torque_command', 'current_unlimited')
 
 
 def _pair_check_period(pair_timeout: float) -> float:
@@ -803,11 +805,8 @@ class SeaControlNode(HotPathOwner, Node):
         self._last_command = current
         if self._ticks % self._state_decimation:
             return
-        self._publish_state(stamp, (theta_ref, omega_ref, position, velocity, torque,
-                                    out.position_error, out.impedance_torque,
-                                    out.disturbance_estimate, out.torque_command, current,
-                                    out.current_unlimited),
-                            saturated.tolist(), out.dob_enabled.tolist())
+        self._publish_state(stamp, (theta_ref, omega_ref, position, velocity, torque), out,
+                            current, saturated.tolist(), out.dob_enabled.tolist())
 
     def _tick_one(self, key: int, stamp, position: float, velocity: float,
                   torque: float) -> bool:
@@ -838,20 +837,23 @@ class SeaControlNode(HotPathOwner, Node):
         self._publish_current(current, stamp)
         self._last_command = current
         if self._ticks % self._state_decimation == 0:
-            self._publish_state(stamp, (theta_ref, omega_ref, position, velocity, torque,
-                                        out.position_error, out.impedance_torque,
-                                        out.disturbance_estimate, out.torque_command, current,
-                                        out.current_unlimited),
-                                [out.saturated], [out.dob_enabled])
+            self._publish_state(stamp, (theta_ref, omega_ref, position, velocity, torque), out,
+                                current, [out.saturated], [out.dob_enabled])
         return True
 
-    def _publish_state(self, stamp, values: tuple, saturated: list, dob_enabled: list) -> None:
-        """controller_state of this tick: ``values`` in the order of _STATE_FIELDS (arrays,
-        or one joint's floats)."""
+    def _publish_state(self, stamp, inputs: tuple, out, current, saturated: list,
+                       dob_enabled: list) -> None:
+        """controller_state of this tick: ``inputs`` (reference position and velocity,
+        position, velocity, spring torque), the tick's ``out`` (a BankOutput, or one joint's
+        ControllerOutput: the same fields) and the current sent; arrays, or one joint's
+        floats."""
         state = self._state_msg
         state.header.stamp = stamp
-        for field, value in zip(_STATE_FIELDS, values):
+        for field, value in zip(_STATE_INPUTS, inputs):
             setattr(state, field, io.doubles(value))
+        for field in _STATE_OUTPUTS:
+            setattr(state, field, io.doubles(getattr(out, field)))
+        state.current_command = io.doubles(current)
         state.saturated = saturated
         state.dob_enabled = dob_enabled
         self._state_pub.publish(state)
