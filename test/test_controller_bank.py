@@ -191,18 +191,26 @@ def _assert_equal(got, want):
 
 
 def _assert_same_state(bank, singles):
-    """The bank's explicit state equals the single controllers', filter by filter."""
+    """The bank's explicit state equals the single controllers', filter by filter.
+
+    The state of a filter the single controller holds still (Pn^-1 Q and Q with the
+    observer off, the fade copy when not fading) is dead until it is primed again; the bank
+    advances it all the same, so only the live filters are compared (their coefficients
+    all)."""
     for j, single in enumerate(singles):
         assert bank.dob_on[j] == single._dob_on and bank.fading[j] == single._fading
         assert bank.last_estimate[j] == pytest.approx(single._last_estimate, rel=RTOL,
                                                       abs=1e-300)
+        live = {'d_error': True, 'd_torque': True, 'pn_inv_q': single._dob_on,
+                'q': single._dob_on, 'fade': single._fading}
         for k, name in enumerate(BANK_FILTERS):
             f = getattr(single, '_' + name)
             order = len(f.state)
             np.testing.assert_array_equal(bank.b[k, j, :order + 1], f.b)
             np.testing.assert_array_equal(bank.a[k, j, :order + 1], f.a)
-            np.testing.assert_allclose(bank.state[k, j, :order], f.state, rtol=RTOL,
-                                       atol=1e-300, err_msg=f'joint {j} {name}')
+            if live[name]:
+                np.testing.assert_allclose(bank.state[k, j, :order], f.state, rtol=RTOL,
+                                           atol=1e-300, err_msg=f'joint {j} {name}')
             assert not bank.state[k, j, order:].any(), f'joint {j} {name}: padding not zero'
 
 

@@ -9,7 +9,7 @@ cutoffs, wq, nominal plant, current limit, DOB switch); the control rate is comm
 The five filters of every joint are stacked: coefficients ``b``, ``a`` of shape
 ``(5, N, ORDER + 1)``, transposed direct form II state of shape ``(5, N, ORDER)``, filters of
 a lower order padded with zeros (Pn^-1 Q is of order 2 instead of 3 when Kdt = 0). The tick
-costs some 40 numpy calls whatever N is, so it pays from a few joints on.
+costs some 30 numpy calls whatever N is, so it pays from a few joints on.
 """
 
 from __future__ import annotations
@@ -120,8 +120,11 @@ class ControllerBank:
         :data:`BANK_FILTERS` (0: d_error, 1: pn_inv_q, 2: d_torque, 3: q, 4: fade).
     state : ndarray, shape (5, N, ORDER)
         Their transposed direct form II state (scipy's ``lfilter`` convention; read-only).
+        Every filter advances every tick; the state of one the single controller holds still
+        (Pn^-1 Q and Q with the observer off, the fade copy when not fading) is dead until
+        it is primed again, so it may differ from the single controller's.
     last_input : ndarray, shape (5, N)
-        The input each filter last committed.
+        The input each filter last committed (dead ones as ``state``).
     dob_on, fading : ndarray of bool, shape (N,)
         Observer active; estimate fading out after a switch-off.
     last_estimate : ndarray, shape (N,)
@@ -163,10 +166,6 @@ class ControllerBank:
         self._state_ext = np.zeros((ORDER + 1, rows, n))
         self._state = self._state_ext[:ORDER]
         self.last_input = np.zeros((rows, n))
-        # Which filters advance this tick: the derivatives always, Pn^-1 Q and Q with the
-        # observer on, the fade copy while fading (the single controller's branches).
-        self._advancing = np.zeros((rows, n), dtype=bool)
-        self._advancing[[D_ERROR, D_TORQUE]] = True
         self.dob_on = np.zeros(n, dtype=bool)
         self.fading = np.zeros(n, dtype=bool)
         self._dob_requested = np.array([c.dob_enabled for c in configs], dtype=bool)
@@ -179,7 +178,20 @@ class ControllerBank:
         self._free = tuple(self._state[0])
         self._b0_start, self._free_start = self._b[0, :D_TORQUE], self._state[0, :D_TORQUE]
         self._b0_end, self._free_end = self._b[0, D_TORQUE:FADE], self._state[0, D_TORQUE:FADE]
-        self._tails = (self._b[1:], self._state_ext[1:], self._a[1:])
+        # The tails of b and -a stacked, (2, ORDER, 5, N), so that one product with the
+        # tick's inputs and outputs stacked, (2, 1, 5, N), gives both terms of the state update.
+        self._ba_tail = np.zeros((2, ORDER, rows, n))
+        self._s_next = self._state_ext[1:]
+        # Kpt and FF per joint, stacked as the torque error and tau_d rows (D_TORQUE, Q).
+        self._pd_gains = np.zeros((2, n))
+        # The tick's input and output of each filter (rows of BANK_FILTERS), stacked for the
+        # state update, and the views step() fills; the fade copy's input stays 0. A tick
+        # returns copies, never these.
+        self._io = np.zeros((2, 1, rows, n))
+        inputs, outputs = self._io[0, 0], self._io[1, 0]
+        self._rows = (inputs, outputs, inputs[:D_TORQUE], outputs[:D_TORQUE],
+                      inputs[D_TORQUE:FADE], outputs[D_TORQUE:FADE]) + tuple(inputs[:FADE]) \
+            + tuple(outputs)
         for j, config in enumerate(configs):
             for k, new in zip(_ROW, controller_filters(config)):
                 self._set_filter(k, j, new)
@@ -275,6 +287,8 @@ class ControllerBank:
             array[:, k, j] = 0.0
         self._b[:size, k, j] = new.b
         self._a[:size, k, j] = new.a
+        self._ba_tail[0, :, k, j] = self._b[1:, k, j]
+        self._ba_tail[1, :, k, j] = -self._a[1:, k, j]
         self._zi_unit[:size - 1, k, j] = new.zi_unit
         self.last_input[k, j] = 0.0
 
@@ -287,6 +301,7 @@ class ControllerBank:
         # The single controller's per-tick constants: d current / d tau_d and 1 - Q's b0.
         g['slope'][j] = config.feedforward + config.Kpt + config.Kdt * self._b[0, D_TORQUE, j]
         g['q_gap'][j] = 1.0 - self._b[0, Q, j]
+        self._pd_gains[:, j] = config.Kpt, config.feedforward
 
     def _prime(self, k: int, j, u) -> None:
         # Steady state for the constant input u (DiscreteFilter.prime), joints j.
@@ -481,10 +496,7 @@ class ControllerBank:
         self._update_modes()
 
     def _update_modes(self) -> None:
-        # Which filters advance, and the cases of step() that need no np.where.
-        self._advancing[PN_INV_Q] = self.dob_on
-        self._advancing[Q] = self.dob_on
-        self._advancing[FADE] = self.fading
+        # The cases of step() that need no np.where.
         self._any_fading = bool(self.fading.any())
         self._all_on = bool(self.dob_on.all())
         self._none_on = not self.dob_on.any()
@@ -533,18 +545,16 @@ class ControllerBank:
             return self._step_single(theta_L, tau_k, theta_ref, tau_ff)
         if self._switch_pending:
             self._apply_switch(tau_k)
-        Kpi, Kdi, Kpt, Kdt, ff, limit, neg_limit, slope, q_gap = self._constants
-        _, _, free_dt, free_q, free_fade = self._free
+        Kpi, Kdi, _, Kdt, _, limit, neg_limit, slope, q_gap = self._constants
+        _, _, _, free_q, free_fade = self._free
         all_on = self._all_on
-        # This tick's input and output of each filter, one row each (BANK_FILTERS).
-        inputs = np.empty(self.last_input.shape)
-        outputs = np.empty(self.last_input.shape)
-        error = np.subtract(theta_ref, theta_L, out=inputs[D_ERROR])
+        (inputs, outputs, inputs_start, outputs_start, fed, outputs_end,
+         error, _, torque_error, tau_d, y_de, y_pq, y_dt, y_q, y_fade) = self._rows
+        np.subtract(theta_ref, theta_L, out=error)
         inputs[PN_INV_Q] = tau_k
         # Outputs of d_error and Pn^-1 Q, whose inputs are known now: b0 u + s0.
-        start = np.multiply(self._b0_start, inputs[:D_TORQUE], out=outputs[:D_TORQUE])
-        start += self._free_start
-        y_de, y_pq = start[0], start[1]
+        np.multiply(self._b0_start, inputs_start, out=outputs_start)
+        outputs_start += self._free_start
 
         # Impedance PD, eq. (11), derivative filtered.
         tau_imp = Kpi * error + Kdi * y_de
@@ -552,7 +562,6 @@ class ControllerBank:
             tau_imp += tau_ff
 
         # DOB, Fig. 4: tau_d = tau_imp - (Pn^-1 Q tau_k - Q tau_d), solved for tau_d.
-        tau_d = inputs[Q]
         if all_on:
             np.divide(tau_imp - y_pq + free_q, q_gap, out=tau_d)
         elif self._none_on and not self._any_fading:
@@ -563,22 +572,24 @@ class ControllerBank:
             if self._any_fading:
                 np.copyto(tau_d, tau_imp - free_fade, where=self.fading)
 
-        # Torque PD, eq. (8), plus feed-forward FF = 1/(N kt).
-        torque_error = np.subtract(tau_d, tau_k, out=inputs[D_TORQUE])
-        current_unlimited = ff * tau_d + Kpt * torque_error + Kdt * (
-            self._b0_end[0] * torque_error + free_dt)
+        # Torque PD, eq. (8), plus feed-forward FF = 1/(N kt): FF tau_d + Kpt (tau_d - tau_k)
+        # + Kdt y_dt, the first two products in one call (rows D_TORQUE and Q are the torque
+        # error and tau_d), y_dt the output of d_torque, as the outputs of Q: b0 u + s0.
+        np.subtract(tau_d, tau_k, out=torque_error)
+        np.multiply(self._b0_end, fed, out=outputs_end)
+        outputs_end += self._free_end
+        products = self._pd_gains * fed
+        current_unlimited = products[1] + products[0]
+        current_unlimited += Kdt * y_dt
         current = np.minimum(np.maximum(current_unlimited, neg_limit), limit)
         saturated = current != current_unlimited
         if np.count_nonzero(saturated):
             # Back-calculation: the torque command the limited current realises (adds
-            # exactly 0 where the limit is not active).
+            # exactly 0 where the limit is not active); d_torque and Q are fed that one.
             tau_d += (current - current_unlimited) / slope
             np.subtract(tau_d, tau_k, out=torque_error)
-
-        # Outputs of d_torque and Q, fed now.
-        end = np.multiply(self._b0_end, inputs[D_TORQUE:FADE], out=outputs[D_TORQUE:FADE])
-        end += self._free_end
-        y_q = end[1]
+            np.multiply(self._b0_end, fed, out=outputs_end)
+            outputs_end += self._free_end
         if all_on:
             estimate = y_pq - y_q
         elif self._none_on and not self._any_fading:
@@ -590,14 +601,16 @@ class ControllerBank:
             estimate[~(self.dob_on | self.fading)] = 0.0
 
         # Transposed direct form II, all filters at once, in place (the views above follow):
-        # s[i] <- b[i+1] u + s[i+1] - a[i+1] y, kept for the filters that advance this tick.
-        # (On contiguous planes the five rows cost less than a strided selection of them.)
-        inputs[FADE] = 0.0
-        outputs[FADE] = free_fade      # the fade copy's output for input 0
-        b_tail, s_next, a_tail = self._tails
-        np.copyto(self._state, b_tail * inputs + s_next - a_tail * outputs,
-                  where=self._advancing)
-        np.copyto(self.last_input, inputs, where=self._advancing)
+        # s[i] <- b[i+1] u + s[i+1] - a[i+1] y (adding -(a y) is subtracting a y, bit for bit).
+        # Every filter advances, also those the single controller holds still (Pn^-1 Q and Q
+        # with the observer off, the fade copy when not fading): their state is dead until
+        # they are primed again (on enable, on disable), and one update of all rows costs less
+        # than keeping some.
+        y_fade[...] = free_fade      # the fade copy's output for input 0
+        terms = self._ba_tail * self._io
+        advanced = terms[0] + self._s_next
+        np.add(advanced, terms[1], out=self._state)
+        self.last_input[...] = inputs
 
         if self._any_fading:
             faded = self.fading & (np.abs(estimate) < self.FADE_EPS) & \
@@ -606,5 +619,5 @@ class ControllerBank:
                 self.fading &= ~faded
                 self._update_modes()
         self.last_estimate = estimate
-        return BankOutput(current, current_unlimited, saturated, error, tau_imp,
-                          estimate.copy(), tau_d, self._dob_snapshot)
+        return BankOutput(current, current_unlimited, saturated, error.copy(), tau_imp,
+                          estimate.copy(), tau_d.copy(), self._dob_snapshot)
