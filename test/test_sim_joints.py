@@ -463,3 +463,80 @@ def test_one_joint_fast_lane_publishes_what_the_general_path_does():
     # The lane was taken by the valid commands (a float held), and only then.
     assert set(general_kinds) == {'ndarray'}
     assert fast_kinds.count('float') == steps - 10 * 8 - 1     # less the untripping one
+
+
+def test_realtime_takes_an_answered_step_at_once_and_sends_it_at_the_deadline():
+    """Realtime: the step a command answers in time is taken when the command comes, and its
+    measurements go out at the deadline (not before, and nothing later changes them); a
+    command after it (an older or re-sent one) is held for the step after, as a late one is;
+    a deadline with no answer in time is counted late and steps with the held command. The
+    measurements published equal an actuator stepped with exactly those commands."""
+    import copy
+
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from sea_plant_sim_node.node import SeaPlantSimNode
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = SeaPlantSimNode(context=context, parameter_overrides=[
+        Parameter('time_mode', value='realtime'), Parameter('rate_hz', value=1000.0),
+        Parameter('command_watchdog', value=0.0)])
+    published = []
+    try:
+        node.stop()                     # this test takes the stepping thread's place
+        real = node._joint_pub.publish
+        node._joint_pub.publish = lambda msg: (
+            published.append((msg.position[0], msg.header.stamp.sec * 10 ** 9
+                              + msg.header.stamp.nanosec)), real(msg))
+        # (The stepping thread may have taken some steps, unanswered, before it stopped.)
+        start = node.counters
+        reference = copy.deepcopy(node._actuator)
+
+        def send(current, key):
+            msg = MotorCurrentCommand(current=[current])
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(key, 10 ** 9)
+            with node._lock:
+                node._on_command(msg)
+
+        def deadline():
+            with node._lock:
+                node._realtime_step()
+
+        started = node._started
+        deadline()              # step 0 out, or (thread started) a step with the held 0 A
+        if started:
+            reference.step(0.0)
+        expected, held, late = [reference.measurement().position], 0.0, 0
+        for k in range(60):
+            awaited, index = published[-1][1], node._actuator.step_index
+            current, other = 0.5 * math.sin(0.3 * k), -0.2 - 0.01 * k
+            case = k % 5
+            if case in (0, 1, 4):
+                send(current, awaited)
+                # Taken at once, not yet sent.
+                assert node._actuator.step_index == index + 1 and len(published) == k + 1
+                applied = held = current
+                if case == 1:
+                    send(other, awaited)       # the same stamp again: held for the next
+                    send(other, awaited - 1)   # an older one: likewise
+                    held = other
+            else:
+                if case == 3:
+                    send(other, awaited - 10 ** 6)    # the previous step's, too late
+                    held = other
+                assert node._actuator.step_index == index
+                applied = held
+                late += 1
+            deadline()
+            assert len(published) == k + 2 and published[-1][1] > awaited
+            reference.step(applied)
+            expected.append(reference.measurement().position)
+        assert [p for p, _ in published] == expected
+        counters = node.counters
+        assert counters['late_commands'] - start['late_commands'] == late == 24
+        assert counters['steps'] - start['steps'] == 60 + started
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)

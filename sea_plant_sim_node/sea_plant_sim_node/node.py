@@ -106,7 +106,11 @@ class SeaPlantSimNode(HotPathOwner, Node):
       of that multiple of wall time.
     - ``realtime``: steps on the wall clock at ``rate_hz``, on absolute deadlines in a thread
       of its own (optionally pinned and SCHED_FIFO); from the first command on, a step not
-      answered when the next one is due is counted late and the last command is kept.
+      answered when the next one is due is counted late and the last command is kept. The
+      step a command answers in time is computed when the command comes, and its
+      measurements go out at the deadline (as a sensor samples at it), so the time the
+      plant's step and the messages take is not on the loop's path; a second command before
+      the deadline (a re-sent or an older one) is kept for the step after.
 
     Only joint_states and spring_torque close the loop; external_torque and the ground truth
     (and /clock) are monitoring and go every ``monitor_decimation`` steps (1: every step,
@@ -161,6 +165,8 @@ class SeaPlantSimNode(HotPathOwner, Node):
         self._answered = False         # a command came (realtime) or a step was answered
         self._deadline = None          # lockstep: steady time [s] the awaited step times out
         self._started = False          # realtime: step 0 published
+        self._ahead = False            # realtime: the next step taken, its messages filled
+        self._filled = None            # realtime: those messages
         self._late = 0
         # Steady time [s] of each joint's last valid command (nan: none yet).
         self._last_valid_command = np.full(n, np.nan)
@@ -230,26 +236,36 @@ class SeaPlantSimNode(HotPathOwner, Node):
         return nanoseconds
 
     def _publish_step(self) -> None:
+        self._send_step(self._fill_step())
+
+    def _fill_step(self) -> tuple:
+        # The messages of the actuator's present step (stamped when sent: the header is shared).
+        monitor = self._actuator.step_index % self._monitor_decimation == 0
+        return self._step_messages.fill(self._actuator, self._header, monitor)
+
+    def _send_step(self, messages: tuple) -> None:
         nanoseconds = self._stamp()
         stamp = _time_msg(nanoseconds)
-        header = self._header
-        header.stamp = stamp
+        self._header.stamp = stamp
         # Awaited before it is out: the answer may come (on the executor's thread) at once.
         self._awaiting = nanoseconds
-        monitor = self._actuator.step_index % self._monitor_decimation == 0
-        if monitor and self._lockstep:
+        joint, torque, external, truth = messages
+        if external is not None and self._lockstep:
             self._clock_msg.clock = stamp
             self._clock_pub.publish(self._clock_msg)
-        joint, torque, external, truth = self._step_messages.fill(self._actuator, header,
-                                                                  monitor)
         self._joint_pub.publish(joint)
         self._torque_pub.publish(torque)
-        if monitor:
+        if external is not None:
             # After the loop's two: the controller works while these go out.
             self._external_pub.publish(external)
             self._truth_pub.publish(truth)
 
     def _advance(self) -> None:
+        if self._take_step():
+            self._publish_step()
+
+    def _take_step(self) -> bool:
+        """One actuator step with the present command; False when that ends the run."""
         self._actuator.step(self._current)   # finite and within the limit (_command_value)
         self._steps += 1
         if self._steps_total is not None and self._actuator.step_index >= self._steps_total:
@@ -258,8 +274,8 @@ class SeaPlantSimNode(HotPathOwner, Node):
             self.get_logger().info(f'{self._actuator.time:g} s simulated in {self._steps} '
                                    f'steps, {self._late} late commands: done')
             self._publish_diagnostics()     # the final counts, for whoever ran it
-            return
-        self._publish_step()
+            return False
+        return True
 
     # -- the amplifier --------------------------------------------------------------------------
 
@@ -364,6 +380,12 @@ class SeaPlantSimNode(HotPathOwner, Node):
             self._answered = True
             if key == self._awaiting:
                 self._awaiting = None      # answered in time
+                if not self.finished:
+                    # The step now; its measurements wait for the deadline.
+                    self._check_watchdog()
+                    self._ahead = self._take_step()
+                    if self._ahead:
+                        self._filled = self._fill_step()
             return
         if self.finished or key != self._awaiting:
             return      # an answer to a step already taken (after a timeout)
@@ -458,6 +480,10 @@ class SeaPlantSimNode(HotPathOwner, Node):
         if not self._started:
             self._started = True
             self._publish_step()
+            return
+        if self._ahead:
+            self._ahead = False
+            self._send_step(self._filled)
             return
         if self._awaiting is not None and self._answered:
             self._late += 1                # the previous step was not answered in time
