@@ -101,22 +101,28 @@ class HotPath:
         wait_set.add_guard_condition(self._guard.handle)
         wait_set.wait(timeout_ns)
         ready = wait_set.get_ready_entities('subscription')
-        handled = 0
         if not ready:
             return 0
-        for subscription in self._subscriptions:
-            if subscription.handle.pointer not in ready:
-                continue
-            with subscription.handle:
-                # All that waits: a burst after a stall is taken in one round.
-                while True:
+        # All that waits, a burst after a stall too, taken one message of each subscription
+        # in turn: the two halves of a sample (joint state, spring torque) stay together. (All
+        # of one subscription, then all of the next, made a controller behind its simulator
+        # tick each joint state with the last spring torque and drop the torques as older.)
+        handled = 0
+        waiting = [subscription for subscription in self._subscriptions
+                   if subscription.handle.pointer in ready]
+        while waiting:
+            more = []
+            for subscription in waiting:
+                with subscription.handle:
                     taken = subscription.handle.take_message(subscription.msg_type,
                                                              subscription.raw)
-                    if taken is None:
-                        break
-                    with self.lock:
-                        subscription.callback(taken[0])
-                    handled += 1
+                if taken is None:
+                    continue
+                with self.lock:
+                    subscription.callback(taken[0])
+                handled += 1
+                more.append(subscription)
+            waiting = more
         return handled
 
     def destroy(self) -> None:
