@@ -205,3 +205,51 @@ def test_a_burst_of_watchdog_runs_is_one_look():
     finally:
         node.destroy_node()
         rclpy.shutdown()
+
+
+@pytest.mark.parametrize('lane', [True, False])
+def test_a_joint_state_waits_beside_the_next_for_its_torque(lane):
+    """A controller a step behind its simulator can take joint state k+1 before spring torque
+    k: joint state k still pairs with its torque (no miss). Only a torque that never comes
+    makes a miss: joint state k ticks alone when the torque of k+1 comes, or when a third
+    joint state does (two of a topic wait)."""
+    rclpy.init()
+    from sea_control_node.node import SeaControlNode
+    node = SeaControlNode(parameter_overrides=[Parameter('sensor_timeout', value=10.0)])
+    try:
+        node._one = lane
+        node._hot.stop()
+        node._command_pub = commands = _Capture(('current',))
+        node._state_pub = states = _Capture(('position', 'spring_torque'))
+
+        def feed(*messages):
+            with node._lock:
+                for kind, k in messages:
+                    if kind == 'joint':
+                        node._on_joint_state(_joint_state(k, (0.001 * k,)))
+                    else:
+                        node._on_spring_torque(_torque(k, (1.0 + k,)))
+
+        feed(('joint', 1), ('torque', 1))
+        # The torques one sample behind the joint states: every sample pairs.
+        feed(('joint', 2), *[(kind, k + offset) for k in range(2, 12)
+                             for kind, offset in (('joint', 1), ('torque', 0))])
+        feed(('torque', 12))
+        assert node.counters['late_samples'] == 0
+        assert [s[1:] for s in states.taken] == [((0.001 * k,), (1.0 + k,))
+                                                  for k in range(1, 13)]
+        # Torque 13 lost: joint state 13 ticks alone (with the last torque) when torque 14
+        # comes, then 14 pairs.
+        feed(('joint', 13), ('joint', 14), ('torque', 14))
+        assert node.counters['late_samples'] == 1
+        assert [s[1:] for s in states.taken[-2:]] == [((0.001 * 13,), (13.0,)),
+                                                      ((0.001 * 14,), (15.0,))]
+        # A dead torque sensor: the third joint state flushes the oldest.
+        feed(('joint', 15), ('joint', 16))
+        assert len(commands.taken) == 14
+        feed(('joint', 17))
+        assert len(commands.taken) == 15 and node.counters['late_samples'] == 2
+        assert states.taken[-1][1:] == ((0.001 * 15,), (15.0,))
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()

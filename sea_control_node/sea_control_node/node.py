@@ -72,7 +72,8 @@ NODE_TABLE = (
     ParameterSpec('pair_timeout', float, default=0.02, unit='s', low=1e-5, high=1.0,
                   description='wait for the second message of a sample (joint state or spring '
                   'torque) before ticking with the last valid value of the missing one; a newer '
-                  'sample arriving first ends the wait at once'),
+                  'sample on the other topic ends the wait at once, as does a third on its own '
+                  '(two of one topic wait: in a backlog the next joint state may come first)'),
     ParameterSpec('diagnostics_period', float, default=1.0, unit='s', low=0.05, high=60.0,
                   read_only=True, description='period of the /diagnostics status'),
     ParameterSpec('state_decimation', int, default=1, unit='-', low=1, high=100000,
@@ -95,6 +96,8 @@ _CHECKED_NAMES = PER_JOINT_NAMES + _COMMON_CONTROLLER
 
 #: Reaction times kept per /diagnostics report (the newest, when more ticks come).
 REACTION_WINDOW = 1 << 16
+#: Halves of one topic that wait for their partners at most (see SeaControlNode._arrive).
+PAIR_DEPTH = 2
 
 #: Pending (future-stamped) reference messages kept at most; beyond it the one due last is
 #: dropped and counted.
@@ -295,8 +298,11 @@ class SeaControlNode(HotPathOwner, Node):
         self._mappings: dict[tuple, _Mapping] = {}
 
         # Last valid measurements, pairing and references; one entry per joint.
-        self._joint = None          # (stamp key, stamp msg, position, velocity, valid)
-        self._torque = None         # (stamp key, stamp msg, torque, valid)
+        # Halves waiting for their partner, oldest first, at most PAIR_DEPTH a topic:
+        # joint states (stamp key, stamp msg, position, velocity, valid), spring torques
+        # (stamp key, stamp msg, torque, valid).
+        self._joints_waiting: list[tuple] = []
+        self._torques_waiting: list[tuple] = []
         self._zeros = np.zeros(n)
         self._zeros.flags.writeable = False
         self._last_position = np.zeros(n)
@@ -496,10 +502,8 @@ class SeaControlNode(HotPathOwner, Node):
                 v = velocity[0] if len(velocity) else 0.0
                 low, high, fastest, _ = self._limits_one
                 if low <= p <= high and abs(v) <= fastest:
-                    if self._joint is not None:
-                        self._flush_older()
-                    self._joint = (_stamp_key(msg.header.stamp), msg.header.stamp, p, v, True)
-                    self._try_tick()
+                    self._arrive(self._joints_waiting,
+                                 (_stamp_key(msg.header.stamp), msg.header.stamp, p, v, True))
                     return
         mapping = self._mapping(msg.name)
         position, velocity = _floats(msg.position), _floats(msg.velocity)
@@ -527,11 +531,8 @@ class SeaControlNode(HotPathOwner, Node):
         if not valid.all():
             position = np.where(valid, position, self._last_position)
             velocity = np.where(valid, velocity, self._last_velocity)
-        if self._joint is not None:
-            self._flush_older()     # its spring torque never came
-        self._joint = (_stamp_key(msg.header.stamp), msg.header.stamp, position, velocity,
-                       valid)
-        self._try_tick()
+        self._arrive(self._joints_waiting,
+                     (_stamp_key(msg.header.stamp), msg.header.stamp, position, velocity, valid))
 
     def _invalid_joint_states(self, valid, position, velocity, mapping, lengths) -> None:
         """Count and report (once per kind and joint) the joints this joint state cannot
@@ -567,10 +568,8 @@ class SeaControlNode(HotPathOwner, Node):
         if self._one and len(msg.torque) == 1 and (not msg.name or msg.name == self._joints):
             t = msg.torque[0]
             if abs(t) <= self._limits_one[3]:       # False for NaN and inf
-                if self._torque is not None:
-                    self._flush_older()
-                self._torque = (_stamp_key(msg.header.stamp), msg.header.stamp, t, True)
-                self._try_tick()
+                self._arrive(self._torques_waiting,
+                             (_stamp_key(msg.header.stamp), msg.header.stamp, t, True))
                 return
         mapping = self._mapping(msg.name)
         torque = _floats(msg.torque)
@@ -590,10 +589,8 @@ class SeaControlNode(HotPathOwner, Node):
         if not valid.all():
             torque = np.where(valid, torque, self._last_torque) if len(torque) == len(valid) \
                 else self._last_torque.copy()
-        if self._torque is not None:
-            self._flush_older()     # its joint state never came
-        self._torque = (_stamp_key(msg.header.stamp), msg.header.stamp, torque, valid)
-        self._try_tick()
+        self._arrive(self._torques_waiting,
+                     (_stamp_key(msg.header.stamp), msg.header.stamp, torque, valid))
 
     def _invalid_torques(self, valid, torque, mapping, lengths) -> None:
         """As :meth:`_invalid_joint_states`, for a spring torque message."""
@@ -693,55 +690,68 @@ class SeaControlNode(HotPathOwner, Node):
             self._warn_once(('reference_' + kind, joint), f'impedance reference for joint '
                             f'{joint!r} {values} {problem}: dropped')
 
-    def _try_tick(self) -> None:
-        joint, torque = self._joint, self._torque
-        if joint is not None and torque is not None:
-            if joint[0] == torque[0]:
-                self._pending_since = None
-                self._tick(joint[0], joint[1], joint[2], joint[3], torque[2],
-                           joint[4] & torque[3])
-                # Reaction time: the sample's second half taken from DDS -> its command
-                # published (the executor's delivery before the callback is not in it).
-                self._reaction_ns[self._reactions % REACTION_WINDOW] = \
-                    time.perf_counter_ns() - self._received_ns
-                self._reactions += 1
-                return
-            # Two different samples: the older one's partner will not come.
+    def _arrive(self, waiting: list, half: tuple) -> None:
+        """A new half of one topic (``waiting``: its topic's list), paired if it can be.
+
+        It waits beside an older half of its topic (up to PAIR_DEPTH): in a backlog the next
+        joint state can be taken before this sample's spring torque, and flushing the waiting
+        joint state then made every tick of a controller a step behind a pair miss. A half
+        beyond the depth flushes the oldest.
+        """
+        if len(waiting) >= PAIR_DEPTH:
             self._flush_older()
-            return self._try_tick()
-        # One half pending (a new one: the previous half paired or was flushed first).
-        self._pending_since = time.monotonic()
+        waiting.append(half)
+        self._try_tick()
+
+    def _try_tick(self) -> None:
+        joints, torques = self._joints_waiting, self._torques_waiting
+        while joints and torques:
+            joint, torque = joints[0], torques[0]
+            if joint[0] != torque[0]:
+                # Two different samples: the older one's partner will not come (its topic
+                # has passed it).
+                self._flush_older()
+                continue
+            del joints[0], torques[0]
+            self._tick(joint[0], joint[1], joint[2], joint[3], torque[2],
+                       joint[4] & torque[3])
+            # Reaction time: the sample's second half taken from DDS -> its command
+            # published (the executor's delivery before the callback is not in it).
+            self._reaction_ns[self._reactions % REACTION_WINDOW] = \
+                time.perf_counter_ns() - self._received_ns
+            self._reactions += 1
+        # What is left waits for its partner from now (a new wait after each tick).
+        self._pending_since = time.monotonic() if joints or torques else None
 
     def _flush_older(self) -> None:
-        """Tick the older pending message with the last valid value of its missing partner
-        (a counted miss); a newer message stays pending."""
-        joint, torque = self._joint, self._torque
+        """Tick the oldest waiting half with the last valid value of its missing partner
+        (a counted miss); the others stay."""
+        joints, torques = self._joints_waiting, self._torques_waiting
         self._pair_misses += 1
-        if torque is None or (joint is not None and joint[0] < torque[0]):
+        if not torques or (joints and joints[0][0] < torques[0][0]):
+            joint = joints.pop(0)
             self._tick(joint[0], joint[1], joint[2], joint[3], self._last_torque, joint[4])
-            self._torque = torque
         else:
+            torque = torques.pop(0)
             self._tick(torque[0], torque[1], self._last_position, self._last_velocity,
                        torque[2], torque[3])
-            self._joint = joint
 
     def _on_pair_timeout(self) -> None:
-        if self._joint is None and self._torque is None:
+        if not (self._joints_waiting or self._torques_waiting):
             self._pending_since = None
             return
         if (self._pending_since is not None
                 and time.monotonic() - self._pending_since < self._pair_timeout):
             return
         self._flush_older()
-        # A newer half left pending by the flush waits a full pair_timeout of its own.
-        self._pending_since = (time.monotonic() if self._joint is not None
-                               or self._torque is not None else None)
+        # A newer half left waiting by the flush waits a full pair_timeout of its own.
+        self._pending_since = (time.monotonic() if self._joints_waiting
+                               or self._torques_waiting else None)
 
     # -- the tick -----------------------------------------------------------------------------
 
     def _tick(self, key: int, stamp, position: np.ndarray, velocity: np.ndarray,
               torque: np.ndarray, valid: np.ndarray) -> None:
-        self._joint = self._torque = None
         self._ticked = True
         if valid is True and type(torque) is float and type(position) is float:
             if self._tick_one(key, stamp, position, velocity, torque):
