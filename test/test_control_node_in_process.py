@@ -244,12 +244,24 @@ def test_a_joint_state_waits_beside_the_next_for_its_torque(lane):
         assert node.counters['late_samples'] == 1
         assert [s[1:] for s in states.taken[-2:]] == [((0.001 * 13,), (13.0,)),
                                                       ((0.001 * 14,), (15.0,))]
-        # A dead torque sensor: the third joint state flushes the oldest.
-        feed(('joint', 15), ('joint', 16))
-        assert len(commands.taken) == 14
-        feed(('joint', 17))
+        # A dead torque sensor: pair_timeout counts from the oldest half's arrival (not the
+        # newer one's) ...
+        feed(('joint', 15))
+        time.sleep(1.5 * node._pair_timeout)
+        feed(('joint', 16))
+        with node._lock:
+            node._on_pair_timeout()
         assert len(commands.taken) == 15 and node.counters['late_samples'] == 2
         assert states.taken[-1][1:] == ((0.001 * 15,), (15.0,))
+        with node._lock:
+            node._on_pair_timeout()         # joint state 16 waits a timeout of its own
+        assert len(commands.taken) == 15
+        # ... and the third joint state flushes the oldest.
+        feed(('joint', 17))
+        assert len(commands.taken) == 15
+        feed(('joint', 18))
+        assert len(commands.taken) == 16 and node.counters['late_samples'] == 3
+        assert states.taken[-1][1:] == ((0.001 * 16,), (15.0,))
     finally:
         node.destroy_node()
         rclpy.shutdown()

@@ -713,6 +713,7 @@ class SeaControlNode(HotPathOwner, Node):
                 self._flush_older()
                 continue
             del joints[0], torques[0]
+            self._pending_since = None
             self._tick(joint[0], joint[1], joint[2], joint[3], torque[2],
                        joint[4] & torque[3])
             # Reaction time: the sample's second half taken from DDS -> its command
@@ -720,14 +721,19 @@ class SeaControlNode(HotPathOwner, Node):
             self._reaction_ns[self._reactions % REACTION_WINDOW] = \
                 time.perf_counter_ns() - self._received_ns
             self._reactions += 1
-        # What is left waits for its partner from now (a new wait after each tick).
-        self._pending_since = time.monotonic() if joints or torques else None
+        # What is left waits for its partner: the oldest since it came, or since the last
+        # tick (after one, what is left starts a wait of its own).
+        if not (joints or torques):
+            self._pending_since = None
+        elif self._pending_since is None:
+            self._pending_since = time.monotonic()
 
     def _flush_older(self) -> None:
         """Tick the oldest waiting half with the last valid value of its missing partner
         (a counted miss); the others stay."""
         joints, torques = self._joints_waiting, self._torques_waiting
         self._pair_misses += 1
+        self._pending_since = None
         if not torques or (joints and joints[0][0] < torques[0][0]):
             joint = joints.pop(0)
             self._tick(joint[0], joint[1], joint[2], joint[3], self._last_torque, joint[4])
