@@ -751,8 +751,7 @@ class SeaControlNode(HotPathOwner, Node):
             return
         self._flush_older()
         # A newer half left waiting by the flush waits a full pair_timeout of its own.
-        self._pending_since = (time.monotonic() if self._joints_waiting
-                               or self._torques_waiting else None)
+        self._try_tick()
 
     # -- the tick -----------------------------------------------------------------------------
 

@@ -172,7 +172,11 @@ class ControllerBank:
         self._dob_snapshot = self._frozen(self._dob_requested)
         self._switch_pending = bool(self._dob_requested.any())
         self.last_estimate = np.zeros(n)
+        # Kpt and FF per joint stacked as the rows of the torque error and tau_d (D_TORQUE,
+        # Q), for one product in step(); the gains Kpt and ff are views of its rows.
+        self._pd_gains = np.zeros((2, n))
         self._gains = {name: np.zeros(n) for name in _CONSTANTS}
+        self._gains['Kpt'], self._gains['ff'] = self._pd_gains
         self._constants = tuple(self._gains[name] for name in _CONSTANTS)
         # Views that step() reads; the arrays behind them are only ever written in place.
         self._free = tuple(self._state[0])
@@ -182,8 +186,6 @@ class ControllerBank:
         # tick's inputs and outputs stacked, (2, 1, 5, N), gives both terms of the state update.
         self._ba_tail = np.zeros((2, ORDER, rows, n))
         self._s_next = self._state_ext[1:]
-        # Kpt and FF per joint, stacked as the torque error and tau_d rows (D_TORQUE, Q).
-        self._pd_gains = np.zeros((2, n))
         # The tick's input and output of each filter (rows of BANK_FILTERS), stacked for the
         # state update, and the views step() fills; the fade copy's input stays 0. A tick
         # returns copies, never these.
@@ -301,7 +303,6 @@ class ControllerBank:
         # The single controller's per-tick constants: d current / d tau_d and 1 - Q's b0.
         g['slope'][j] = config.feedforward + config.Kpt + config.Kdt * self._b[0, D_TORQUE, j]
         g['q_gap'][j] = 1.0 - self._b[0, Q, j]
-        self._pd_gains[:, j] = config.Kpt, config.feedforward
 
     def _prime(self, k: int, j, u) -> None:
         # Steady state for the constant input u (DiscreteFilter.prime), joints j.
