@@ -131,22 +131,36 @@ def test_bank_equals_simulated_actuators(seed, n, vectorized):
             _compare(f'{key} at step {step}', got[key][step], want[key][step], peak)
 
 
-def test_ideal_bank_equals_simulated_actuators_exactly():
+def test_ideal_bank_steps_a_period_at_once_as_the_simulated_actuators_do():
+    """No friction, amplifier or environment: the bank takes a period's sub-steps as one
+    map (Ad^S, sum of Ad^j Bd); the single actuators sub-step. Equal to rounding: 1e-12 of
+    each signal's peak over 2000 steps of a plant whose load drifts freely (bL = 0)."""
     plants = [PlantParameters(), PlantParameters(k=2.0e4, N=160.0, kt=0.1)]
     bank = ActuatorBank(plants, PERIOD, SUBSTEPS)
+    assert not bank._nonlinear
     singles = [SimulatedActuator(p, PERIOD, SUBSTEPS) for p in plants]
-    for step in range(500):
+    bank_values, single_values = [], []
+    for step in range(2000):
         command = np.array([math.sin(step * 0.01), 2.0 * math.cos(step * 0.02)])
         bank.step(command)
+        measured = bank.measurement()
+        bank_values.append(np.concatenate((bank.state, [measured.spring_torque,
+                                                        measured.position])))
         for j, single in enumerate(singles):
             single.step(command[j])
-            assert single.measurement().spring_torque == bank.measurement().spring_torque[j]
-            assert single.measurement().position == bank.measurement().position[j]
+            single_values.append(single._x + (single.measurement().spring_torque,
+                                              single.measurement().position))
+    bank_values = np.array(bank_values)                            # (step, signal, joint)
+    single_values = np.array(single_values).reshape(2000, 2, 6).transpose(0, 2, 1)
+    peak = np.abs(single_values).max(axis=0)
+    assert np.all(np.abs(bank_values - single_values) <= 1e-12 * peak)
+    assert np.abs(single_values[-1]).min() > 0.0          # every signal moved
 
 
 def test_a_common_delay_and_no_environment_read_as_the_single_actuators():
     """Every joint delayed alike (the sensors read one slot of the ring), no profile, hand
-    or mass, viscous friction only: the bank's shortcuts give the single actuators' values."""
+    or mass, viscous friction only: the bank's shortcuts give the single actuators' values
+    (to rounding: the viscous plant is linear, so the bank steps a period at once)."""
     plants = [PlantParameters(), PlantParameters(k=2.0e4, N=160.0, kt=0.1),
               PlantParameters(Jm=1.0e-5, k=200.0, N=50.0, kt=0.02)]
     nonideal = NonIdealities(measurement_delay_steps=2, motor_viscous=0.004,
@@ -154,20 +168,24 @@ def test_a_common_delay_and_no_environment_read_as_the_single_actuators():
     bank = ActuatorBank(plants, PERIOD, SUBSTEPS, [nonideal] * 3)
     assert bank._common_delay == 2 and not bank._environment
     singles = [SimulatedActuator(p, PERIOD, SUBSTEPS, nonideal) for p in plants]
-    kept = []
+    kept, got, want = [], [], []
     for step in range(400):
         command = np.array([math.sin(step * 0.01), 2.0 * math.cos(step * 0.02), 0.5])
         bank.step(command)
         measured, truth = bank.measurement(), bank.ground_truth()
         kept.append((measured, measured.position.copy()))
+        got.append([getattr(measured, name) for name in MEASURED]
+                   + [getattr(truth, name) for name in TRUE])
         for j, single in enumerate(singles):
             single.step(command[j])
             m, g = single.measurement(), single.ground_truth()
-            for name in MEASURED:
-                assert getattr(measured, name)[j] == getattr(m, name), (step, j, name)
-            for name in TRUE:
-                assert getattr(truth, name)[j] == pytest.approx(getattr(g, name), rel=RTOL,
-                                                                abs=1e-300), (step, j, name)
+            want.append([getattr(m, name) for name in MEASURED]
+                        + [getattr(g, name) for name in TRUE])
+    # (step, signal, joint); within 1e-12 of each signal's peak (a spring torque is the
+    # small difference k (theta_m / N - theta_L) of two large angles).
+    got = np.array(got)
+    want = np.array(want).reshape(400, 3, -1).transpose(0, 2, 1)
+    assert np.all(np.abs(got - want) <= RTOL * np.abs(want).max(axis=0))
     # A measurement is not a view of the ring: later steps leave it as it was.
     for measured, position in kept:
         np.testing.assert_array_equal(measured.position, position)
@@ -222,13 +240,15 @@ def test_windows_and_dropped_mass_follow_the_single_actuator(profile, changes, e
 
 
 def test_hysteresis_band_is_the_single_actuators():
-    """A slow torque sweep through the play band: the readings equal the single's exactly
-    (no transcendental in the sensor chain) and lag the true torque by up to b/2."""
+    """A slow torque sweep through the play band: the readings equal the single's (to the
+    rounding of the linear plant's period map; the play operator adds none) and lag the true
+    torque by up to b/2."""
     nonideal = NonIdealities(torque_hysteresis=0.4, torque_bias=0.1)
     lags = []
     for bank, single in _pair(PlantParameters(), nonideal, EnvironmentConfig(), 2000,
                               lambda step: 2.0 * math.sin(step * 0.005)):
-        assert bank.measurement().spring_torque[0] == single.measurement().spring_torque
+        assert bank.measurement().spring_torque[0] == pytest.approx(
+            single.measurement().spring_torque, rel=RTOL, abs=1e-12)
         lags.append(single.measurement().spring_torque - 0.1
                     - single.ground_truth().spring_torque)
     assert 0.19 < max(np.abs(lags)) <= 0.2 + 1e-12

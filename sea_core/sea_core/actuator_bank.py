@@ -176,7 +176,6 @@ class ActuatorBank:
         # z = [x0, x1, x2, x3, current, tau_l, tau_m]. numpy reduces an outer axis in order,
         # so this is SimulatedActuator's sum a_r0 x0 + ... + b_r2 tau_m term by term.
         self._M = np.ascontiguousarray(rows.transpose(2, 1, 0))
-        self._A, self._B = self._M[:4], self._M[4:]
         self._fc, self._fs = stack(lambda s: s._fc), stack(lambda s: s._fs)
         self._inv_vst, self._inv_vs = stack(lambda s: s._inv_vst), stack(lambda s: s._inv_vs)
         self._fc_out = stack(lambda s: s._fc_out)
@@ -254,6 +253,19 @@ class ActuatorBank:
         self._environment = self._any_profile or self._any_hand or self._any_drop
         self._nonlinear = (self._any_motor_friction or self._any_output_friction
                            or self._environment or self._any_amplifier)
+        if not self._nonlinear:
+            # Nothing varies within the period, so its sub-steps compose into one map,
+            # x_{k+1} = Ad^S x_k + (I + Ad + ... + Ad^(S-1)) Bd[:, 0] i: 4 numpy calls a
+            # step instead of 3 per sub-step (the sum in another order than the single
+            # actuator's: equal to rounding, not bit for bit).
+            ad = rows[:, :, :4]                                    # (N, 4, 4)
+            phi, gamma = np.broadcast_to(np.eye(4), ad.shape).copy(), rows[:, :, 4].copy()
+            drive = np.zeros_like(gamma)
+            for _ in range(self.substeps):
+                drive = np.einsum('nrc,nc->nr', ad, drive) + gamma
+                phi = ad @ phi
+            self._period_A = np.ascontiguousarray(phi.transpose(2, 1, 0))   # (col, row, N)
+            self._period_B = np.ascontiguousarray(drive.T)                   # (row, N)
         self.reset()
 
     def __len__(self) -> int:
@@ -559,14 +571,11 @@ class ActuatorBank:
             return
         command = np.minimum(np.maximum(command, -self._limit), self._limit)
 
-        A, M, add_reduce = self._A, self._M, np.add.reduce
+        M, add_reduce = self._M, np.add.reduce
         x = self._x
         if not self._nonlinear:
-            # Nothing varies within the period: Ad x + Bd[:, 0] i per sub-step.
-            drive = self._B[0] * command
-            for _ in range(self.substeps):
-                x = add_reduce(A * x[:, None, :], axis=0) + drive
-            self._finish_step(x, command)
+            self._finish_step(add_reduce(self._period_A * x[:, None, :], axis=0)
+                              + self._period_B * command, command)
             return
         z = np.empty((7, len(self)))
         applied = self._applied
