@@ -346,9 +346,15 @@ class SeaControlNode(HotPathOwner, Node):
         self._state_pub = self.create_publisher(ControllerState, io.CONTROLLER_STATE,
                                                 io.LOOP_QOS)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, io.DIAGNOSTICS, 10)
-        # One message object each, names set once: a tick fills in the stamp and the arrays.
+        # One message object each, names set once: a tick fills in the stamp and the arrays,
+        # in place (io.float_fields).
         self._command_msg = MotorCurrentCommand(name=list(joints))
+        self._command_current, = io.float_fields(self._command_msg, ('current',), len(joints))
         self._state_msg = ControllerState(name=list(joints), time_step=configs[0].period)
+        self._state_inputs = io.float_fields(self._state_msg, _STATE_INPUTS, len(joints))
+        self._state_outputs = io.float_fields(self._state_msg, _STATE_OUTPUTS, len(joints))
+        self._state_current, = io.float_fields(self._state_msg, ('current_command',),
+                                               len(joints))
         self._set_gain_fields()
         # The two measurements are taken by the control thread (a HotPath), not the executor;
         # the executor's callbacks share the controller's state with it under this lock.
@@ -864,11 +870,11 @@ class SeaControlNode(HotPathOwner, Node):
         floats."""
         state = self._state_msg
         state.header.stamp = stamp
-        for field, value in zip(_STATE_INPUTS, inputs):
-            setattr(state, field, io.doubles(value))
-        for field in _STATE_OUTPUTS:
-            setattr(state, field, io.doubles(getattr(out, field)))
-        state.current_command = io.doubles(current)
+        for view, value in zip(self._state_inputs, inputs):
+            view[...] = value
+        for view, field in zip(self._state_outputs, _STATE_OUTPUTS):
+            view[...] = getattr(out, field)
+        self._state_current[...] = current
         state.saturated = saturated
         state.dob_enabled = dob_enabled
         self._state_pub.publish(state)
@@ -951,7 +957,7 @@ class SeaControlNode(HotPathOwner, Node):
             stamp = self.get_clock().now().to_msg()
         msg = self._command_msg
         msg.header.stamp = stamp
-        msg.current = io.doubles(current)
+        self._command_current[...] = current
         self._command_pub.publish(msg)
 
     def _enter_fault(self, j: int, reason: str) -> None:

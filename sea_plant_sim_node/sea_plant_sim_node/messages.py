@@ -1,8 +1,9 @@
 """The messages of one simulator step, built from the simulated actuator(s).
 
 Apart from the node so that the node and the bench (which writes bags of simulated steps
-without DDS) build them one way, without importing the node module. Every array goes into
-the message as an ``array.array('d')``, which rclpy takes without a check per element.
+without DDS) build them one way, without importing the node module. Every float64[] field
+is an ``array.array('d')`` the message keeps, filled in place (rclpy takes it without a
+check per element).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from std_msgs.msg import Header
 from sea_core.actuator import SimulatedActuator
 from sea_core.actuator_bank import ActuatorBank
 from sea_msgs.msg import JointTorque, PlantGroundTruth
-from sea_ros_common.interfaces import doubles
+from sea_ros_common.interfaces import float_fields
 
 __all__ = ['StepMessages', 'step_messages', 'TRUTH_FIELDS']
 
@@ -41,8 +42,15 @@ class StepMessages:
     def __init__(self, names: Sequence[str] | str):
         if isinstance(names, str):
             names = (names,)
-        self.messages = (JointState(name=names), JointTorque(name=names),
-                         JointTorque(name=names), PlantGroundTruth(name=names))
+        self.messages = joint_state, torque, external, truth = (
+            JointState(name=names), JointTorque(name=names), JointTorque(name=names),
+            PlantGroundTruth(name=names))
+        # Filled in place (float_fields): a 25-joint step had 13 new arrays and setters.
+        n = len(names)
+        self._measured = float_fields(joint_state, ('position', 'velocity', 'effort'), n)
+        torque.torque = joint_state.effort          # the same readings: one array for both
+        self._external = float_fields(external, ('torque',), n)[0]
+        self._truth = float_fields(truth, TRUTH_FIELDS, n)
 
     def fill(self, actuator: ActuatorBank | SimulatedActuator, header: Header,
              monitor: bool = True) -> tuple:
@@ -51,21 +59,20 @@ class StepMessages:
         if isinstance(actuator, ActuatorBank) and actuator.single is not None:
             actuator = actuator.single           # one joint: its floats, no arrays of one
         sample = actuator.measurement()
-        effort = doubles(sample.spring_torque)
+        position, velocity, effort = self._measured
+        position[...] = sample.position
+        velocity[...] = sample.velocity
+        effort[...] = sample.spring_torque
         joint_state.header = header
-        joint_state.position = doubles(sample.position)
-        joint_state.velocity = doubles(sample.velocity)
-        joint_state.effort = effort
         torque.header = header
-        torque.torque = effort
         if not monitor:
             return joint_state, torque, None, None
         ground = actuator.ground_truth()
+        self._external[...] = ground.external_torque
         external.header = header
-        external.torque = doubles(ground.external_torque)
         truth.header = header
-        for field in TRUTH_FIELDS:
-            setattr(truth, field, doubles(getattr(ground, field)))
+        for view, field in zip(self._truth, TRUTH_FIELDS):
+            view[...] = getattr(ground, field)
         return self.messages
 
 
