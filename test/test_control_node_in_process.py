@@ -15,9 +15,10 @@ import time
 import pytest
 import rclpy
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
-from sea_msgs.msg import ImpedanceReference, JointTorque
+from sea_msgs.msg import ImpedanceReference, JointTorque, MotorCurrentCommand
 
 pytestmark = pytest.mark.process  # rclpy.init in this process
 
@@ -33,10 +34,12 @@ class _Capture:
     """Stands in for a publisher: keeps a copy of each message's values (the node reuses
     its message objects)."""
 
-    def __init__(self, fields):
-        self.fields, self.taken = fields, []
+    def __init__(self, fields, msg_type=None):
+        self.fields, self.taken, self.msg_type = fields, [], msg_type
 
     def publish(self, msg):
+        if isinstance(msg, bytes):                  # published serialized (FixedLayout)
+            msg = deserialize_message(msg, self.msg_type)
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         self.taken.append((stamp, *(tuple(getattr(msg, f)) for f in self.fields)))
 
@@ -115,7 +118,7 @@ def _script():
 
 def _run(node, steps):
     node._hot.stop()        # the handlers are called here, one at a time
-    node._command_pub = commands = _Capture(('current',))
+    node._command_pub = commands = _Capture(('current',), MotorCurrentCommand)
     node._state_pub = states = _Capture(STATE_FIELDS)
     for kind, argument in steps:
         if kind == 'parameters':
@@ -185,7 +188,7 @@ def test_a_burst_of_watchdog_runs_is_one_look():
     node = SeaControlNode(parameter_overrides=[Parameter('sensor_timeout', value=0.1)])
     try:
         node._hot.stop()
-        node._command_pub = commands = _Capture(('current',))
+        node._command_pub = commands = _Capture(('current',), MotorCurrentCommand)
         with node._lock:
             for k in range(1, 4):
                 node._on_joint_state(_joint_state(k, (0.01,)))
@@ -219,7 +222,7 @@ def test_a_joint_state_waits_beside_the_next_for_its_torque(lane):
     try:
         node._one = lane
         node._hot.stop()
-        node._command_pub = commands = _Capture(('current',))
+        node._command_pub = commands = _Capture(('current',), MotorCurrentCommand)
         node._state_pub = states = _Capture(('position', 'spring_torque'))
 
         def feed(*messages):

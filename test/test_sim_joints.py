@@ -24,6 +24,7 @@ from sea_core.actuator_bank import joint_seeds
 from sea_core.params import flatten, plant_from_mapping
 from sea_msgs.msg import JointTorque, MotorCurrentCommand, PlantGroundTruth
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from sea_ros_common import interfaces as io
 
 pytestmark = pytest.mark.process  # every test here starts the simulator
@@ -372,7 +373,7 @@ def _in_process_lockstep(general, steps):
     from rclpy.parameter import Parameter
 
     import sea_core.actuator_bank as actuator_bank
-    from sea_plant_sim_node.messages import step_messages
+    from sea_plant_sim_node.messages import StepMessages
     from sea_plant_sim_node.node import SeaPlantSimNode
 
     def command(k):
@@ -401,15 +402,16 @@ def _in_process_lockstep(general, steps):
             publisher = getattr(node, attribute)
             out = published.setdefault(attribute, [])
             real = publisher.publish
-            publisher.publish = lambda msg, out=out, real=real: (
-                out.append(_snapshot(msg)), real(msg))
+            # The node publishes serialized messages (FixedLayout's bytes).
+            publisher.publish = lambda msg, out=out, real=real, kind=publisher.msg_type: (
+                out.append(_snapshot(deserialize_message(msg, kind))), real(msg))
         if general:
             node._one_joint = None
             actuator_bank._plain_float = lambda values: None
 
             class Fresh:
-                def fill(self, actuator, header, monitor=True):
-                    return step_messages(actuator, header, node._joints, monitor)
+                def fill(self, actuator, monitor=True):
+                    return StepMessages(node._joints).fill(actuator, monitor)
             node._step_messages = Fresh()
         with node._lock:
             node._publish_step()
@@ -487,9 +489,12 @@ def test_realtime_takes_an_answered_step_at_once_and_sends_it_at_the_deadline():
     try:
         node.stop()                     # this test takes the stepping thread's place
         real = node._joint_pub.publish
-        node._joint_pub.publish = lambda msg: (
+        def capture(data):
+            msg = deserialize_message(data, JointState)     # published serialized
             published.append((msg.position[0], msg.header.stamp.sec * 10 ** 9
-                              + msg.header.stamp.nanosec)), real(msg))
+                              + msg.header.stamp.nanosec))
+            real(data)
+        node._joint_pub.publish = capture
         # (The stepping thread may have taken some steps, unanswered, before it stopped.)
         start = node.counters
         reference = copy.deepcopy(node._actuator)

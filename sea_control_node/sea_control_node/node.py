@@ -30,6 +30,7 @@ from sea_core.params import (CONTROLLER_TABLE, PLANT_TABLE, JointNamesSpec, Para
                              joint_prefixes, match_names)
 from sea_msgs.msg import ControllerState, ImpedanceReference, JointTorque, MotorCurrentCommand
 from sea_ros_common import diagnostics, interfaces as io
+from sea_ros_common.cdr import FixedLayout
 from sea_ros_common.hotpath import HotPath, HotPathOwner
 from sea_ros_common.parameters import (ParameterBinding, declare_joints, joint_table_specs,
                                        table_specs)
@@ -346,10 +347,12 @@ class SeaControlNode(HotPathOwner, Node):
         self._state_pub = self.create_publisher(ControllerState, io.CONTROLLER_STATE,
                                                 io.LOOP_QOS)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, io.DIAGNOSTICS, 10)
-        # One message object each, names set once: a tick fills in the stamp and the arrays,
-        # in place (io.float_fields).
-        self._command_msg = MotorCurrentCommand(name=list(joints))
-        self._command_current, = io.float_fields(self._command_msg, ('current',), len(joints))
+        # One message each, names set once: a tick writes the stamp and the arrays in place,
+        # into the command's serialized bytes (FixedLayout) and the state's arrays
+        # (io.float_fields; its bool arrays are lists).
+        self._command_layout = FixedLayout(
+            MotorCurrentCommand(name=list(joints), current=[0.0] * len(joints)), ('current',))
+        self._command_current, = self._command_layout.views
         self._state_msg = ControllerState(name=list(joints), time_step=configs[0].period)
         self._state_inputs = io.float_fields(self._state_msg, _STATE_INPUTS, len(joints))
         self._state_outputs = io.float_fields(self._state_msg, _STATE_OUTPUTS, len(joints))
@@ -953,12 +956,14 @@ class SeaControlNode(HotPathOwner, Node):
         return np.where(self._faulted, 0.0, last)
 
     def _publish_current(self, current, stamp=None) -> None:
+        layout = self._command_layout
         if stamp is None:
-            stamp = self.get_clock().now().to_msg()
-        msg = self._command_msg
-        msg.header.stamp = stamp
+            layout.set_stamp(self.get_clock().now().nanoseconds)
+        else:
+            layout.set_stamp(stamp.sec * 1_000_000_000 + stamp.nanosec)
         self._command_current[...] = current
-        self._command_pub.publish(msg)
+        # Serialized (FixedLayout): what publish(msg) sends, without converting a message.
+        self._command_pub.publish(layout.payload())
 
     def _enter_fault(self, j: int, reason: str) -> None:
         if not self._faulted[j]:

@@ -1,9 +1,9 @@
 """The messages of one simulator step, built from the simulated actuator(s).
 
 Apart from the node so that the node and the bench (which writes bags of simulated steps
-without DDS) build them one way, without importing the node module. Every float64[] field
-is an ``array.array('d')`` the message keeps, filled in place (rclpy takes it without a
-check per element).
+without DDS) build them one way, without importing the node module. Each message is kept
+serialized (:class:`sea_ros_common.cdr.FixedLayout`): a step writes the numbers and the
+stamp into its bytes, which the node publishes as they are.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from std_msgs.msg import Header
 from sea_core.actuator import SimulatedActuator
 from sea_core.actuator_bank import ActuatorBank
 from sea_msgs.msg import JointTorque, PlantGroundTruth
-from sea_ros_common.interfaces import float_fields
+from sea_ros_common.cdr import FixedLayout
 
 __all__ = ['StepMessages', 'step_messages', 'TRUTH_FIELDS']
 
@@ -24,56 +24,54 @@ __all__ = ['StepMessages', 'step_messages', 'TRUTH_FIELDS']
 TRUTH_FIELDS = ('motor_position', 'motor_velocity', 'load_position', 'load_velocity',
                 'spring_torque', 'external_torque', 'motor_friction_torque',
                 'output_friction_torque', 'applied_current')
+_MEASURED = ('position', 'velocity', 'effort')
 
 
 class StepMessages:
-    """The four messages of a step, made once with the joints' names and filled each step.
-
-    The node publishes them at once (rclpy's publish converts a message when called, so the
-    next step may refill it); :func:`step_messages` makes a new set per step.
+    """The four messages of a step, laid out once with the joints' names and filled each step.
 
     Parameters
     ----------
     names : sequence of str, length N, or str
-        The joints' names, in the actuator's order (a tuple is stored as is); a str is the
-        name of a single joint.
+        The joints' names, in the actuator's order; a str is the name of a single joint.
     """
 
     def __init__(self, names: Sequence[str] | str):
         if isinstance(names, str):
             names = (names,)
-        self.messages = joint_state, torque, external, truth = (
-            JointState(name=names), JointTorque(name=names), JointTorque(name=names),
-            PlantGroundTruth(name=names))
-        # Filled in place (float_fields): a 25-joint step had 13 new arrays and setters.
-        n = len(names)
-        self._measured = float_fields(joint_state, ('position', 'velocity', 'effort'), n)
-        torque.torque = joint_state.effort          # the same readings: one array for both
-        self._external = float_fields(external, ('torque',), n)[0]
-        self._truth = float_fields(truth, TRUTH_FIELDS, n)
+        zeros = [0.0] * len(names)
+        self.layouts = (
+            FixedLayout(JointState(name=names, **{f: zeros for f in _MEASURED}), _MEASURED),
+            FixedLayout(JointTorque(name=names, torque=zeros), ('torque',)),
+            FixedLayout(JointTorque(name=names, torque=zeros), ('torque',)),
+            FixedLayout(PlantGroundTruth(name=names, **{f: zeros for f in TRUTH_FIELDS}),
+                        TRUTH_FIELDS))
 
-    def fill(self, actuator: ActuatorBank | SimulatedActuator, header: Header,
-             monitor: bool = True) -> tuple:
-        """The messages of the present step of ``actuator`` (see :func:`step_messages`)."""
-        joint_state, torque, external, truth = self.messages
+    def fill(self, actuator: ActuatorBank | SimulatedActuator, monitor: bool = True) -> tuple:
+        """The present step of ``actuator`` written into the layouts (stamps not written).
+
+        Returns
+        -------
+        tuple of FixedLayout
+            ``(joint_states, spring_torque, external_torque, ground_truth)``, the last two
+            None when not ``monitor`` (see :func:`step_messages` for the contents).
+        """
+        joint_state, torque, external, truth = self.layouts
         if isinstance(actuator, ActuatorBank) and actuator.single is not None:
             actuator = actuator.single           # one joint: its floats, no arrays of one
         sample = actuator.measurement()
-        position, velocity, effort = self._measured
+        position, velocity, effort = joint_state.views
         position[...] = sample.position
         velocity[...] = sample.velocity
         effort[...] = sample.spring_torque
-        joint_state.header = header
-        torque.header = header
+        torque.views[0][...] = sample.spring_torque
         if not monitor:
             return joint_state, torque, None, None
         ground = actuator.ground_truth()
-        self._external[...] = ground.external_torque
-        external.header = header
-        truth.header = header
-        for view, field in zip(self._truth, TRUTH_FIELDS):
+        external.views[0][...] = ground.external_torque
+        for view, field in zip(truth.views, TRUTH_FIELDS):
             view[...] = getattr(ground, field)
-        return self.messages
+        return self.layouts
 
 
 def step_messages(actuator: ActuatorBank | SimulatedActuator, header: Header,
@@ -85,10 +83,9 @@ def step_messages(actuator: ActuatorBank | SimulatedActuator, header: Header,
     actuator : ActuatorBank or SimulatedActuator
         The N simulated joints (a SimulatedActuator is one joint).
     header : std_msgs/Header
-        Stamp of the step (frame_id empty); shared by all four messages.
+        Stamp of the step, given to all four messages (frame_id is empty).
     names : sequence of str, length N, or str
-        The joints' names, in the actuator's order (a tuple is stored as is); a str is the
-        name of a single joint.
+        The joints' names, in the actuator's order; a str is the name of a single joint.
     monitor : bool
         False: only the two messages that close the loop (the others are None).
 
@@ -100,4 +97,10 @@ def step_messages(actuator: ActuatorBank | SimulatedActuator, header: Header,
         torques on ``spring_torque`` [N*m]; the external torques about the joint axes on
         ``external_torque`` [N*m]; the ground truth. Entry i of every array is ``names[i]``.
     """
-    return StepMessages(names).fill(actuator, header, monitor)
+    stamp = header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
+    out = []
+    for layout in StepMessages(names).fill(actuator, monitor):
+        if layout is not None:
+            layout.set_stamp(stamp)
+        out.append(None if layout is None else layout.message())
+    return tuple(out)

@@ -14,14 +14,12 @@ from __future__ import annotations
 import re
 import time
 
-from builtin_interfaces.msg import Time
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Header
 
 from sea_core.actuator import (ACTUATOR_TABLE, ENVIRONMENT_TABLE, environment_from_mapping,
                                nonidealities_from_mapping)
@@ -33,6 +31,7 @@ from sea_msgs.msg import JointTorque, MotorCurrentCommand, PlantGroundTruth
 from sea_ros_common import diagnostics, interfaces as io
 from sea_ros_common.parameters import (ParameterBinding, StartupParameterError,
                                         declare_joints, joint_table_specs, table_specs)
+from sea_ros_common.cdr import FixedLayout
 from sea_ros_common.hotpath import HotPath, HotPathOwner
 from sea_ros_common.realtime import REALTIME_TABLE, configure_thread
 from sea_ros_common.runner import run_node
@@ -190,8 +189,7 @@ class SeaPlantSimNode(HotPathOwner, Node):
 
         # Filled anew each step and published at once (publish converts the message then):
         # no new messages per step.
-        self._header = Header()
-        self._clock_msg = ClockMsg()
+        self._clock_layout = FixedLayout(ClockMsg(), stamp='clock')
         self._step_messages = StepMessages(self._joints)
         self._joint_pub = self.create_publisher(JointState, io.JOINT_STATES, io.LOOP_QOS)
         self._torque_pub = self.create_publisher(JointTorque, io.SPRING_TORQUE, io.LOOP_QOS)
@@ -239,26 +237,29 @@ class SeaPlantSimNode(HotPathOwner, Node):
         self._send_step(self._fill_step())
 
     def _fill_step(self) -> tuple:
-        # The messages of the actuator's present step (stamped when sent: the header is shared).
+        # The messages of the actuator's present step (stamped when sent).
         monitor = self._actuator.step_index % self._monitor_decimation == 0
-        return self._step_messages.fill(self._actuator, self._header, monitor)
+        return self._step_messages.fill(self._actuator, monitor)
 
-    def _send_step(self, messages: tuple) -> None:
+    def _send_step(self, layouts: tuple) -> None:
         nanoseconds = self._stamp()
-        stamp = _time_msg(nanoseconds)
-        self._header.stamp = stamp
         # Awaited before it is out: the answer may come (on the executor's thread) at once.
         self._awaiting = nanoseconds
-        joint, torque, external, truth = messages
+        joint, torque, external, truth = layouts
+        # Published serialized (FixedLayout): what publish(msg) sends, without converting.
         if external is not None and self._lockstep:
-            self._clock_msg.clock = stamp
-            self._clock_pub.publish(self._clock_msg)
-        self._joint_pub.publish(joint)
-        self._torque_pub.publish(torque)
+            self._clock_layout.set_stamp(nanoseconds)
+            self._clock_pub.publish(self._clock_layout.payload())
+        joint.set_stamp(nanoseconds)
+        self._joint_pub.publish(joint.payload())
+        torque.set_stamp(nanoseconds)
+        self._torque_pub.publish(torque.payload())
         if external is not None:
             # After the loop's two: the controller works while these go out.
-            self._external_pub.publish(external)
-            self._truth_pub.publish(truth)
+            external.set_stamp(nanoseconds)
+            self._external_pub.publish(external.payload())
+            truth.set_stamp(nanoseconds)
+            self._truth_pub.publish(truth.payload())
 
     def _advance(self) -> None:
         if self._take_step():
@@ -647,10 +648,6 @@ class _CommandMap:
         if not faults and match.in_order:
             return None, None
         return entry, faults or None
-
-
-def _time_msg(nanoseconds: int) -> Time:
-    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
 
 
 def main(args=None) -> int:

@@ -1,0 +1,115 @@
+"""A message of a fixed layout kept in its serialized form and written in place.
+
+The loop's messages keep their layout from step to step: the same joint names, arrays of
+the same length; only the stamp and the numbers change. rclpy's ``publish(msg)`` converts
+the Python message to C and serializes it on every call (12-30 us a message in the nodes
+here, more the more joints). A :class:`FixedLayout` holds one message's serialized bytes
+(CDR, as ``rclpy.serialization.serialize_message`` writes them and rmw publishes them) with
+numpy views on its stamp and float64 arrays: a step writes the numbers into the views and
+publishes the bytes (``Publisher.publish`` takes ``bytes`` as a serialized message, which
+rmw sends as they are).
+
+The offsets are not computed from CDR's rules but found in the library's own output: the
+message is serialized with a marker in the stamp and in each array, and the marker's bytes
+are looked for (CDR's alignment padding is not initialized by the serializer, so the
+serialized bytes are not compared as a whole). Subscribers receive the message that
+``publish(msg)`` would have sent (test_cdr.py deserializes the bytes and compares every
+field, for every message type the nodes publish this way).
+"""
+
+from __future__ import annotations
+
+import array
+import struct
+
+import numpy as np
+from rclpy.serialization import deserialize_message, serialize_message
+
+__all__ = ['FixedLayout']
+
+#: Eight bytes, all nonzero and unlike a length or a short string: a float64 marker (its
+#: first byte + i for the i-th array, so that each is found once).
+_MARKER = b'\x81\x92\xa3\xb4\xc5\xd6\xe7\xc7'
+
+
+def _marker(i: int) -> bytes:
+    return bytes((_MARKER[0] + i,)) + _MARKER[1:]
+#: A stamp marker: builtin_interfaces/Time is int32 sec, uint32 nanosec.
+_TIME = struct.Struct('<iI')
+_STAMP_MARKER = (0x5A3C1E2F, 0x3B2D4F6A)
+
+
+def _resolve(msg, path: str):
+    """The sub-message at dotted ``path`` of ``msg``."""
+    for part in path.split('.'):
+        msg = getattr(msg, part)
+    return msg
+
+
+def _find(data: bytes, marker: bytes, what: str) -> int:
+    offset = data.find(marker)
+    if offset < 0 or data.find(marker, offset + 1) >= 0:
+        raise ValueError(f'{what}: its serialized bytes were not found once in the message '
+                         f'({len(data)} bytes)')
+    return offset
+
+
+class FixedLayout:
+    """The serialized bytes of one message, with writable views on its stamp and arrays.
+
+    Parameters
+    ----------
+    template : ROS message
+        The message as every step has it (names, frame_id, scalars, each array at its
+        length); the stamp and the arrays' values are overwritten.
+    doubles : sequence of str
+        float64[] fields written per step, each a view of ``len(template.<field>)``
+        floats (a field of length 0 has an empty view).
+    stamp : str or None
+        Dotted path of the builtin_interfaces/Time written per step, or None.
+
+    Attributes
+    ----------
+    views : tuple of numpy.ndarray
+        Writable float64 views of the ``doubles`` fields' values, in their order; writing
+        ``view[...] = value`` (a float or an array of the length) changes the next
+        :meth:`payload`.
+    """
+
+    def __init__(self, template, doubles=(), stamp: str | None = 'header.stamp'):
+        self.msg_type = type(template)
+        probe = deserialize_message(serialize_message(template), self.msg_type)
+        sizes = [len(getattr(probe, field)) for field in doubles]
+        if len(doubles) > 64:
+            raise ValueError(f'{len(doubles)} arrays: at most 64')
+        for i, (field, n) in enumerate(zip(doubles, sizes)):
+            setattr(probe, field, array.array('d', _marker(i) * n))
+        if stamp is not None:
+            time = _resolve(probe, stamp)
+            time.sec, time.nanosec = _STAMP_MARKER
+        data = serialize_message(probe)
+        self._stamp_offset = None
+        if stamp is not None:
+            self._stamp_offset = _find(data, _TIME.pack(*_STAMP_MARKER), stamp)
+        offsets = [_find(data, _marker(i) * n, field) if n else 0
+                   for i, (field, n) in enumerate(zip(doubles, sizes))]
+        self._buffer = bytearray(data)
+        self.views = tuple(np.frombuffer(self._buffer, dtype='<f8', count=n, offset=offset)
+                           for n, offset in zip(sizes, offsets))
+        for view in self.views:
+            view[...] = 0.0
+        if stamp is not None:
+            self.set_stamp(0)
+
+    def set_stamp(self, nanoseconds: int) -> None:
+        """Write the stamp [ns]: sec and nanosec of ``nanoseconds`` >= 0."""
+        _TIME.pack_into(self._buffer, self._stamp_offset, *divmod(nanoseconds, 1_000_000_000))
+
+    def payload(self) -> bytes:
+        """The message as it is now, for ``Publisher.publish`` (a copy: the views may be
+        written again at once)."""
+        return bytes(self._buffer)
+
+    def message(self):
+        """The message as it is now, as a Python message."""
+        return deserialize_message(bytes(self._buffer), self.msg_type)

@@ -1,0 +1,82 @@
+"""FixedLayout: serialized messages written in place give what serialize_message gives."""
+
+import math
+
+import numpy as np
+import pytest
+from builtin_interfaces.msg import Time
+from rclpy.serialization import deserialize_message, serialize_message
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from sea_msgs.msg import JointTorque, MotorCurrentCommand, PlantGroundTruth
+from sea_plant_sim_node.messages import TRUTH_FIELDS
+from sea_ros_common.cdr import FixedLayout
+
+NAMES = {1: ['sea_joint'], 3: ['hip', 'knee_pitch', 'a'], 25: [f'joint{j:03d}' for j in range(25)]}
+TYPES = {JointState: ('position', 'velocity', 'effort'), JointTorque: ('torque',),
+         MotorCurrentCommand: ('current',), PlantGroundTruth: TRUTH_FIELDS}
+
+
+def _fields(msg):
+    """Every field's value, arrays as lists and sub-messages as tuples (for ==)."""
+    out = []
+    for name in msg.get_fields_and_field_types():
+        value = getattr(msg, name)
+        if hasattr(value, 'get_fields_and_field_types'):
+            value = _fields(value)
+        elif not isinstance(value, (str, int, float)):
+            value = list(value)
+        out.append((name, value))
+    return tuple(out)
+
+
+@pytest.mark.parametrize('n', sorted(NAMES))
+@pytest.mark.parametrize('msg_type', list(TYPES), ids=lambda t: t.__name__)
+def test_written_in_place_is_what_serialize_message_gives(msg_type, n):
+    fields = TYPES[msg_type]
+    template = msg_type(name=NAMES[n], **{field: [0.0] * n for field in fields})
+    template.header.frame_id = 'base' if n == 3 else ''
+    layout = FixedLayout(template, fields)
+    rng = np.random.default_rng(n)
+    for step in range(5):
+        values = [rng.normal(size=n) * 10.0 ** rng.integers(-300, 300) for _ in fields]
+        values[0][0] = (math.nan, -0.0, math.inf, 5e-324, 1.0)[step]
+        stamp = int(rng.integers(0, 2 ** 31)) * 1_000_000_000 + int(rng.integers(0, 10 ** 9))
+        for view, value in zip(layout.views, values):
+            view[...] = value
+        layout.set_stamp(stamp)
+        expected = msg_type(name=NAMES[n], **{f: v.tolist() for f, v in zip(fields, values)})
+        expected.header.frame_id = template.header.frame_id
+        expected.header.stamp.sec, expected.header.stamp.nanosec = divmod(stamp, 10 ** 9)
+        payload = layout.payload()
+        assert len(payload) == len(serialize_message(expected))
+        for got in (deserialize_message(payload, msg_type), layout.message()):
+            # Bit for bit (NaN and -0.0 too): the arrays' bytes; then every other field.
+            for field in fields:
+                assert np.asarray(getattr(got, field)).tobytes() == \
+                    np.asarray(getattr(expected, field)).tobytes()
+            assert [f for f in _fields(got) if f[0] not in fields] == \
+                [f for f in _fields(expected) if f[0] not in fields]
+
+
+def test_a_float_fills_an_array_of_one_and_a_payload_is_a_copy():
+    layout = FixedLayout(MotorCurrentCommand(name=['sea_joint'], current=[0.0]), ('current',))
+    layout.views[0][...] = 1.5
+    first = layout.payload()
+    layout.views[0][...] = -2.0
+    assert deserialize_message(first, MotorCurrentCommand).current.tolist() == [1.5]
+    assert layout.message().current.tolist() == [-2.0]
+    with pytest.raises(ValueError):
+        layout.views[0][...] = np.zeros(2)          # not its length: nothing written
+    assert layout.message().current.tolist() == [-2.0]
+
+
+def test_a_stamp_alone_and_empty_arrays():
+    clock = FixedLayout(Clock(), stamp='clock')
+    clock.set_stamp(3_000_000_123)
+    assert deserialize_message(clock.payload(), Clock).clock == Time(sec=3, nanosec=123)
+    empty = FixedLayout(JointState(name=[], position=[]), ('position', 'velocity'))
+    empty.set_stamp(7)
+    got = empty.message()
+    assert list(got.position) == [] and got.header.stamp.nanosec == 7
