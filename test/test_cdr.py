@@ -9,7 +9,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from sea_msgs.msg import JointTorque, MotorCurrentCommand, PlantGroundTruth
+from sea_msgs.msg import ControllerState, JointTorque, MotorCurrentCommand, PlantGroundTruth
 from sea_plant_sim_node.messages import TRUTH_FIELDS
 from sea_ros_common.cdr import FixedLayout
 
@@ -80,3 +80,25 @@ def test_a_stamp_alone_and_empty_arrays():
     empty.set_stamp(7)
     got = empty.message()
     assert list(got.position) == [] and got.header.stamp.nanosec == 7
+
+
+@pytest.mark.parametrize('n', sorted(NAMES))
+def test_bool_arrays_and_a_scalar_beside_them(n):
+    """ControllerState as the controller lays it out: float64 arrays, two bool arrays
+    between them, the fixed time_step scalar."""
+    doubles = ('reference_position', 'position', 'current_unlimited', 'kpi', 'kdi')
+    template = ControllerState(name=NAMES[n], time_step=2e-4, **{f: [0.0] * n for f in doubles},
+                               saturated=[False] * n, dob_enabled=[False] * n)
+    layout = FixedLayout(template, doubles, bools=('saturated', 'dob_enabled'))
+    rng = np.random.default_rng(n)
+    for _ in range(4):
+        values = [rng.normal(size=n) for _ in doubles]
+        flags = [rng.random(n) < 0.5, rng.random(n) < 0.5]
+        for view, value in zip(layout.views + layout.bool_views, values + flags):
+            view[...] = value
+        layout.set_stamp(123_456_789_012)
+        got = layout.message()
+        for field, value in zip(doubles + ('saturated', 'dob_enabled'), values + flags):
+            assert np.asarray(getattr(got, field)).tolist() == value.tolist()
+        assert got.time_step == 2e-4 and list(got.name) == NAMES[n]
+        assert (got.header.stamp.sec, got.header.stamp.nanosec) == (123, 456_789_012)

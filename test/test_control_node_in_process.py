@@ -18,7 +18,7 @@ from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
-from sea_msgs.msg import ImpedanceReference, JointTorque, MotorCurrentCommand
+from sea_msgs.msg import ControllerState, ImpedanceReference, JointTorque, MotorCurrentCommand
 
 pytestmark = pytest.mark.process  # rclpy.init in this process
 
@@ -119,7 +119,7 @@ def _script():
 def _run(node, steps):
     node._hot.stop()        # the handlers are called here, one at a time
     node._command_pub = commands = _Capture(('current',), MotorCurrentCommand)
-    node._state_pub = states = _Capture(STATE_FIELDS)
+    node._state_pub = states = _Capture(STATE_FIELDS, ControllerState)
     for kind, argument in steps:
         if kind == 'parameters':
             results = node.set_parameters(argument)
@@ -223,7 +223,7 @@ def test_a_joint_state_waits_beside_the_next_for_its_torque(lane):
         node._one = lane
         node._hot.stop()
         node._command_pub = commands = _Capture(('current',), MotorCurrentCommand)
-        node._state_pub = states = _Capture(('position', 'spring_torque'))
+        node._state_pub = states = _Capture(('position', 'spring_torque'), ControllerState)
 
         def feed(*messages):
             with node._lock:

@@ -114,6 +114,8 @@ _STATE_INPUTS = ('reference_position', 'reference_velocity', 'position', 'veloci
                  'spring_torque')
 _STATE_OUTPUTS = ('position_error', 'impedance_torque', 'disturbance_estimate',
                   'torque_command', 'current_unlimited')
+#: All its float64[] fields, in the order of its FixedLayout's views.
+_STATE_DOUBLES = _STATE_INPUTS + _STATE_OUTPUTS + ('current_command', 'kpi', 'kdi')
 
 
 def _pair_check_period(pair_timeout: float) -> float:
@@ -347,17 +349,21 @@ class SeaControlNode(HotPathOwner, Node):
         self._state_pub = self.create_publisher(ControllerState, io.CONTROLLER_STATE,
                                                 io.LOOP_QOS)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, io.DIAGNOSTICS, 10)
-        # One message each, names set once: a tick writes the stamp and the arrays in place,
-        # into the command's serialized bytes (FixedLayout) and the state's arrays
-        # (io.float_fields; its bool arrays are lists).
+        # Each message kept serialized with its names (FixedLayout): a tick writes the stamp
+        # and the numbers into its bytes and publishes them.
+        n = len(joints)
         self._command_layout = FixedLayout(
-            MotorCurrentCommand(name=list(joints), current=[0.0] * len(joints)), ('current',))
+            MotorCurrentCommand(name=list(joints), current=[0.0] * n), ('current',))
         self._command_current, = self._command_layout.views
-        self._state_msg = ControllerState(name=list(joints), time_step=configs[0].period)
-        self._state_inputs = io.float_fields(self._state_msg, _STATE_INPUTS, len(joints))
-        self._state_outputs = io.float_fields(self._state_msg, _STATE_OUTPUTS, len(joints))
-        self._state_current, = io.float_fields(self._state_msg, ('current_command',),
-                                               len(joints))
+        self._state_layout = FixedLayout(
+            ControllerState(name=list(joints), time_step=configs[0].period,
+                            **{field: [0.0] * n for field in _STATE_DOUBLES},
+                            saturated=[False] * n, dob_enabled=[False] * n),
+            _STATE_DOUBLES, bools=('saturated', 'dob_enabled'))
+        views = self._state_layout.views
+        self._state_inputs, self._state_outputs = views[:5], views[5:10]
+        self._state_current, self._state_kpi, self._state_kdi = views[10:]
+        self._state_saturated, self._state_dob = self._state_layout.bool_views
         self._set_gain_fields()
         # The two measurements are taken by the control thread (a HotPath), not the executor;
         # the executor's callbacks share the controller's state with it under this lock.
@@ -470,8 +476,8 @@ class SeaControlNode(HotPathOwner, Node):
         configs = self._bank.configs
         self._kpi = np.array([config.Kpi for config in configs])
         self._kdi = np.array([config.Kdi for config in configs])
-        self._state_msg.kpi = io.doubles(self._kpi)
-        self._state_msg.kdi = io.doubles(self._kdi)
+        self._state_kpi[...] = self._kpi
+        self._state_kdi[...] = self._kdi
 
     # -- measurements -------------------------------------------------------------------------
 
@@ -830,7 +836,7 @@ class SeaControlNode(HotPathOwner, Node):
         if self._ticks % self._state_decimation:
             return
         self._publish_state(stamp, (theta_ref, omega_ref, position, velocity, torque), out,
-                            current, saturated.tolist(), out.dob_enabled.tolist())
+                            current, saturated, out.dob_enabled)
 
     def _tick_one(self, key: int, stamp, position: float, velocity: float,
                   torque: float) -> bool:
@@ -862,25 +868,25 @@ class SeaControlNode(HotPathOwner, Node):
         self._last_command = current
         if self._ticks % self._state_decimation == 0:
             self._publish_state(stamp, (theta_ref, omega_ref, position, velocity, torque), out,
-                                current, [out.saturated], [out.dob_enabled])
+                                current, out.saturated, out.dob_enabled)
         return True
 
-    def _publish_state(self, stamp, inputs: tuple, out, current, saturated: list,
-                       dob_enabled: list) -> None:
+    def _publish_state(self, stamp, inputs: tuple, out, current, saturated,
+                       dob_enabled) -> None:
         """controller_state of this tick: ``inputs`` (reference position and velocity,
         position, velocity, spring torque), the tick's ``out`` (a BankOutput, or one joint's
-        ControllerOutput: the same fields) and the current sent; arrays, or one joint's
-        floats."""
-        state = self._state_msg
-        state.header.stamp = stamp
+        ControllerOutput: the same fields), the current sent and the saturated and DOB
+        flags; arrays, or one joint's floats and bools."""
+        layout = self._state_layout
+        layout.set_stamp(stamp.sec * 1_000_000_000 + stamp.nanosec)
         for view, value in zip(self._state_inputs, inputs):
             view[...] = value
         for view, field in zip(self._state_outputs, _STATE_OUTPUTS):
             view[...] = getattr(out, field)
         self._state_current[...] = current
-        state.saturated = saturated
-        state.dob_enabled = dob_enabled
-        self._state_pub.publish(state)
+        self._state_saturated[...] = saturated
+        self._state_dob[...] = dob_enabled
+        self._state_pub.publish(layout.payload())
 
     def _joint_faults(self, key, now, position, velocity, torque, valid, stamp) -> bool:
         """The tick's per-joint safety when a joint is invalid or in a fault (a rare path).

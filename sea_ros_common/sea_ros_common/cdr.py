@@ -10,9 +10,11 @@ publishes the bytes (``Publisher.publish`` takes ``bytes`` as a serialized messa
 rmw sends as they are).
 
 The offsets are not computed from CDR's rules but found in the library's own output: the
-message is serialized with a marker in the stamp and in each array, and the marker's bytes
-are looked for (CDR's alignment padding is not initialized by the serializer, so the
-serialized bytes are not compared as a whole). Subscribers receive the message that
+message is serialized with a marker in the stamp and in each float64 array, and the
+marker's bytes are looked for; a bool array is found as the one place where several
+patterns of it appear (CDR's alignment padding is not initialized by the serializer, so
+the serialized bytes are not compared as a whole). Every view is then checked by writing
+values through it and deserializing. Subscribers receive the message that
 ``publish(msg)`` would have sent (test_cdr.py deserializes the bytes and compares every
 field, for every message type the nodes publish this way).
 """
@@ -54,6 +56,26 @@ def _find(data: bytes, marker: bytes, what: str) -> int:
     return offset
 
 
+def _find_bools(probe, field: str, n: int) -> int:
+    """Offset of bool[] ``field``'s ``n`` bytes: where four probes (all true, all false,
+    two random patterns) each serialized their pattern, and only there."""
+    patterns = [[True] * n, [False] * n]
+    rng = np.random.default_rng(n)
+    patterns += [(rng.random(n) < 0.5).tolist() for _ in range(2)]
+    for _ in range(3):      # a coincidence in the uninitialized padding: probe again
+        candidates = None
+        for pattern in patterns:
+            setattr(probe, field, pattern)
+            data = np.frombuffer(serialize_message(probe), np.uint8)
+            want = np.array(pattern, np.uint8)
+            windows = np.lib.stride_tricks.sliding_window_view(data, n)
+            here = set(np.flatnonzero((windows == want).all(axis=1)).tolist())
+            candidates = here if candidates is None else candidates & here
+        if len(candidates) == 1:
+            return candidates.pop()
+    raise ValueError(f'{field}: its serialized bytes were not found once in the message')
+
+
 class FixedLayout:
     """The serialized bytes of one message, with writable views on its stamp and arrays.
 
@@ -67,6 +89,8 @@ class FixedLayout:
         floats (a field of length 0 has an empty view).
     stamp : str or None
         Dotted path of the builtin_interfaces/Time written per step, or None.
+    bools : sequence of str
+        bool[] fields written per step.
 
     Attributes
     ----------
@@ -74,10 +98,20 @@ class FixedLayout:
         Writable float64 views of the ``doubles`` fields' values, in their order; writing
         ``view[...] = value`` (a float or an array of the length) changes the next
         :meth:`payload`.
+    bool_views : tuple of numpy.ndarray
+        Writable bool views of the ``bools`` fields' values, in their order.
+
+    Raises
+    ------
+    ValueError
+        If a field's bytes cannot be told apart in the serialized message (a check writes
+        values through every view and deserializes them).
     """
 
-    def __init__(self, template, doubles=(), stamp: str | None = 'header.stamp'):
+    def __init__(self, template, doubles=(), stamp: str | None = 'header.stamp',
+                 bools=()):
         self.msg_type = type(template)
+        doubles, bools = tuple(doubles), tuple(bools)
         probe = deserialize_message(serialize_message(template), self.msg_type)
         sizes = [len(getattr(probe, field)) for field in doubles]
         if len(doubles) > 64:
@@ -93,13 +127,37 @@ class FixedLayout:
             self._stamp_offset = _find(data, _TIME.pack(*_STAMP_MARKER), stamp)
         offsets = [_find(data, _marker(i) * n, field) if n else 0
                    for i, (field, n) in enumerate(zip(doubles, sizes))]
-        self._buffer = bytearray(data)
+        bool_sizes = [len(getattr(probe, field)) for field in bools]
+        bool_offsets = [_find_bools(probe, field, n) if n else 0
+                        for field, n in zip(bools, bool_sizes)]
+        for field, n in zip(bools, bool_sizes):
+            setattr(probe, field, [False] * n)
+        self._buffer = bytearray(serialize_message(probe))
         self.views = tuple(np.frombuffer(self._buffer, dtype='<f8', count=n, offset=offset)
                            for n, offset in zip(sizes, offsets))
+        self.bool_views = tuple(
+            np.frombuffer(self._buffer, dtype=np.bool_, count=n, offset=offset)
+            for n, offset in zip(bool_sizes, bool_offsets))
         for view in self.views:
             view[...] = 0.0
         if stamp is not None:
             self.set_stamp(0)
+        self._check(doubles, bools)
+
+    def _check(self, doubles: tuple, bools: tuple) -> None:
+        """Write values through every view and read them back through the library."""
+        rng = np.random.default_rng(0)
+        values = [rng.normal(size=len(view)) for view in self.views]
+        flags = [rng.random(len(view)) < 0.5 for view in self.bool_views]
+        for view, value in zip(self.views + self.bool_views, values + flags):
+            view[...] = value
+        got = self.message()
+        for field, value in zip(doubles + bools, values + flags):
+            if np.asarray(getattr(got, field)).tolist() != value.tolist():
+                raise ValueError(f'{self.msg_type.__name__}.{field}: the bytes written are '
+                                 'not where the serializer puts the field')
+        for view in self.views + self.bool_views:
+            view[...] = 0
 
     def set_stamp(self, nanoseconds: int) -> None:
         """Write the stamp [ns]: sec and nanosec of ``nanoseconds`` >= 0."""

@@ -10,12 +10,9 @@ what a slow reader has not acknowledged once its history is full, so the depth (
 at 100 a recorder lost samples when three test runs shared the 2 cores.
 """
 
-import array
-
-import numpy as np
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 
-__all__ = ['doubles', 'float_fields', 'JOINT_STATES', 'SPRING_TORQUE', 'MOTOR_CURRENT_COMMAND', 'CONTROLLER_STATE',
+__all__ = ['JOINT_STATES', 'SPRING_TORQUE', 'MOTOR_CURRENT_COMMAND', 'CONTROLLER_STATE',
            'IMPEDANCE_REFERENCE', 'EXTERNAL_TORQUE', 'GROUND_TRUTH', 'CLOCK', 'DIAGNOSTICS',
            'LOOP_QOS', 'REFERENCE_QOS', 'REFERENCE_SUBSCRIPTION_QOS', 'CLOCK_QOS']
 
@@ -52,29 +49,3 @@ CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
 
-
-def doubles(values) -> array.array:
-    """A float (one joint) or an array of floats (N joints) as a message's float64[] field
-    takes it: an ``array.array('d')``, which rclpy stores without a check per entry."""
-    if type(values) is float:
-        return array.array('d', (values,))
-    if type(values) is not np.ndarray or values.dtype != np.float64:
-        values = np.asarray(values, dtype=np.float64)
-    return array.array('d', values.tobytes())
-
-
-def float_fields(msg, fields, size: int) -> tuple:
-    """Give each float64[] field of ``msg`` named in ``fields`` an array of ``size`` zeros
-    it keeps, and return writable numpy views of them, in that order.
-
-    A message made once and refilled every step is filled through the views
-    (``view[...] = value``: a float or an array of ``size``), with no new array and no field
-    setter per step; rclpy's ``publish`` copies the message when called, so the next step
-    may refill it at once. A value of another size raises ValueError and leaves the field
-    as it was.
-    """
-    views = []
-    for field in fields:
-        setattr(msg, field, array.array('d', bytes(8 * size)))
-        views.append(np.frombuffer(getattr(msg, field), dtype=np.float64))
-    return tuple(views)
