@@ -11,7 +11,7 @@ from sensor_msgs.msg import JointState
 
 from sea_msgs.msg import ControllerState, JointTorque, MotorCurrentCommand, PlantGroundTruth
 from sea_plant_sim_node.messages import TRUTH_FIELDS
-from sea_ros_common.cdr import FixedLayout
+from sea_ros_common.cdr import FixedLayout, KnownLayouts
 
 NAMES = {1: ['sea_joint'], 3: ['hip', 'knee_pitch', 'a'], 25: [f'joint{j:03d}' for j in range(25)]}
 TYPES = {JointState: ('position', 'velocity', 'effort'), JointTorque: ('torque',),
@@ -76,6 +76,16 @@ def test_a_stamp_alone_and_empty_arrays():
     clock = FixedLayout(Clock(), stamp='clock')
     clock.set_stamp(3_000_000_123)
     assert deserialize_message(clock.payload(), Clock).clock == Time(sec=3, nanosec=123)
+    # A stamp of an int32 sec and a nanosec of 1e9 or more is written normalized; beyond
+    # int32, the nearest instant it holds.
+    top = 2 ** 31 - 1
+    for nanoseconds, expected in (((top - 1) * 10 ** 9 + 1_500_000_000, (top, 500_000_000)),
+                                  (top * 10 ** 9 + 4_294_967_295, (top, 999_999_999)),
+                                  (-2 ** 31 * 10 ** 9 - 1, (-2 ** 31, 0)),
+                                  (-1, (-1, 999_999_999))):
+        clock.set_stamp(nanoseconds)
+        got = deserialize_message(clock.payload(), Clock).clock
+        assert (got.sec, got.nanosec) == expected
     empty = FixedLayout(JointState(name=[], position=[]), ('position', 'velocity'))
     empty.set_stamp(7)
     got = empty.message()
@@ -102,3 +112,60 @@ def test_bool_arrays_and_a_scalar_beside_them(n):
             assert np.asarray(getattr(got, field)).tolist() == value.tolist()
         assert got.time_step == 2e-4 and list(got.name) == NAMES[n]
         assert (got.header.stamp.sec, got.header.stamp.nanosec) == (123, 456_789_012)
+
+
+def test_known_layouts_read_only_what_they_learnt_and_read_it_right():
+    names = NAMES[25]
+    fields = ('position', 'velocity', 'effort')
+    layout = FixedLayout(JointState(name=names, **{f: [0.0] * 25 for f in fields}), fields)
+    reader = KnownLayouts(layout)
+    sender = FixedLayout(JointState(name=names, **{f: [0.0] * 25 for f in fields}), fields)
+    rng = np.random.default_rng(1)
+
+    def fill(target):
+        for view in target.views:
+            view[...] = rng.normal(size=len(view))
+        target.set_stamp(int(rng.integers(0, 2 ** 62)) % (2 ** 31 * 10 ** 9))
+        return target.payload()
+
+    first = fill(sender)
+    assert reader.read(first) is None               # not learnt yet
+    assert reader.learn(first, deserialize_message(first, JointState), fields)
+    read_fast = 0
+    for k in range(60):
+        if k % 3 == 0:
+            # rclpy's own serialization: its padding may differ message to message.
+            msg = JointState(name=names, **{f: rng.normal(size=25).tolist() for f in fields})
+            msg.header.stamp.sec, msg.header.stamp.nanosec = int(rng.integers(0, 2 ** 31)), 7
+            data = serialize_message(msg)
+        else:
+            data = fill(sender)
+        expected = deserialize_message(data, JointState)
+        got = reader.read(data)
+        if got is None:
+            assert k % 3 == 0
+            reader.learn(data, expected, fields)
+            continue
+        read_fast += 1
+        stamp, arrays = got
+        assert stamp == expected.header.stamp.sec * 10 ** 9 + expected.header.stamp.nanosec
+        for field, array in zip(fields, arrays):
+            assert array.tobytes() == np.asarray(getattr(expected, field)).tobytes()
+    assert read_fast >= 40
+    # Other names (the same lengths, another order), other lengths, a learnt layout's
+    # bytes with a name changed: never read.
+    swapped = FixedLayout(JointState(name=names[1:] + names[:1],
+                                     **{f: [0.0] * 25 for f in fields}), fields)
+    shorter = FixedLayout(JointState(name=names, position=[0.0] * 25, velocity=[0.0] * 25),
+                          fields)
+    for other in (swapped, shorter):
+        data = fill(other)
+        assert reader.read(data) is None
+    data = bytearray(fill(sender))
+    where = bytes(data).find(b'joint007')
+    data[where + 7] = ord('8')
+    assert reader.read(bytes(data)) is None
+    # A message whose values are not where the layout has them is not learnt.
+    wrong = deserialize_message(first, JointState)
+    wrong.position[3] += 1.0
+    assert not KnownLayouts(layout).learn(first, wrong, fields)

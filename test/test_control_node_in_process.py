@@ -15,10 +15,11 @@ import time
 import pytest
 import rclpy
 from rclpy.parameter import Parameter
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
 from sea_msgs.msg import ControllerState, ImpedanceReference, JointTorque, MotorCurrentCommand
+from sea_ros_common.cdr import FixedLayout
 
 pytestmark = pytest.mark.process  # rclpy.init in this process
 
@@ -116,7 +117,32 @@ def _script():
     return steps
 
 
-def _run(node, steps):
+_LAYOUTS = {}
+
+
+def _serialized(msg):
+    """``msg`` serialized as the simulator sends it (a FixedLayout: the controller reads it
+    in place) when it names the joint with one entry in every array it uses; anything else
+    as rclpy serializes it (deserialized by the controller)."""
+    fields = ('position', 'velocity', 'effort') if isinstance(msg, JointState) else ('torque',)
+    values = [list(getattr(msg, field)) for field in fields]
+    if isinstance(msg, JointState):
+        values[2] = values[2] or [0.0]          # effort: the controller does not read it
+    if list(msg.name) != ['sea_joint'] or any(len(value) != 1 for value in values):
+        return serialize_message(msg)
+    layout = _LAYOUTS.get(type(msg))
+    if layout is None:
+        layout = _LAYOUTS[type(msg)] = FixedLayout(
+            type(msg)(name=['sea_joint'], **{field: [0.0] for field in fields}), fields)
+    for view, value in zip(layout.views, values):
+        view[...] = value
+    layout.set_stamp(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+    return layout.payload()
+
+
+def _run(node, steps, raw=False):
+    """Feed ``steps`` to the handlers (``raw``: the messages serialized, to the raw
+    handlers, as the hot path hands them over); returns what was published."""
     node._hot.stop()        # the handlers are called here, one at a time
     node._command_pub = commands = _Capture(('current',), MotorCurrentCommand)
     node._state_pub = states = _Capture(STATE_FIELDS, ControllerState)
@@ -126,8 +152,12 @@ def _run(node, steps):
             assert all(result.successful for result in results), results
             continue
         with node._lock:
-            if kind == 'joint':
+            if kind == 'joint' and raw:
+                node._on_joint_state_data(_serialized(argument))
+            elif kind == 'joint':
                 node._on_joint_state(argument)
+            elif kind == 'torque' and raw:
+                node._on_spring_torque_data(_serialized(argument))
             elif kind == 'torque':
                 node._on_spring_torque(argument)
             elif kind == 'reference':
@@ -177,6 +207,41 @@ def test_the_float_lane_publishes_what_the_general_path_does():
         general.destroy_node()
         rclpy.shutdown()
 
+
+
+@pytest.mark.parametrize('one', [True, False], ids=['lane', 'general'])
+def test_serialized_messages_read_in_place_publish_what_messages_do(one):
+    """The raw handlers (the simulator's layout read in place, anything else deserialized)
+    against the message handlers, on the float lane and on the general path: the same
+    commands and states, bit for bit, the same counters."""
+    rclpy.init()
+    from sea_control_node.node import SeaControlNode
+    overrides = [Parameter('sensor_timeout', value=10.0)]
+    raw = SeaControlNode(parameter_overrides=overrides)
+    plain = SeaControlNode(parameter_overrides=overrides)
+    try:
+        raw._one = plain._one = one
+        fast = []
+        for reader in (raw._joint_reader, raw._torque_reader):
+            def counted(data, read=reader.read):
+                found = read(data)
+                fast.append(found is not None)
+                return found
+            reader.read = counted
+        steps = _script()
+        got = _run(raw, steps, raw=True)
+        want = _run(plain, steps)
+        assert raw.counters == plain.counters
+        for name, mine, theirs in zip(('command', 'controller_state'), got, want):
+            assert len(mine) == len(theirs), name
+            for i, (a, b) in enumerate(zip(mine, theirs)):
+                assert a == b, f'{name} {i} (stamp {a[0]}): raw {a}, message {b}'
+        # Most were read in place, the rest (unnamed, no velocity, other names) deserialized.
+        assert 300 < sum(fast) < len(fast) - 100
+    finally:
+        raw.destroy_node()
+        plain.destroy_node()
+        rclpy.shutdown()
 
 
 def test_a_burst_of_watchdog_runs_is_one_look():

@@ -24,8 +24,9 @@ from sea_core.actuator_bank import joint_seeds
 from sea_core.params import flatten, plant_from_mapping
 from sea_msgs.msg import JointTorque, MotorCurrentCommand, PlantGroundTruth
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from sea_ros_common import interfaces as io
+from sea_ros_common.cdr import FixedLayout
 
 pytestmark = pytest.mark.process  # every test here starts the simulator
 
@@ -363,11 +364,13 @@ def _snapshot(msg):
     return tuple(fields)
 
 
-def _in_process_lockstep(general, steps):
+def _in_process_lockstep(general, steps, raw=False):
     """Run a one-joint lockstep simulator in this process for ``steps`` commands (valid ones
     and, by step, each kind of faulty one, and one watchdog timeout), as HotPath would hand
     them over; ``general``: the numpy path of today for every command and step (no float
-    lane, new messages per step). Returns what was published (:func:`_snapshot` at publish
+    lane, new messages per step); ``raw``: the commands serialized, to the raw handler (as
+    the hot path hands them over; the controller's layout, read in place, when they name the
+    joint with one current). Returns what was published (:func:`_snapshot` at publish
     time) per topic, the counters, and the types of the current the node held."""
     import rclpy
     from rclpy.parameter import Parameter
@@ -395,6 +398,7 @@ def _in_process_lockstep(general, steps):
             'command_timeout': 60.0}.items()])
     published, kinds = {}, []
     plain_float = actuator_bank._plain_float
+    layout = FixedLayout(MotorCurrentCommand(name=['sea_joint'], current=[0.0]), ('current',))
     try:
         node.stop()                     # this test takes the stepping thread's place
         for attribute in ('_joint_pub', '_torque_pub', '_external_pub', '_truth_pub',
@@ -413,6 +417,11 @@ def _in_process_lockstep(general, steps):
                 def fill(self, actuator, monitor=True):
                     return StepMessages(node._joints).fill(actuator, monitor)
             node._step_messages = Fresh()
+        read_in_place = []
+        if raw:
+            read = node._command_reader.read
+            node._command_reader.read = lambda data: (
+                lambda found: (read_in_place.append(found is not None), found)[1])(read(data))
         with node._lock:
             node._publish_step()
         for k in range(steps):
@@ -426,10 +435,21 @@ def _in_process_lockstep(general, steps):
             msg = command(k)
             msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(node._awaiting, 10 ** 9)
             with node._lock:
-                node._on_command(msg)
+                if not raw:
+                    node._on_command(msg)
+                elif list(msg.name) == ['sea_joint'] and len(msg.current) == 1:
+                    layout.views[0][...] = msg.current[0]
+                    layout.set_stamp(node._awaiting)
+                    node._on_command_data(layout.payload())
+                else:
+                    node._on_command_data(serialize_message(msg))
                 kinds.append(type(node._current).__name__)
         counters = node.counters
         counters['fault_kinds'] = dict(node._fault_kinds)
+        if raw:
+            # In place: every command naming the joint with one current (NaN and 2e5 too,
+            # refused after), but the first (deserialized, learnt).
+            assert sum(read_in_place) == steps - 10 * 7 - 1, sum(read_in_place)
     finally:
         actuator_bank._plain_float = plain_float
         node.destroy_node()
@@ -439,12 +459,15 @@ def _in_process_lockstep(general, steps):
 
 def test_one_joint_fast_lane_publishes_what_the_general_path_does():
     """The one-joint lane (floats from the command to the messages, messages reused) against
-    the numpy path: the same values, bit for bit, on every topic, the same counters; faulty commands and
-    the watchdog take the general path in both."""
+    the numpy path: the same values, bit for bit, on every topic, the same counters; faulty
+    commands and the watchdog take the general path in both. The commands taken serialized
+    (read in place, or deserialized) give the same again."""
     steps = 400
     fast, fast_counters, fast_kinds = _in_process_lockstep(False, steps)
     general, general_counters, general_kinds = _in_process_lockstep(True, steps)
-    assert fast_counters == general_counters
+    raw, raw_counters, raw_kinds = _in_process_lockstep(False, steps, raw=True)
+    assert fast_counters == general_counters == raw_counters
+    assert raw == fast and raw_kinds == fast_kinds
     assert fast_counters['steps'] == steps + 1 and fast_counters['late_commands'] == 1
     assert fast_counters['watchdog_trips'] == 1
     # Per 40 steps: nan, 2e5, -inf (value), knee (unknown, missing), duplicate, 2 currents

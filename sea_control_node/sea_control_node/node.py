@@ -20,6 +20,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
 from sea_core.controller import DobImpedanceController
@@ -30,7 +31,7 @@ from sea_core.params import (CONTROLLER_TABLE, PLANT_TABLE, JointNamesSpec, Para
                              joint_prefixes, match_names)
 from sea_msgs.msg import ControllerState, ImpedanceReference, JointTorque, MotorCurrentCommand
 from sea_ros_common import diagnostics, interfaces as io
-from sea_ros_common.cdr import FixedLayout
+from sea_ros_common.cdr import FixedLayout, KnownLayouts
 from sea_ros_common.hotpath import HotPath, HotPathOwner
 from sea_ros_common.parameters import (ParameterBinding, declare_joints, joint_table_specs,
                                        table_specs)
@@ -114,7 +115,9 @@ _STATE_INPUTS = ('reference_position', 'reference_velocity', 'position', 'veloci
                  'spring_torque')
 _STATE_OUTPUTS = ('position_error', 'impedance_torque', 'disturbance_estimate',
                   'torque_command', 'current_unlimited')
-#: All its float64[] fields, in the order of its FixedLayout's views.
+#: JointState's float64[] fields, in the order of a FixedLayout's views.
+_JOINT_FIELDS = ('position', 'velocity', 'effort')
+#: All ControllerState's float64[] fields, in the order of its FixedLayout's views.
 _STATE_DOUBLES = _STATE_INPUTS + _STATE_OUTPUTS + ('current_command', 'kpi', 'kdi')
 
 
@@ -369,10 +372,19 @@ class SeaControlNode(HotPathOwner, Node):
         # the executor's callbacks share the controller's state with it under this lock.
         self._hot = HotPath(self)
         self._lock = self._hot.lock
+        # Taken serialized: the simulator's messages are read in place (cdr.KnownLayouts).
+        zeros = [0.0] * n
+        self._joint_reader = KnownLayouts(FixedLayout(
+            JointState(name=list(joints), **{field: zeros for field in _JOINT_FIELDS}),
+            _JOINT_FIELDS))
+        self._torque_reader = KnownLayouts(FixedLayout(
+            JointTorque(name=list(joints), torque=zeros), ('torque',)))
+        self._in_order = self._mapping(joints)
         self._joint_sub = self._hot.subscribe(JointState, io.JOINT_STATES,
-                                              self._on_joint_state, io.LOOP_QOS)
+                                              self._on_joint_state_data, io.LOOP_QOS, raw=True)
         self._torque_sub = self._hot.subscribe(JointTorque, io.SPRING_TORQUE,
-                                               self._on_spring_torque, io.LOOP_QOS)
+                                               self._on_spring_torque_data, io.LOOP_QOS,
+                                               raw=True)
         self._reference_sub = self.create_subscription(
             ImpedanceReference, io.IMPEDANCE_REFERENCE, self._hot.locked(self._on_reference),
             io.REFERENCE_SUBSCRIPTION_QOS)
@@ -506,19 +518,33 @@ class SeaControlNode(HotPathOwner, Node):
             self._warn_once(('twice', topic, name), f'{topic} names joint {name!r} more than '
                             'once: its entries are not used')
 
+    def _on_joint_state_data(self, data: bytes) -> None:
+        """A serialized joint state (the hot path takes them raw): read in place when it has
+        the layout the simulator sends (every joint in order, three arrays of one entry
+        each; cdr.KnownLayouts), else deserialized and handled as a message."""
+        read = self._joint_reader.read(data)
+        if read is None:
+            msg = deserialize_message(data, JointState)
+            if list(msg.name) == self._joints:
+                self._joint_reader.learn(data, msg, _JOINT_FIELDS)
+            self._on_joint_state(msg)
+            return
+        self._received_ns = time.perf_counter_ns()
+        key, (position, velocity, _) = read
+        if not (self._one and self._joint_state_one(key, float(position[0]),
+                                                    float(velocity[0]))):
+            self._joint_state_entries(key, position, velocity, self._in_order)
+
     def _on_joint_state(self, msg: JointState) -> None:
         self._received_ns = time.perf_counter_ns()
+        key = _stamp_key(msg.header.stamp)
         if self._one:
-            # One joint, the usual message: one valid entry, named as the joint or unnamed.
+            # One joint, the usual message: one entry, named as the joint or unnamed.
             position, velocity = msg.position, msg.velocity
             if len(position) == 1 and len(velocity) <= 1 and \
                     (not msg.name or msg.name == self._joints):
-                p = position[0]
-                v = velocity[0] if len(velocity) else 0.0
-                low, high, fastest, _ = self._limits_one
-                if low <= p <= high and abs(v) <= fastest:
-                    self._arrive(self._joints_waiting,
-                                 (_stamp_key(msg.header.stamp), msg.header.stamp, p, v, True))
+                if self._joint_state_one(key, position[0],
+                                         velocity[0] if len(velocity) else 0.0):
                     return
         mapping = self._mapping(msg.name)
         position, velocity = _floats(msg.position), _floats(msg.velocity)
@@ -526,28 +552,40 @@ class SeaControlNode(HotPathOwner, Node):
             self._note_names(mapping, 'joint_states')
         if len(position) != mapping.size or len(velocity) not in (0, mapping.size):
             valid = np.zeros(len(self._joints), dtype=bool)
-            position, velocity = self._zeros, self._zeros
-            self._invalid_joint_states(valid, position, velocity, mapping,
+            self._invalid_joint_states(valid, self._zeros, self._zeros, mapping,
                                        (len(msg.name), len(msg.position), len(msg.velocity)))
-        else:
-            if not len(velocity):
-                velocity = self._zeros
-            elif mapping.index is not None:
-                velocity = velocity[mapping.index]
-            if mapping.index is not None:
-                position = position[mapping.index]
-            # NaN fails every comparison, inf the limits: one test covers both.
-            valid = ((position >= self._position_min) & (position <= self._position_max)
-                     & (np.abs(velocity) <= self._velocity_limit))
-            if mapping.present is not None:
-                valid &= mapping.present
-            if not valid.all():
-                self._invalid_joint_states(valid, position, velocity, mapping, None)
+            self._arrive(self._joints_waiting, (key, self._last_position.copy(),
+                                                self._last_velocity.copy(), valid))
+            return
+        self._joint_state_entries(key, position, velocity, mapping)
+
+    def _joint_state_one(self, key: int, p: float, v: float) -> bool:
+        """One joint's sample on floats, if valid (False: the general path handles it)."""
+        low, high, fastest, _ = self._limits_one
+        if low <= p <= high and abs(v) <= fastest:
+            self._arrive(self._joints_waiting, (key, p, v, True))
+            return True
+        return False
+
+    def _joint_state_entries(self, key: int, position: np.ndarray, velocity: np.ndarray,
+                             mapping: _Mapping) -> None:
+        """A joint state's entries (one per name of ``mapping``; no velocities: zero)."""
+        if not len(velocity):
+            velocity = self._zeros
+        elif mapping.index is not None:
+            velocity = velocity[mapping.index]
+        if mapping.index is not None:
+            position = position[mapping.index]
+        # NaN fails every comparison, inf the limits: one test covers both.
+        valid = ((position >= self._position_min) & (position <= self._position_max)
+                 & (np.abs(velocity) <= self._velocity_limit))
+        if mapping.present is not None:
+            valid &= mapping.present
         if not valid.all():
+            self._invalid_joint_states(valid, position, velocity, mapping, None)
             position = np.where(valid, position, self._last_position)
             velocity = np.where(valid, velocity, self._last_velocity)
-        self._arrive(self._joints_waiting,
-                     (_stamp_key(msg.header.stamp), msg.header.stamp, position, velocity, valid))
+        self._arrive(self._joints_waiting, (key, position, velocity, valid))
 
     def _invalid_joint_states(self, valid, position, velocity, mapping, lengths) -> None:
         """Count and report (once per kind and joint) the joints this joint state cannot
@@ -578,13 +616,25 @@ class SeaControlNode(HotPathOwner, Node):
                                 f'{velocity[j]:g} rad/s beyond velocity_limit = '
                                 f'{self._velocity_limit[j]:g} rad/s: holding the last valid one')
 
+    def _on_spring_torque_data(self, data: bytes) -> None:
+        """A serialized spring torque: as :meth:`_on_joint_state_data`."""
+        read = self._torque_reader.read(data)
+        if read is None:
+            msg = deserialize_message(data, JointTorque)
+            if list(msg.name) == self._joints:
+                self._torque_reader.learn(data, msg, ('torque',))
+            self._on_spring_torque(msg)
+            return
+        self._received_ns = time.perf_counter_ns()
+        key, (torque,) = read
+        if not (self._one and self._spring_torque_one(key, float(torque[0]))):
+            self._spring_torque_entries(key, torque, self._in_order)
+
     def _on_spring_torque(self, msg: JointTorque) -> None:
         self._received_ns = time.perf_counter_ns()
+        key = _stamp_key(msg.header.stamp)
         if self._one and len(msg.torque) == 1 and (not msg.name or msg.name == self._joints):
-            t = msg.torque[0]
-            if abs(t) <= self._limits_one[3]:       # False for NaN and inf
-                self._arrive(self._torques_waiting,
-                             (_stamp_key(msg.header.stamp), msg.header.stamp, t, True))
+            if self._spring_torque_one(key, msg.torque[0]):
                 return
         mapping = self._mapping(msg.name)
         torque = _floats(msg.torque)
@@ -593,19 +643,28 @@ class SeaControlNode(HotPathOwner, Node):
         if len(torque) != mapping.size:
             valid = np.zeros(len(self._joints), dtype=bool)
             self._invalid_torques(valid, self._zeros, mapping, (len(msg.name), len(torque)))
-        else:
-            if mapping.index is not None:
-                torque = torque[mapping.index]
-            valid = np.abs(torque) <= self._torque_range     # False for NaN and inf
-            if mapping.present is not None:
-                valid &= mapping.present
-            if not valid.all():
-                self._invalid_torques(valid, torque, mapping, None)
+            self._arrive(self._torques_waiting, (key, self._last_torque.copy(), valid))
+            return
+        self._spring_torque_entries(key, torque, mapping)
+
+    def _spring_torque_one(self, key: int, t: float) -> bool:
+        """One joint's spring torque on floats, if valid (False: the general path)."""
+        if abs(t) <= self._limits_one[3]:       # False for NaN and inf
+            self._arrive(self._torques_waiting, (key, t, True))
+            return True
+        return False
+
+    def _spring_torque_entries(self, key: int, torque: np.ndarray, mapping: _Mapping) -> None:
+        """A spring torque message's entries (one per name of ``mapping``)."""
+        if mapping.index is not None:
+            torque = torque[mapping.index]
+        valid = np.abs(torque) <= self._torque_range     # False for NaN and inf
+        if mapping.present is not None:
+            valid &= mapping.present
         if not valid.all():
-            torque = np.where(valid, torque, self._last_torque) if len(torque) == len(valid) \
-                else self._last_torque.copy()
-        self._arrive(self._torques_waiting,
-                     (_stamp_key(msg.header.stamp), msg.header.stamp, torque, valid))
+            self._invalid_torques(valid, torque, mapping, None)
+            torque = np.where(valid, torque, self._last_torque)
+        self._arrive(self._torques_waiting, (key, torque, valid))
 
     def _invalid_torques(self, valid, torque, mapping, lengths) -> None:
         """As :meth:`_invalid_joint_states`, for a spring torque message."""
@@ -729,8 +788,7 @@ class SeaControlNode(HotPathOwner, Node):
                 continue
             del joints[0], torques[0]
             self._pending_since = None
-            self._tick(joint[0], joint[1], joint[2], joint[3], torque[2],
-                       joint[4] & torque[3])
+            self._tick(joint[0], joint[1], joint[2], torque[1], joint[3] & torque[2])
             # Reaction time: the sample's second half taken from DDS -> its command
             # published (the executor's delivery before the callback is not in it).
             self._reaction_ns[self._reactions % REACTION_WINDOW] = \
@@ -751,11 +809,11 @@ class SeaControlNode(HotPathOwner, Node):
         self._pending_since = None
         if not torques or (joints and joints[0][0] < torques[0][0]):
             joint = joints.pop(0)
-            self._tick(joint[0], joint[1], joint[2], joint[3], self._last_torque, joint[4])
+            self._tick(joint[0], joint[1], joint[2], self._last_torque, joint[3])
         else:
             torque = torques.pop(0)
-            self._tick(torque[0], torque[1], self._last_position, self._last_velocity,
-                       torque[2], torque[3])
+            self._tick(torque[0], self._last_position, self._last_velocity, torque[1],
+                       torque[2])
 
     def _on_pair_timeout(self) -> None:
         if not (self._joints_waiting or self._torques_waiting):
@@ -770,11 +828,11 @@ class SeaControlNode(HotPathOwner, Node):
 
     # -- the tick -----------------------------------------------------------------------------
 
-    def _tick(self, key: int, stamp, position: np.ndarray, velocity: np.ndarray,
+    def _tick(self, key: int, position: np.ndarray, velocity: np.ndarray,
               torque: np.ndarray, valid: np.ndarray) -> None:
         self._ticked = True
         if valid is True and type(torque) is float and type(position) is float:
-            if self._tick_one(key, stamp, position, velocity, torque):
+            if self._tick_one(key, position, velocity, torque):
                 return
             position, velocity, torque, valid = _arrays(position, velocity, torque, valid)
         elif type(valid) is bool or type(position) is float or type(torque) is float:
@@ -785,9 +843,9 @@ class SeaControlNode(HotPathOwner, Node):
             # Once the watchdog has zeroed a joint, a re-sent old sample never brings its old
             # command back (it used to: a nonzero current while reporting the fault).
             if self._any_fault:
-                self._publish_current(self._faulted_zero(), stamp)
+                self._publish_current(self._faulted_zero(), key)
             elif self._last_command is not None:
-                self._publish_current(self._last_command, stamp)
+                self._publish_current(self._last_command, key)
             return
         if (not self._faulted.all() and self._last_tick_key is not None
                 and key < self._last_tick_key
@@ -803,7 +861,7 @@ class SeaControlNode(HotPathOwner, Node):
         self._last_tick_key = key
         now = time.monotonic()
         if self._any_fault or not valid.all():
-            if not self._joint_faults(key, now, position, velocity, torque, valid, stamp):
+            if not self._joint_faults(key, now, position, velocity, torque, valid):
                 return
         else:
             self._last_valid_rx.fill(now)
@@ -826,19 +884,19 @@ class SeaControlNode(HotPathOwner, Node):
         if not math.isfinite(current.sum()):
             current = self._output_fault(current, position, torque)
             if self._faulted.all():
-                self._publish_current(self._zeros, stamp)
+                self._publish_current(self._zeros, key)
                 self._last_command = self._zeros
                 return
         self._ticks += 1
         self._saturated_ticks += saturated
-        self._publish_current(current, stamp)
+        self._publish_current(current, key)
         self._last_command = current
         if self._ticks % self._state_decimation:
             return
-        self._publish_state(stamp, (theta_ref, omega_ref, position, velocity, torque), out,
+        self._publish_state(key, (theta_ref, omega_ref, position, velocity, torque), out,
                             current, saturated, out.dob_enabled)
 
-    def _tick_one(self, key: int, stamp, position: float, velocity: float,
+    def _tick_one(self, key: int, position: float, velocity: float,
                   torque: float) -> bool:
         """The tick of one joint's valid sample on floats: what the general path computes,
         in the same operations. Returns False, having done nothing, for what only the general
@@ -859,26 +917,26 @@ class SeaControlNode(HotPathOwner, Node):
         current = out.current
         if not math.isfinite(current):
             self._output_fault(*_arrays(current, position, torque))
-            self._publish_current(self._zeros, stamp)
+            self._publish_current(self._zeros, key)
             self._last_command = self._zeros
             return True
         self._ticks += 1
         self._saturated_ticks[0] += out.saturated
-        self._publish_current(current, stamp)
+        self._publish_current(current, key)
         self._last_command = current
         if self._ticks % self._state_decimation == 0:
-            self._publish_state(stamp, (theta_ref, omega_ref, position, velocity, torque), out,
+            self._publish_state(key, (theta_ref, omega_ref, position, velocity, torque), out,
                                 current, out.saturated, out.dob_enabled)
         return True
 
-    def _publish_state(self, stamp, inputs: tuple, out, current, saturated,
+    def _publish_state(self, key: int, inputs: tuple, out, current, saturated,
                        dob_enabled) -> None:
         """controller_state of this tick: ``inputs`` (reference position and velocity,
         position, velocity, spring torque), the tick's ``out`` (a BankOutput, or one joint's
         ControllerOutput: the same fields), the current sent and the saturated and DOB
         flags; arrays, or one joint's floats and bools."""
         layout = self._state_layout
-        layout.set_stamp(stamp.sec * 1_000_000_000 + stamp.nanosec)
+        layout.set_stamp(key)
         for view, value in zip(self._state_inputs, inputs):
             view[...] = value
         for view, field in zip(self._state_outputs, _STATE_OUTPUTS):
@@ -888,7 +946,7 @@ class SeaControlNode(HotPathOwner, Node):
         self._state_dob[...] = dob_enabled
         self._state_pub.publish(layout.payload())
 
-    def _joint_faults(self, key, now, position, velocity, torque, valid, stamp) -> bool:
+    def _joint_faults(self, key, now, position, velocity, torque, valid) -> bool:
         """The tick's per-joint safety when a joint is invalid or in a fault (a rare path).
 
         Returns False when no joint may be commanded: zero current went out, nothing ticks.
@@ -920,7 +978,7 @@ class SeaControlNode(HotPathOwner, Node):
         self._any_fault = bool(self._faulted.any())
         self._any_prime = bool(self._needs_prime.any())
         if self._faulted.all():
-            self._publish_current(self._zeros, stamp)
+            self._publish_current(self._zeros, key)
             self._last_command = self._zeros
             return False
         return True
@@ -961,12 +1019,11 @@ class SeaControlNode(HotPathOwner, Node):
         last = self._zeros if self._last_command is None else self._last_command
         return np.where(self._faulted, 0.0, last)
 
-    def _publish_current(self, current, stamp=None) -> None:
+    def _publish_current(self, current, key: int | None = None) -> None:
+        """The command ``current`` [A], stamped ``key`` (the sample's stamp [ns]; None:
+        now)."""
         layout = self._command_layout
-        if stamp is None:
-            layout.set_stamp(self.get_clock().now().nanoseconds)
-        else:
-            layout.set_stamp(stamp.sec * 1_000_000_000 + stamp.nanosec)
+        layout.set_stamp(self.get_clock().now().nanoseconds if key is None else key)
         self._command_current[...] = current
         # Serialized (FixedLayout): what publish(msg) sends, without converting a message.
         self._command_pub.publish(layout.payload())

@@ -18,6 +18,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
@@ -31,7 +32,7 @@ from sea_msgs.msg import JointTorque, MotorCurrentCommand, PlantGroundTruth
 from sea_ros_common import diagnostics, interfaces as io
 from sea_ros_common.parameters import (ParameterBinding, StartupParameterError,
                                         declare_joints, joint_table_specs, table_specs)
-from sea_ros_common.cdr import FixedLayout
+from sea_ros_common.cdr import FixedLayout, KnownLayouts
 from sea_ros_common.hotpath import HotPath, HotPathOwner
 from sea_ros_common.realtime import REALTIME_TABLE, configure_thread
 from sea_ros_common.runner import run_node
@@ -196,8 +197,12 @@ class SeaPlantSimNode(HotPathOwner, Node):
         self._external_pub = self.create_publisher(JointTorque, io.EXTERNAL_TORQUE, io.LOOP_QOS)
         self._truth_pub = self.create_publisher(PlantGroundTruth, io.GROUND_TRUTH, io.LOOP_QOS)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, io.DIAGNOSTICS, 10)
+        # Taken serialized: the controller's commands are read in place (cdr.KnownLayouts).
+        self._command_reader = KnownLayouts(FixedLayout(
+            MotorCurrentCommand(name=self._joints, current=[0.0] * n), ('current',)))
         self._command_sub = self._hot.subscribe(
-            MotorCurrentCommand, io.MOTOR_CURRENT_COMMAND, self._on_command, io.LOOP_QOS)
+            MotorCurrentCommand, io.MOTOR_CURRENT_COMMAND, self._on_command_data, io.LOOP_QOS,
+            raw=True)
         if self._lockstep:
             self._clock_pub = self.create_publisher(ClockMsg, io.CLOCK, io.CLOCK_QOS)
         self.create_timer(values['diagnostics_period'], self._hot.locked(self._publish_diagnostics),
@@ -280,12 +285,12 @@ class SeaPlantSimNode(HotPathOwner, Node):
 
     # -- the amplifier --------------------------------------------------------------------------
 
-    def _command_value(self, msg: MotorCurrentCommand) -> np.ndarray | float:
-        """The currents the amplifiers apply for ``msg`` [A], one per joint: the command, or
+    def _command_value(self, names, current, in_order: bool = False) -> np.ndarray | float:
+        """The currents the amplifiers apply for a command's ``names`` and ``current`` [A]
+        (``in_order``: known to name every joint in order), one per joint: the command, or
         zero for a joint whose entry is faulty (see the class notes), counted. One joint's
         usual command gives a float (the same value, without numpy: ~6 us a step)."""
         if self._one_joint is not None and not self._any_tripped:
-            current, names = msg.current, msg.name
             # The joint by name or unnamed, one current, within the limit (NaN is not):
             # valid as the general path would find it; anything else goes that way.
             if len(current) == 1 and (not names or (len(names) == 1
@@ -295,8 +300,9 @@ class SeaPlantSimNode(HotPathOwner, Node):
                     self._last_valid_command[0] = time.monotonic()
                     self._any_valid_command = True
                     return value
-        entry, faults = self._commands.plan(msg.name, len(msg.current))
-        currents = np.array(msg.current, dtype=float)
+        # A message read in place names the joints in order (cdr.KnownLayouts).
+        entry, faults = (None, None) if in_order else self._commands.plan(names, len(current))
+        currents = np.array(current, dtype=float)
         if entry is None:
             values = currents               # every joint in order, one entry each
         else:
@@ -370,11 +376,29 @@ class SeaPlantSimNode(HotPathOwner, Node):
                 and self._joint_pub.get_subscription_count() >= self._wait_for_subscribers
                 and self._torque_pub.get_subscription_count() > 0)
 
+    def _on_command_data(self, data: bytes) -> None:
+        """A serialized command (the hot path takes them raw): read in place when it has the
+        layout the controller sends (every joint in order; cdr.KnownLayouts), else
+        deserialized and handled as a message."""
+        read = self._command_reader.read(data)
+        if read is None:
+            msg = deserialize_message(data, MotorCurrentCommand)
+            if tuple(msg.name) == self._joints:
+                self._command_reader.learn(data, msg, ('current',))
+            self._on_command(msg)
+            return
+        key, (current,) = read
+        self._command(key, self._joints, current, True)
+
     def _on_command(self, msg: MotorCurrentCommand) -> None:
-        # On the stepping thread, under the lock (HotPath.spin_once).
-        key = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        self._command(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec,
+                      msg.name, msg.current)
+
+    def _command(self, key: int, names, current, in_order: bool = False) -> None:
+        # On the stepping thread, under the lock (HotPath.spin_once): a command stamped
+        # ``key`` [ns], its names and currents (see _command_value).
         if not self._lockstep:
-            self._current = self._command_value(msg)
+            self._current = self._command_value(names, current, in_order)
             # Late commands count from the first command on, in time or not: a controller
             # that always answers a step behind never matches the step awaited, and counting
             # from the first match alone reported it as never late.
@@ -390,7 +414,7 @@ class SeaPlantSimNode(HotPathOwner, Node):
             return
         if self.finished or key != self._awaiting:
             return      # an answer to a step already taken (after a timeout)
-        self._current = self._command_value(msg)
+        self._current = self._command_value(names, current, in_order)
         self._answered = True
         due = self._paced_time()
         if due is not None and due > time.monotonic():

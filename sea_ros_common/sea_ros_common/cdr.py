@@ -27,7 +27,7 @@ import struct
 import numpy as np
 from rclpy.serialization import deserialize_message, serialize_message
 
-__all__ = ['FixedLayout']
+__all__ = ['FixedLayout', 'KnownLayouts']
 
 #: Eight bytes, all nonzero and unlike a length or a short string: a float64 marker (its
 #: first byte + i for the i-th array, so that each is found once).
@@ -133,6 +133,10 @@ class FixedLayout:
         for field, n in zip(bools, bool_sizes):
             setattr(probe, field, [False] * n)
         self._buffer = bytearray(serialize_message(probe))
+        self.size = len(self._buffer)
+        #: (offset, length) of every float64 array, then of every bool array, in bytes.
+        self.regions = tuple((offset, 8 * n) for offset, n in zip(offsets, sizes)) + \
+            tuple((offset, n) for offset, n in zip(bool_offsets, bool_sizes))
         self.views = tuple(np.frombuffer(self._buffer, dtype='<f8', count=n, offset=offset)
                            for n, offset in zip(sizes, offsets))
         self.bool_views = tuple(
@@ -160,8 +164,12 @@ class FixedLayout:
             view[...] = 0
 
     def set_stamp(self, nanoseconds: int) -> None:
-        """Write the stamp [ns]: sec and nanosec of ``nanoseconds`` >= 0."""
-        _TIME.pack_into(self._buffer, self._stamp_offset, *divmod(nanoseconds, 1_000_000_000))
+        """Write the stamp [ns] as sec and nanosec (0 <= nanosec < 1e9); beyond what an
+        int32 sec holds, the nearest instant it holds."""
+        sec, nanosec = divmod(nanoseconds, 1_000_000_000)
+        if not -2 ** 31 <= sec < 2 ** 31:
+            sec, nanosec = (2 ** 31 - 1, 999_999_999) if sec > 0 else (-2 ** 31, 0)
+        _TIME.pack_into(self._buffer, self._stamp_offset, sec, nanosec)
 
     def payload(self) -> bytes:
         """The message as it is now, for ``Publisher.publish`` (a copy: the views may be
@@ -171,3 +179,73 @@ class FixedLayout:
     def message(self):
         """The message as it is now, as a Python message."""
         return deserialize_message(bytes(self._buffer), self.msg_type)
+
+
+class KnownLayouts:
+    """Read float64 arrays and the stamp from serialized messages of a layout, in place.
+
+    A message is read from its bytes (no Python message built: 16-18 us a take here) when
+    everything outside its stamp and arrays equals a message that was deserialized and
+    found to be of this layout (:meth:`learn`); anything else gives None, and the caller
+    deserializes. The bytes compared include CDR's alignment padding, which each publisher
+    fills as it happens to (rclpy with whatever its buffer held): a publisher that sends
+    its padding alike every time (a FixedLayout) is learnt once; one that does not, every
+    message (read the slow way, as correctly).
+
+    Parameters
+    ----------
+    layout : FixedLayout
+        The layout (its template's names, scalars and array lengths); only its offsets are
+        used.
+    remember : int
+        Padding variants kept (the one read least recently forgotten first).
+    """
+
+    def __init__(self, layout: FixedLayout, remember: int = 8):
+        self.size = layout.size
+        self._stamp_offset = layout._stamp_offset
+        self._arrays = tuple((offset, length // 8) for offset, length in
+                             layout.regions[:len(layout.views)])
+        variable = sorted(layout.regions + ((layout._stamp_offset, 8),))
+        starts = [0] + [offset + length for offset, length in variable]
+        ends = [offset for offset, _ in variable] + [layout.size]
+        self._fixed = tuple(zip(starts, ends))
+        self._known: dict[bytes, None] = {}
+        self._remember = remember
+
+    def _fixed_bytes(self, data: bytes) -> bytes:
+        return b''.join([data[start:end] for start, end in self._fixed])
+
+    def read(self, data: bytes) -> tuple | None:
+        """``(stamp [ns], arrays)`` of serialized ``data`` (read-only float64 views, in the
+        layout's order), or None if it is not a known message of this layout."""
+        if len(data) != self.size:
+            return None
+        fixed = self._fixed_bytes(data)
+        known = self._known
+        if fixed not in known:
+            return None
+        known[fixed] = known.pop(fixed)         # the most recently read is forgotten last
+        sec, nanosec = _TIME.unpack_from(data, self._stamp_offset)
+        return (sec * 1_000_000_000 + nanosec,
+                tuple(np.frombuffer(data, dtype='<f8', count=n, offset=offset)
+                      for offset, n in self._arrays))
+
+    def learn(self, data: bytes, msg, fields) -> bool:
+        """Remember ``data``'s layout, if ``msg`` (``data`` deserialized, already found to
+        carry the layout's names and array lengths) has ``fields``' values and its stamp where
+        the layout puts them. Returns whether it was learnt."""
+        if len(data) != self.size:
+            return False
+        sec, nanosec = _TIME.unpack_from(data, self._stamp_offset)
+        if (sec, nanosec) != (msg.header.stamp.sec, msg.header.stamp.nanosec):
+            return False
+        for field, (offset, n) in zip(fields, self._arrays):
+            value = getattr(msg, field)
+            if len(value) != n or bytes(np.asarray(value, dtype='<f8').data) != \
+                    data[offset:offset + 8 * n]:
+                return False
+        if len(self._known) >= self._remember:
+            del self._known[next(iter(self._known))]
+        self._known[self._fixed_bytes(data)] = None
+        return True

@@ -66,9 +66,11 @@ class HotPath:
                 return callback(*args)
         return run_locked
 
-    def subscribe(self, msg_type, topic: str, handler: Callable, qos) -> Subscription:
-        """A subscription of the node whose messages go to ``handler`` on the loop's thread."""
-        subscription = self._node.create_subscription(msg_type, topic, handler, qos)
+    def subscribe(self, msg_type, topic: str, handler: Callable, qos,
+                  raw: bool = False) -> Subscription:
+        """A subscription of the node whose messages go to ``handler`` on the loop's thread
+        (``raw``: as their serialized bytes, as rclpy's ``raw`` subscriptions)."""
+        subscription = self._node.create_subscription(msg_type, topic, handler, qos, raw=raw)
         self._subscriptions.append(subscription)
         self._wait_set = None
         return subscription
