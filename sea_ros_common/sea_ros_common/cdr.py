@@ -1,22 +1,14 @@
-"""A message of a fixed layout kept in its serialized form and written in place.
+"""Loop messages of a fixed layout kept serialized, written and read in place.
 
-The loop's messages keep their layout from step to step: the same joint names, arrays of
-the same length; only the stamp and the numbers change. rclpy's ``publish(msg)`` converts
-the Python message to C and serializes it on every call (12-30 us a message in the nodes
-here, more the more joints). A :class:`FixedLayout` holds one message's serialized bytes
-(CDR, as ``rclpy.serialization.serialize_message`` writes them and rmw publishes them) with
-numpy views on its stamp and float64 arrays: a step writes the numbers into the views and
-publishes the bytes (``Publisher.publish`` takes ``bytes`` as a serialized message, which
-rmw sends as they are).
-
-The offsets are not computed from CDR's rules but found in the library's own output: the
-message is serialized with a marker in the stamp and in each float64 array, and the
-marker's bytes are looked for; a bool array is found as the one place where several
-patterns of it appear (CDR's alignment padding is not initialized by the serializer, so
-the serialized bytes are not compared as a whole). Every view is then checked by writing
-values through it and deserializing. Subscribers receive the message that
-``publish(msg)`` would have sent (test_cdr.py deserializes the bytes and compares every
-field, for every message type the nodes publish this way).
+The loop's messages keep their layout from step to step (the same names, arrays of the same
+lengths). rclpy's ``publish(msg)`` converts and serializes a message per call (12-30 us in
+the nodes here) and a take builds a new Python message (16-18 us). A :class:`FixedLayout`
+holds one message's CDR bytes with numpy views on its stamp and arrays; ``publish(bytes)``
+sends them as they are. :class:`KnownLayouts` reads the arrays of received bytes in place
+when their layout is one it has seen deserialized. Offsets are found in
+``rclpy.serialization``'s own output (markers and patterns, then checked by deserializing),
+not computed from CDR's rules; the serializer leaves CDR's alignment padding uninitialized,
+so a received layout is learnt with its sender's padding, never assumed.
 """
 
 from __future__ import annotations
