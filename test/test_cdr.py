@@ -118,7 +118,7 @@ def test_known_layouts_read_only_what_they_learnt_and_read_it_right():
     names = NAMES[25]
     fields = ('position', 'velocity', 'effort')
     layout = FixedLayout(JointState(name=names, **{f: [0.0] * 25 for f in fields}), fields)
-    reader = KnownLayouts(layout)
+    reader = KnownLayouts(layout, names)
     sender = FixedLayout(JointState(name=names, **{f: [0.0] * 25 for f in fields}), fields)
     rng = np.random.default_rng(1)
 
@@ -130,7 +130,7 @@ def test_known_layouts_read_only_what_they_learnt_and_read_it_right():
 
     first = fill(sender)
     assert reader.read(first) is None               # not learnt yet
-    assert reader.learn(first, deserialize_message(first, JointState), fields)
+    assert reader.learn(first, deserialize_message(first, JointState))
     read_fast = 0
     for k in range(60):
         if k % 3 == 0:
@@ -144,7 +144,7 @@ def test_known_layouts_read_only_what_they_learnt_and_read_it_right():
         got = reader.read(data)
         if got is None:
             assert k % 3 == 0
-            reader.learn(data, expected, fields)
+            reader.learn(data, expected)
             continue
         read_fast += 1
         stamp, arrays = got
@@ -168,4 +168,5 @@ def test_known_layouts_read_only_what_they_learnt_and_read_it_right():
     # A message whose values are not where the layout has them is not learnt.
     wrong = deserialize_message(first, JointState)
     wrong.position[3] += 1.0
-    assert not KnownLayouts(layout).learn(first, wrong, fields)
+    assert not KnownLayouts(layout, names).learn(first, wrong)
+    assert not KnownLayouts(layout, names[::-1]).learn(first, deserialize_message(first, JointState))

@@ -167,6 +167,14 @@ def _run(node, steps, raw=False):
     return commands.taken, states.taken
 
 
+def _assert_same(got, want, mine, theirs):
+    """Two runs' commands and states (:func:`_run`) equal, message for message."""
+    for name, a_run, b_run in zip(('command', 'controller_state'), got, want):
+        assert len(a_run) == len(b_run), name
+        for i, (a, b) in enumerate(zip(a_run, b_run)):
+            assert a == b, f'{name} {i} (stamp {a[0]}): {mine} {a}, {theirs} {b}'
+
+
 def test_the_float_lane_publishes_what_the_general_path_does():
     rclpy.init()
     from sea_control_node.node import SeaControlNode
@@ -185,12 +193,8 @@ def test_the_float_lane_publishes_what_the_general_path_does():
         lane._tick_one = counted
         steps = _script()
         got = _run(lane, steps)
-        want = _run(general, steps)
+        _assert_same(got, _run(general, steps), 'lane', 'general')
         assert lane.counters == general.counters
-        for name, mine, theirs in zip(('command', 'controller_state'), got, want):
-            assert len(mine) == len(theirs), name
-            for i, (a, b) in enumerate(zip(mine, theirs)):
-                assert a == b, f'{name} {i} (stamp {a[0]}): lane {a}, general {b}'
         # The run went through what it is meant to test.
         commands, states = got
         assert sum(used) > 250 and not all(used)
@@ -229,13 +233,8 @@ def test_serialized_messages_read_in_place_publish_what_messages_do(one):
                 return found
             reader.read = counted
         steps = _script()
-        got = _run(raw, steps, raw=True)
-        want = _run(plain, steps)
+        _assert_same(_run(raw, steps, raw=True), _run(plain, steps), 'raw', 'message')
         assert raw.counters == plain.counters
-        for name, mine, theirs in zip(('command', 'controller_state'), got, want):
-            assert len(mine) == len(theirs), name
-            for i, (a, b) in enumerate(zip(mine, theirs)):
-                assert a == b, f'{name} {i} (stamp {a[0]}): raw {a}, message {b}'
         # Most were read in place, the rest (unnamed, no velocity, other names) deserialized.
         assert 300 < sum(fast) < len(fast) - 100
     finally:

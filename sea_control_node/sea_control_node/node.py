@@ -20,7 +20,6 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
 from sea_core.controller import DobImpedanceController
@@ -376,9 +375,9 @@ class SeaControlNode(HotPathOwner, Node):
         zeros = [0.0] * n
         self._joint_reader = KnownLayouts(FixedLayout(
             JointState(name=list(joints), **{field: zeros for field in _JOINT_FIELDS}),
-            _JOINT_FIELDS))
+            _JOINT_FIELDS), joints)
         self._torque_reader = KnownLayouts(FixedLayout(
-            JointTorque(name=list(joints), torque=zeros), ('torque',)))
+            JointTorque(name=list(joints), torque=zeros), ('torque',)), joints)
         self._in_order = self._mapping(joints)
         self._joint_sub = self._hot.subscribe(JointState, io.JOINT_STATES,
                                               self._on_joint_state_data, io.LOOP_QOS, raw=True)
@@ -522,15 +521,12 @@ class SeaControlNode(HotPathOwner, Node):
         """A serialized joint state (the hot path takes them raw): read in place when it has
         the layout the simulator sends (every joint in order, three arrays of one entry
         each; cdr.KnownLayouts), else deserialized and handled as a message."""
-        read = self._joint_reader.read(data)
-        if read is None:
-            msg = deserialize_message(data, JointState)
-            if list(msg.name) == self._joints:
-                self._joint_reader.learn(data, msg, _JOINT_FIELDS)
-            self._on_joint_state(msg)
+        key, read = self._joint_reader.take(data)
+        if key is None:
+            self._on_joint_state(read)
             return
         self._received_ns = time.perf_counter_ns()
-        key, (position, velocity, _) = read
+        position, velocity, _ = read
         if not (self._one and self._joint_state_one(key, float(position[0]),
                                                     float(velocity[0]))):
             self._joint_state_entries(key, position, velocity, self._in_order)
@@ -618,15 +614,12 @@ class SeaControlNode(HotPathOwner, Node):
 
     def _on_spring_torque_data(self, data: bytes) -> None:
         """A serialized spring torque: as :meth:`_on_joint_state_data`."""
-        read = self._torque_reader.read(data)
-        if read is None:
-            msg = deserialize_message(data, JointTorque)
-            if list(msg.name) == self._joints:
-                self._torque_reader.learn(data, msg, ('torque',))
-            self._on_spring_torque(msg)
+        key, read = self._torque_reader.take(data)
+        if key is None:
+            self._on_spring_torque(read)
             return
         self._received_ns = time.perf_counter_ns()
-        key, (torque,) = read
+        torque, = read
         if not (self._one and self._spring_torque_one(key, float(torque[0]))):
             self._spring_torque_entries(key, torque, self._in_order)
 

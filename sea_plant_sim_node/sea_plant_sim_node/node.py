@@ -18,7 +18,6 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
@@ -199,7 +198,8 @@ class SeaPlantSimNode(HotPathOwner, Node):
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, io.DIAGNOSTICS, 10)
         # Taken serialized: the controller's commands are read in place (cdr.KnownLayouts).
         self._command_reader = KnownLayouts(FixedLayout(
-            MotorCurrentCommand(name=self._joints, current=[0.0] * n), ('current',)))
+            MotorCurrentCommand(name=self._joints, current=[0.0] * n), ('current',)),
+            self._joints)
         self._command_sub = self._hot.subscribe(
             MotorCurrentCommand, io.MOTOR_CURRENT_COMMAND, self._on_command_data, io.LOOP_QOS,
             raw=True)
@@ -380,15 +380,11 @@ class SeaPlantSimNode(HotPathOwner, Node):
         """A serialized command (the hot path takes them raw): read in place when it has the
         layout the controller sends (every joint in order; cdr.KnownLayouts), else
         deserialized and handled as a message."""
-        read = self._command_reader.read(data)
-        if read is None:
-            msg = deserialize_message(data, MotorCurrentCommand)
-            if tuple(msg.name) == self._joints:
-                self._command_reader.learn(data, msg, ('current',))
-            self._on_command(msg)
-            return
-        key, (current,) = read
-        self._command(key, self._joints, current, True)
+        key, read = self._command_reader.take(data)
+        if key is None:
+            self._on_command(read)
+        else:
+            self._command(key, self._joints, read[0], True)
 
     def _on_command(self, msg: MotorCurrentCommand) -> None:
         self._command(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec,

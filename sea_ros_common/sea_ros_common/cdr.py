@@ -104,6 +104,7 @@ class FixedLayout:
                  bools=()):
         self.msg_type = type(template)
         doubles, bools = tuple(doubles), tuple(bools)
+        self.fields = doubles
         probe = deserialize_message(serialize_message(template), self.msg_type)
         sizes = [len(getattr(probe, field)) for field in doubles]
         if len(doubles) > 64:
@@ -187,13 +188,16 @@ class KnownLayouts:
     Parameters
     ----------
     layout : FixedLayout
-        The layout (its template's names, scalars and array lengths); only its offsets are
-        used.
+        The layout (its template's names, scalars and array lengths); only its offsets, type
+        and float64 fields are used.
+    names : sequence of str
+        The names (``name`` field) a deserialized message must carry, in order, to be learnt.
     remember : int
         Padding variants kept (the one read least recently forgotten first).
     """
 
-    def __init__(self, layout: FixedLayout, remember: int = 8):
+    def __init__(self, layout: FixedLayout, names, remember: int = 8):
+        self.msg_type, self._fields, self._names = layout.msg_type, layout.fields, tuple(names)
         self.size = layout.size
         self._stamp_offset = layout._stamp_offset
         self._arrays = tuple((offset, length // 8) for offset, length in
@@ -223,16 +227,26 @@ class KnownLayouts:
                 tuple(np.frombuffer(data, dtype='<f8', count=n, offset=offset)
                       for offset, n in self._arrays))
 
-    def learn(self, data: bytes, msg, fields) -> bool:
-        """Remember ``data``'s layout, if ``msg`` (``data`` deserialized, already found to
-        carry the layout's names and array lengths) has ``fields``' values and its stamp where
-        the layout puts them. Returns whether it was learnt."""
-        if len(data) != self.size:
+    def take(self, data: bytes) -> tuple:
+        """``(stamp [ns], arrays)`` of serialized ``data`` read in place (:meth:`read`), or
+        ``(None, message)``: ``data`` deserialized, its layout learnt if it is this one."""
+        read = self.read(data)
+        if read is not None:
+            return read
+        msg = deserialize_message(data, self.msg_type)
+        self.learn(data, msg)
+        return None, msg
+
+    def learn(self, data: bytes, msg) -> bool:
+        """Remember ``data``'s layout, if ``msg`` (``data`` deserialized) carries the names
+        and has the float64 arrays' values and the stamp where the layout puts them. Returns
+        whether it was learnt."""
+        if len(data) != self.size or tuple(msg.name) != self._names:
             return False
         sec, nanosec = _TIME.unpack_from(data, self._stamp_offset)
         if (sec, nanosec) != (msg.header.stamp.sec, msg.header.stamp.nanosec):
             return False
-        for field, (offset, n) in zip(fields, self._arrays):
+        for field, (offset, n) in zip(self._fields, self._arrays):
             value = getattr(msg, field)
             if len(value) != n or bytes(np.asarray(value, dtype='<f8').data) != \
                     data[offset:offset + 8 * n]:
