@@ -8,6 +8,7 @@ stamp into its bytes, which the node publishes as they are.
 
 from __future__ import annotations
 
+import functools
 from typing import Sequence
 
 from sensor_msgs.msg import JointState
@@ -74,6 +75,12 @@ class StepMessages:
         return self.layouts
 
 
+@functools.lru_cache(maxsize=8)
+def _step_messages(names: tuple) -> StepMessages:
+    # Laid out once per set of names (a layout is found by serializing probes).
+    return StepMessages(names)
+
+
 def step_messages(actuator: ActuatorBank | SimulatedActuator, header: Header,
                   names: Sequence[str], monitor: bool = True) -> tuple:
     """The messages of one step: what the sensors read and what really happened.
@@ -99,7 +106,8 @@ def step_messages(actuator: ActuatorBank | SimulatedActuator, header: Header,
     """
     stamp = header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
     out = []
-    for layout in StepMessages(names).fill(actuator, monitor):
+    for layout in _step_messages((names,) if isinstance(names, str) else tuple(names)).fill(
+            actuator, monitor):
         if layout is not None:
             layout.set_stamp(stamp)
         out.append(None if layout is None else layout.message())
