@@ -519,8 +519,8 @@ class SeaControlNode(HotPathOwner, Node):
 
     def _on_joint_state_data(self, data: bytes) -> None:
         """A serialized joint state (the hot path takes them raw): read in place when it has
-        the layout the simulator sends (every joint in order, three arrays of one entry
-        each; cdr.KnownLayouts), else deserialized and handled as a message."""
+        the layout the simulator sends (every joint in order, three arrays of an entry per
+        joint; cdr.KnownLayouts), else deserialized and handled as a message."""
         key, read = self._joint_reader.take(data)
         if key is None:
             self._on_joint_state(read)

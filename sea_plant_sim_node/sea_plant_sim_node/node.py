@@ -187,8 +187,8 @@ class SeaPlantSimNode(HotPathOwner, Node):
         self._steps_at_report = 0
         self._report_time = time.monotonic()
 
-        # Filled anew each step and published at once (publish converts the message then):
-        # no new messages per step.
+        # The step's messages kept serialized (FixedLayout): each step writes its numbers
+        # into their bytes and publishes them; no message is built or converted per step.
         self._clock_layout = FixedLayout(ClockMsg(), stamp='clock')
         self._step_messages = StepMessages(self._joints)
         self._joint_pub = self.create_publisher(JointState, io.JOINT_STATES, io.LOOP_QOS)
