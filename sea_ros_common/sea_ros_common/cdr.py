@@ -26,11 +26,13 @@ __all__ = ['FixedLayout', 'KnownLayouts']
 _MARKER = b'\x81\x92\xa3\xb4\xc5\xd6\xe7\xc7'
 
 
-def _marker(i: int) -> bytes:
-    return bytes((_MARKER[0] + i,)) + _MARKER[1:]
-#: A stamp marker: builtin_interfaces/Time is int32 sec, uint32 nanosec.
+#: builtin_interfaces/Time: int32 sec, uint32 nanosec; and a stamp marker.
 _TIME = struct.Struct('<iI')
 _STAMP_MARKER = (0x5A3C1E2F, 0x3B2D4F6A)
+
+
+def _marker(i: int) -> bytes:
+    return bytes((_MARKER[0] + i,)) + _MARKER[1:]
 
 
 def _resolve(msg, path: str):
