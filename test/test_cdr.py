@@ -165,6 +165,11 @@ def test_known_layouts_read_only_what_they_learnt_and_read_it_right():
     where = bytes(data).find(b'joint007')
     data[where + 7] = ord('8')
     assert reader.read(bytes(data)) is None
+    # take(): read in place, or deserialized (a message), or refused by the serializer.
+    assert reader.take(fill(sender))[0] is not None
+    key, msg = reader.take(serialize_message(JointState(name=['other'])))
+    assert key is None and list(msg.name) == ['other']
+    assert reader.take(b'\x00\x01\x00\x00\xff\xff') == (None, None)
     # A message whose values are not where the layout has them is not learnt.
     wrong = deserialize_message(first, JointState)
     wrong.position[3] += 1.0

@@ -332,3 +332,29 @@ def test_a_joint_state_waits_beside_the_next_for_its_torque(lane):
     finally:
         node.destroy_node()
         rclpy.shutdown()
+
+
+def test_bytes_that_are_no_message_are_dropped_and_counted():
+    """What the serializer refuses (empty, cut short, garbage: only a raw publisher can send
+    it) is dropped and counted; the samples around it tick as usual."""
+    rclpy.init()
+    from sea_control_node.node import SeaControlNode
+    node = SeaControlNode(parameter_overrides=[Parameter('sensor_timeout', value=10.0)])
+    try:
+        node._hot.stop()
+        node._command_pub = commands = _Capture(('current',), MotorCurrentCommand)
+        garbage = [b'', b'\x00\x01\x00\x00' + b'\xff' * 40,
+                   serialize_message(_joint_state(1, (0.01,)))[:20]]
+        with node._lock:
+            for k in range(1, 4):
+                node._on_joint_state_data(_serialized(_joint_state(k, (0.01,))))
+                node._on_spring_torque_data(garbage[k - 1])
+                node._on_joint_state_data(garbage[k - 1])
+                node._on_spring_torque_data(_serialized(_torque(k, (1.0,))))
+        assert node.counters['undecodable_messages'] == 6
+        assert [stamp for stamp, _ in commands.taken] == \
+            [START_NS + k * PERIOD_NS for k in range(1, 4)]
+        assert node.counters['late_samples'] == 0
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()

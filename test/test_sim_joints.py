@@ -568,3 +568,36 @@ def test_realtime_takes_an_answered_step_at_once_and_sends_it_at_the_deadline():
     finally:
         node.destroy_node()
         rclpy.try_shutdown(context=context)
+
+
+def test_command_bytes_that_are_no_message_are_dropped_and_counted():
+    """What the serializer refuses (only a raw publisher can send it) is dropped and counted;
+    the step waits for the next valid command, which takes it as usual."""
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from sea_plant_sim_node.node import SeaPlantSimNode
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = SeaPlantSimNode(context=context, parameter_overrides=[
+        Parameter('command_timeout', value=60.0)])
+    layout = FixedLayout(MotorCurrentCommand(name=['sea_joint'], current=[0.0]), ('current',))
+    try:
+        node.stop()                     # this test takes the stepping thread's place
+        with node._lock:
+            node._publish_step()
+            start = node._actuator.step_index
+            for k in range(3):
+                awaited = node._awaiting
+                node._on_command_data(b'\x00\x01\x00\x00' + b'\xff' * (13 * k))
+                assert node._actuator.step_index == start + k and node._awaiting == awaited
+                layout.views[0][...] = 0.5
+                layout.set_stamp(awaited)
+                node._on_command_data(layout.payload())
+                assert node._actuator.step_index == start + k + 1
+        assert node.counters['undecodable_commands'] == 3
+        assert node.counters['amplifier_faults'] == 0
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)

@@ -301,6 +301,7 @@ class SeaControlNode(HotPathOwner, Node):
         self._one = n == 1
         self._set_limits(mappings)
         self._mappings: dict[tuple, _Mapping] = {}
+        self._undecodable_messages = 0
 
         # Last valid measurements, pairing and references; one entry per joint.
         # Halves waiting for their partner, oldest first, at most PAIR_DEPTH a topic:
@@ -523,13 +524,23 @@ class SeaControlNode(HotPathOwner, Node):
         joint; cdr.KnownLayouts), else deserialized and handled as a message."""
         key, read = self._joint_reader.take(data)
         if key is None:
-            self._on_joint_state(read)
+            if read is None:
+                self._undecodable('joint_states', 'sensor_msgs/JointState', data)
+            else:
+                self._on_joint_state(read)
             return
         self._received_ns = time.perf_counter_ns()
         position, velocity, _ = read
         if not (self._one and self._joint_state_one(key, float(position[0]),
                                                     float(velocity[0]))):
             self._joint_state_entries(key, position, velocity, self._in_order)
+
+    def _undecodable(self, topic: str, kind: str, data: bytes) -> None:
+        # Bytes the serializer refuses as the topic's type (only a raw publisher can send
+        # them): dropped, counted, warned once.
+        self._undecodable_messages += 1
+        self._warn_once(('undecodable', topic), f'{topic}: a message of {len(data)} bytes '
+                        f'that is not a valid {kind}: dropped')
 
     def _on_joint_state(self, msg: JointState) -> None:
         self._received_ns = time.perf_counter_ns()
@@ -616,7 +627,10 @@ class SeaControlNode(HotPathOwner, Node):
         """A serialized spring torque: as :meth:`_on_joint_state_data`."""
         key, read = self._torque_reader.take(data)
         if key is None:
-            self._on_spring_torque(read)
+            if read is None:
+                self._undecodable('spring_torque', 'sea_msgs/JointTorque', data)
+            else:
+                self._on_spring_torque(read)
             return
         self._received_ns = time.perf_counter_ns()
         torque, = read
@@ -1098,6 +1112,7 @@ class SeaControlNode(HotPathOwner, Node):
             'invalid_references': self._invalid_references,
             'output_faults': int(self._output_faults.sum()),
             'unknown_joint_messages': self._unknown_names,
+            'undecodable_messages': self._undecodable_messages,
             'watchdog': 'tripped' if faulted else 'ok',
             # With several joints: the values of all, in the order of `joints`.
             'dob_enabled': each(str(c.dob_enabled).lower() for c in configs),
@@ -1146,7 +1161,8 @@ class SeaControlNode(HotPathOwner, Node):
                 'invalid_samples': int(self._invalid_samples.sum()),
                 'sensor_timeouts': int(self._timeouts.sum()),
                 'invalid_references': self._invalid_references,
-                'output_faults': int(self._output_faults.sum())}
+                'output_faults': int(self._output_faults.sum()),
+                'undecodable_messages': self._undecodable_messages}
 
 
 def _checked(mapping: dict) -> tuple:

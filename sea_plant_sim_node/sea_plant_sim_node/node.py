@@ -177,6 +177,7 @@ class SeaPlantSimNode(HotPathOwner, Node):
         self._watchdog_tripped = np.zeros(n, dtype=bool)
         self._any_tripped = False
         self._overruns = 0             # realtime: deadlines skipped, the loop a step behind
+        self._undecodable = 0          # commands the serializer refused (dropped)
         self._pace_origin = None       # lockstep, real_time_factor > 0: wall time of sim t = 0
         self._held = None              # lockstep: wall time [s] a held step may be taken
         # The command is taken by the stepping thread (a HotPath), not the executor; the
@@ -381,10 +382,18 @@ class SeaPlantSimNode(HotPathOwner, Node):
         layout the controller sends (every joint in order; cdr.KnownLayouts), else
         deserialized and handled as a message."""
         key, read = self._command_reader.take(data)
-        if key is None:
+        if key is not None:
+            self._command(key, self._joints, read[0], True)
+        elif read is not None:
             self._on_command(read)
         else:
-            self._command(key, self._joints, read[0], True)
+            # Bytes the serializer refuses (only a raw publisher can send them): dropped.
+            if not self._undecodable:
+                self.get_logger().warning(
+                    f'motor_current_command: a message of {len(data)} bytes that is not a '
+                    'valid sea_msgs/MotorCurrentCommand: dropped (reported once; counted in '
+                    '/diagnostics)')
+            self._undecodable += 1
 
     def _on_command(self, msg: MotorCurrentCommand) -> None:
         self._command(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec,
@@ -533,6 +542,7 @@ class SeaPlantSimNode(HotPathOwner, Node):
                   'watchdog_trips': self._watchdog_trips,
                   'watchdog': 'tripped' if self._any_tripped else 'ok',
                   'overruns': self._overruns,
+                  'undecodable_commands': self._undecodable,
                   'real_time_factor': f'{self._real_time_factor:g}',
                   'time_mode': 'lockstep' if self._lockstep else 'realtime',
                   'joints': len(joints)}
@@ -561,6 +571,7 @@ class SeaPlantSimNode(HotPathOwner, Node):
     def counters(self) -> dict:
         """Step and late-command counters (for tests and the benchmark)."""
         return {'steps': self._steps, 'late_commands': self._late,
+                'undecodable_commands': self._undecodable,
                 'sim_time': self._actuator.time, 'amplifier_faults': self._amplifier_faults,
                 'watchdog_trips': self._watchdog_trips,
                 'joint_faults': dict(zip(self._joints, self._joint_faults.tolist())),

@@ -231,11 +231,16 @@ class KnownLayouts:
 
     def take(self, data: bytes) -> tuple:
         """``(stamp [ns], arrays)`` of serialized ``data`` read in place (:meth:`read`), or
-        ``(None, message)``: ``data`` deserialized, its layout learnt if it is this one."""
+        ``(None, message)``: ``data`` deserialized, its layout learnt if it is this one, or
+        ``(None, None)`` if ``data`` is not a message of the type (the serializer refused it).
+        """
         read = self.read(data)
         if read is not None:
             return read
-        msg = deserialize_message(data, self.msg_type)
+        try:
+            msg = deserialize_message(data, self.msg_type)
+        except RuntimeError:                # rclpy's RMWError: not this type's CDR
+            return None, None
         self.learn(data, msg)
         return None, msg
 
