@@ -522,25 +522,30 @@ class SeaControlNode(HotPathOwner, Node):
         """A serialized joint state (the hot path takes them raw): read in place when it has
         the layout the simulator sends (every joint in order, three arrays of an entry per
         joint; cdr.KnownLayouts), else deserialized and handled as a message."""
-        key, read = self._joint_reader.take(data)
-        if key is None:
-            if read is None:
-                self._undecodable('joint_states', 'sensor_msgs/JointState', data)
-            else:
-                self._on_joint_state(read)
+        taken = self._take(self._joint_reader, data, 'joint_states', self._on_joint_state)
+        if taken is None:
             return
-        self._received_ns = time.perf_counter_ns()
-        position, velocity, _ = read
+        key, (position, velocity, _) = taken
         if not (self._one and self._joint_state_one(key, float(position[0]),
                                                     float(velocity[0]))):
             self._joint_state_entries(key, position, velocity, self._in_order)
 
-    def _undecodable(self, topic: str, kind: str, data: bytes) -> None:
-        # Bytes the serializer refuses as the topic's type (only a raw publisher can send
-        # them): dropped, counted, warned once.
+    def _take(self, reader: KnownLayouts, data: bytes, topic: str, on_message) -> tuple | None:
+        """``(stamp [ns], arrays)`` of serialized ``data`` read in place by ``reader``, or
+        None once ``data`` went the slow way: deserialized and handed to ``on_message``, or,
+        if the serializer refuses it (only a raw publisher can send such bytes), dropped,
+        counted and warned once."""
+        key, read = reader.take(data)
+        if key is not None:
+            self._received_ns = time.perf_counter_ns()
+            return key, read
+        if read is not None:
+            on_message(read)
+            return None
         self._undecodable_messages += 1
         self._warn_once(('undecodable', topic), f'{topic}: a message of {len(data)} bytes '
-                        f'that is not a valid {kind}: dropped')
+                        f'that is not a valid {reader.msg_type.__name__}: dropped')
+        return None
 
     def _on_joint_state(self, msg: JointState) -> None:
         self._received_ns = time.perf_counter_ns()
@@ -625,15 +630,10 @@ class SeaControlNode(HotPathOwner, Node):
 
     def _on_spring_torque_data(self, data: bytes) -> None:
         """A serialized spring torque: as :meth:`_on_joint_state_data`."""
-        key, read = self._torque_reader.take(data)
-        if key is None:
-            if read is None:
-                self._undecodable('spring_torque', 'sea_msgs/JointTorque', data)
-            else:
-                self._on_spring_torque(read)
+        taken = self._take(self._torque_reader, data, 'spring_torque', self._on_spring_torque)
+        if taken is None:
             return
-        self._received_ns = time.perf_counter_ns()
-        torque, = read
+        key, (torque,) = taken
         if not (self._one and self._spring_torque_one(key, float(torque[0]))):
             self._spring_torque_entries(key, torque, self._in_order)
 
