@@ -174,4 +174,5 @@ def test_known_layouts_read_only_what_they_learnt_and_read_it_right():
     wrong = deserialize_message(first, JointState)
     wrong.position[3] += 1.0
     assert not KnownLayouts(layout, names).learn(first, wrong)
-    assert not KnownLayouts(layout, names[::-1]).learn(first, deserialize_message(first, JointState))
+    assert not KnownLayouts(layout, names[::-1]).learn(
+        first, deserialize_message(first, JointState))
