@@ -14,7 +14,7 @@ from ros_harness import controller_process, sim_process
 from sea_bringup.client import client_node, wait_for
 from sea_msgs.msg import ControllerState, JointTorque, PlantGroundTruth
 from sea_ros_common import interfaces as io, realtime
-from test_nodes_lockstep import KEEP_ALL, PERIOD
+from test_nodes_lockstep import KEEP_ALL, PACED, PERIOD
 
 GROUND_TRUTH = '/sea_plant_sim_node/' + io.GROUND_TRUTH[2:]
 
@@ -35,11 +35,17 @@ def _run(tmp_path, tag, duration, sim_args=(), controller_args=(), extra_topics=
                                     lambda m: times.append(time.monotonic()), KEEP_ALL)
         for msg_type, topic in extra_topics:
             received[msg_type] = tn.collect(msg_type, topic, KEEP_ALL)
-        with controller_process(tmp_path, f'{tag}_controller', *controller_args) as controller, \
-                sim_process(tmp_path, f'{tag}_sim', '-p', f'duration:={duration}',
-                            '-p', 'wait_for_subscribers:=3',
-                            *sim_args) as sim:
-            assert sim.wait(timeout=600.0) == 0, sim.output()
+        with controller_process(tmp_path, f'{tag}_controller', *controller_args) as controller:
+            # The controller's topics matched before the first step (the simulator waits
+            # for its own readers only).
+            wait_for(lambda: all(subscription.get_publisher_count() > 0
+                                 for subscription in tn.node.subscriptions
+                                 if subscription.topic_name == f'/{io.CONTROLLER_STATE}'),
+                     30.0, 'the controller\'s publishers')
+            sim = sim_process(tmp_path, f'{tag}_sim', '-p', f'duration:={duration}',
+                              '-p', 'wait_for_subscribers:=3', *PACED, *sim_args)
+            with sim:
+                assert sim.wait(timeout=600.0) == 0, sim.output()
             steps = int(round(duration / PERIOD))
             wait_for(lambda: len(_steps(received[JointState])) >= steps, 10.0,
                      f'{steps} joint states')

@@ -50,6 +50,12 @@ def _samples(messages):
     return time[keep], position[keep], effort[keep]
 
 
+#: The simulator's pace for a run whose every message a test's Python client keeps: it takes
+#: some 2,000 callbacks/s, and a reliable keep-last writer drops what a reader has not taken
+#: once it is its history's depth (1000) behind (a later -p real_time_factor overrides it).
+PACED = ('-p', 'real_time_factor:=0.25')
+
+
 def lockstep_run(tmp_path, tag, duration, controller_args=(), sim_args=(), references=(),
                  during=None):
     """Run controller and simulator until the simulator's ``duration`` ends.
@@ -61,9 +67,11 @@ def lockstep_run(tmp_path, tag, duration, controller_args=(), sim_args=(), refer
     controller = NodeProcess('sea_control_node', 'sea_control_node',
                              ['--params-file', CONFIG, *controller_args], tmp_path,
                              tag=f'{tag}_controller')
+    # Paced (PACED: 1,250 steps/s at most): this test's Python client must keep every joint
+    # state, and a pair running free outruns it by more than the writer's history.
     sim = NodeProcess('sea_plant_sim_node', 'sea_plant_sim_node',
                       ['--params-file', CONFIG, '-p', f'duration:={duration}',
-                       '-p', 'wait_for_subscribers:=2', *sim_args],
+                       '-p', 'wait_for_subscribers:=2', *PACED, *sim_args],
                       tmp_path, tag=f'{tag}_sim')
     with client_node() as tn, controller:
         states = tn.collect(JointState, io.JOINT_STATES, KEEP_ALL)
