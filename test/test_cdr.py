@@ -118,7 +118,7 @@ def test_known_layouts_read_only_what_they_learnt_and_read_it_right():
     names = NAMES[25]
     fields = ('position', 'velocity', 'effort')
     layout = FixedLayout(JointState(name=names, **{f: [0.0] * 25 for f in fields}), fields)
-    reader = KnownLayouts(layout, names)
+    reader = KnownLayouts(layout)
     sender = FixedLayout(JointState(name=names, **{f: [0.0] * 25 for f in fields}), fields)
     rng = np.random.default_rng(1)
 
@@ -173,6 +173,7 @@ def test_known_layouts_read_only_what_they_learnt_and_read_it_right():
     # A message whose values are not where the layout has them is not learnt.
     wrong = deserialize_message(first, JointState)
     wrong.position[3] += 1.0
-    assert not KnownLayouts(layout, names).learn(first, wrong)
-    assert not KnownLayouts(layout, names[::-1]).learn(
-        first, deserialize_message(first, JointState))
+    assert not KnownLayouts(layout).learn(first, wrong)
+    reversed_names = FixedLayout(JointState(name=names[::-1], **{f: [0.0] * 25 for f in fields}),
+                                 fields)
+    assert not KnownLayouts(reversed_names).learn(first, deserialize_message(first, JointState))

@@ -305,8 +305,8 @@ class SeaControlNode(HotPathOwner, Node):
 
         # Last valid measurements, pairing and references; one entry per joint.
         # Halves waiting for their partner, oldest first, at most PAIR_DEPTH a topic:
-        # joint states (stamp key, stamp msg, position, velocity, valid), spring torques
-        # (stamp key, stamp msg, torque, valid).
+        # joint states (stamp key [ns], position, velocity, valid), spring torques (stamp
+        # key, torque, valid).
         self._joints_waiting: list[tuple] = []
         self._torques_waiting: list[tuple] = []
         self._zeros = np.zeros(n)
@@ -354,7 +354,6 @@ class SeaControlNode(HotPathOwner, Node):
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, io.DIAGNOSTICS, 10)
         # Each message kept serialized with its names (FixedLayout): a tick writes the stamp
         # and the numbers into its bytes and publishes them.
-        n = len(joints)
         self._command_layout = FixedLayout(
             MotorCurrentCommand(name=list(joints), current=[0.0] * n), ('current',))
         self._command_current, = self._command_layout.views
@@ -376,9 +375,9 @@ class SeaControlNode(HotPathOwner, Node):
         zeros = [0.0] * n
         self._joint_reader = KnownLayouts(FixedLayout(
             JointState(name=list(joints), **{field: zeros for field in _JOINT_FIELDS}),
-            _JOINT_FIELDS), joints)
+            _JOINT_FIELDS))
         self._torque_reader = KnownLayouts(FixedLayout(
-            JointTorque(name=list(joints), torque=zeros), ('torque',)), joints)
+            JointTorque(name=list(joints), torque=zeros), ('torque',)))
         self._in_order = self._mapping(joints)
         self._joint_sub = self._hot.subscribe(JointState, io.JOINT_STATES,
                                               self._on_joint_state_data, io.LOOP_QOS, raw=True)
@@ -942,8 +941,6 @@ class SeaControlNode(HotPathOwner, Node):
         position, velocity, spring torque), the tick's ``out`` (a BankOutput, or one joint's
         ControllerOutput: the same fields), the current sent and the saturated and DOB
         flags; arrays, or one joint's floats and bools."""
-        layout = self._state_layout
-        layout.set_stamp(key)
         for view, value in zip(self._state_inputs, inputs):
             view[...] = value
         for view, field in zip(self._state_outputs, _STATE_OUTPUTS):
@@ -951,7 +948,7 @@ class SeaControlNode(HotPathOwner, Node):
         self._state_current[...] = current
         self._state_saturated[...] = saturated
         self._state_dob[...] = dob_enabled
-        self._state_pub.publish(layout.payload())
+        self._state_pub.publish(self._state_layout.payload(key))
 
     def _joint_faults(self, key, now, position, velocity, torque, valid) -> bool:
         """The tick's per-joint safety when a joint is invalid or in a fault (a rare path).
@@ -1029,11 +1026,10 @@ class SeaControlNode(HotPathOwner, Node):
     def _publish_current(self, current, key: int | None = None) -> None:
         """The command ``current`` [A], stamped ``key`` (the sample's stamp [ns]; None:
         now)."""
-        layout = self._command_layout
-        layout.set_stamp(self.get_clock().now().nanoseconds if key is None else key)
         self._command_current[...] = current
         # Serialized (FixedLayout): what publish(msg) sends, without converting a message.
-        self._command_pub.publish(layout.payload())
+        self._command_pub.publish(self._command_layout.payload(
+            self.get_clock().now().nanoseconds if key is None else key))
 
     def _enter_fault(self, j: int, reason: str) -> None:
         if not self._faulted[j]:

@@ -199,8 +199,7 @@ class SeaPlantSimNode(HotPathOwner, Node):
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, io.DIAGNOSTICS, 10)
         # Taken serialized: the controller's commands are read in place (cdr.KnownLayouts).
         self._command_reader = KnownLayouts(FixedLayout(
-            MotorCurrentCommand(name=self._joints, current=[0.0] * n), ('current',)),
-            self._joints)
+            MotorCurrentCommand(name=self._joints, current=[0.0] * n), ('current',)))
         self._command_sub = self._hot.subscribe(
             MotorCurrentCommand, io.MOTOR_CURRENT_COMMAND, self._on_command_data, io.LOOP_QOS,
             raw=True)
@@ -254,18 +253,13 @@ class SeaPlantSimNode(HotPathOwner, Node):
         joint, torque, external, truth = layouts
         # Published serialized (FixedLayout): what publish(msg) sends, without converting.
         if external is not None and self._lockstep:
-            self._clock_layout.set_stamp(nanoseconds)
-            self._clock_pub.publish(self._clock_layout.payload())
-        joint.set_stamp(nanoseconds)
-        self._joint_pub.publish(joint.payload())
-        torque.set_stamp(nanoseconds)
-        self._torque_pub.publish(torque.payload())
+            self._clock_pub.publish(self._clock_layout.payload(nanoseconds))
+        self._joint_pub.publish(joint.payload(nanoseconds))
+        self._torque_pub.publish(torque.payload(nanoseconds))
         if external is not None:
             # After the loop's two: the controller works while these go out.
-            external.set_stamp(nanoseconds)
-            self._external_pub.publish(external.payload())
-            truth.set_stamp(nanoseconds)
-            self._truth_pub.publish(truth.payload())
+            self._external_pub.publish(external.payload(nanoseconds))
+            self._truth_pub.publish(truth.payload(nanoseconds))
 
     def _advance(self) -> None:
         if self._take_step():

@@ -94,6 +94,8 @@ class FixedLayout:
         :meth:`payload`.
     bool_views : tuple of numpy.ndarray
         Writable bool views of the ``bools`` fields' values, in their order.
+    names : tuple of str
+        The template's ``name`` field (empty for a type without one).
 
     Raises
     ------
@@ -107,6 +109,7 @@ class FixedLayout:
         self.msg_type = type(template)
         doubles, bools = tuple(doubles), tuple(bools)
         self.fields = doubles
+        self.names = tuple(getattr(template, 'name', ()))
         probe = deserialize_message(serialize_message(template), self.msg_type)
         sizes = [len(getattr(probe, field)) for field in doubles]
         if len(doubles) > 64:
@@ -166,9 +169,11 @@ class FixedLayout:
             sec, nanosec = (2 ** 31 - 1, 999_999_999) if sec > 0 else (-2 ** 31, 0)
         _TIME.pack_into(self._buffer, self._stamp_offset, sec, nanosec)
 
-    def payload(self) -> bytes:
-        """The message as it is now, for ``Publisher.publish`` (a copy: the views may be
-        written again at once)."""
+    def payload(self, nanoseconds: int | None = None) -> bytes:
+        """The message as it is now, stamped ``nanoseconds`` if given (:meth:`set_stamp`),
+        for ``Publisher.publish`` (a copy: the views may be written again at once)."""
+        if nanoseconds is not None:
+            self.set_stamp(nanoseconds)
         return bytes(self._buffer)
 
     def message(self):
@@ -190,16 +195,15 @@ class KnownLayouts:
     Parameters
     ----------
     layout : FixedLayout
-        The layout (its template's names, scalars and array lengths); only its offsets, type
-        and float64 fields are used.
-    names : sequence of str
-        The names (``name`` field) a deserialized message must carry, in order, to be learnt.
+        The layout (its template's names, scalars and array lengths); its offsets, type,
+        float64 fields and names (which a deserialized message must carry, in order, to be
+        learnt) are used.
     remember : int
         Padding variants kept (the one read least recently forgotten first).
     """
 
-    def __init__(self, layout: FixedLayout, names, remember: int = 8):
-        self.msg_type, self._fields, self._names = layout.msg_type, layout.fields, tuple(names)
+    def __init__(self, layout: FixedLayout, remember: int = 8):
+        self.msg_type, self._fields, self._names = layout.msg_type, layout.fields, layout.names
         self.size = layout.size
         self._stamp_offset = layout._stamp_offset
         self._arrays = tuple((offset, length // 8) for offset, length in
