@@ -67,8 +67,7 @@ def lockstep_run(tmp_path, tag, duration, controller_args=(), sim_args=(), refer
     controller = NodeProcess('sea_control_node', 'sea_control_node',
                              ['--params-file', CONFIG, *controller_args], tmp_path,
                              tag=f'{tag}_controller')
-    # Paced (PACED: 1,250 steps/s at most): this test's Python client must keep every joint
-    # state, and a pair running free outruns it by more than the writer's history.
+    # PACED: this test's client keeps every joint state.
     sim = NodeProcess('sea_plant_sim_node', 'sea_plant_sim_node',
                       ['--params-file', CONFIG, '-p', f'duration:={duration}',
                        '-p', 'wait_for_subscribers:=2', *PACED, *sim_args],
