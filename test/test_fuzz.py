@@ -249,7 +249,7 @@ def test_kill_either_node_in_realtime_zeroes_the_current_and_a_restart_resumes(t
         if delay < limit + SCHEDULING:
             continue
         # The survivor itself went silent (a Fast DDS publish to the just-killed peer blocks
-        # it, 0.3-3 s: issue 8, measured by sea_bench's faults section): its watchdog must
+        # it, 0.3-3 s, measured by sea_bench's faults section): its watchdog must
         # still zero within the limit of it running again.
         assert stall is not None and stall > limit and delay < stall + limit + SCHEDULING, \
             f'zero {delay:.3f} s after the kill of the {name}: {stats}'

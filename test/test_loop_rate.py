@@ -1,4 +1,4 @@
-"""The loop's pacing and its monitoring load (issue 8): real_time_factor, the decimated
+"""The loop's pacing and its monitoring load: real_time_factor, the decimated
 monitoring topics, the control thread's OS settings. Rates themselves are measured in
 ``make bench``, never asserted here: only bounds that hold on a loaded machine."""
 

@@ -1,5 +1,5 @@
 """The torque sensor's hysteresis band (nonideal.torque_hysteresis): off by default, a play of
-width b when on, and a hysteresis that the DOB leaves in Fig. 9's loop (issue 10, part 3)."""
+width b when on, and a hysteresis that the DOB leaves in Fig. 9's loop."""
 
 import math
 import os
