@@ -1,4 +1,4 @@
-# One Valkyrie leg: six SEAs in one controller and one simulator (the joint arrays). ROS 2 parameter file:
+# One Valkyrie leg: six SEAs in one controller and one simulator. ROS 2 parameter file:
 #   ros2 run sea_control_node sea_control_node --ros-args --params-file config/valkyrie_leg.yaml
 #   ros2 run sea_plant_sim_node sea_plant_sim_node --ros-args --params-file config/valkyrie_leg.yaml
 # and sea_core.params.load_parameter_file(). SI units; per-joint rows are <joint>.<name>.

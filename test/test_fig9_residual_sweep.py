@@ -91,7 +91,7 @@ def test_small_sweep_finds_a_split_that_gives_11_and_5(tool, tmp_path):
 
 
 def test_hunting_is_flagged_and_left_out_of_the_fit(tool):
-    # The band with motor friction and the DOB at a slow hand: a limit cycle (the hunting that the fit leaves out).
+    # The band with motor friction and the DOB at a slow hand: a limit cycle, left out of the fit.
     fig9 = tool.scaled_experiment(load_experiment(tool.FIG9), 0.05)
     calm = tool.widths(fig9, {'nonideal.torque_hysteresis': 5.0, 'nonideal.motor_coulomb': 0.0})
     hunting = tool.widths(fig9, {'nonideal.torque_hysteresis': 5.0,
