@@ -1,6 +1,9 @@
 """The discrete controller of Fig. 4 closed around the plant, against the model and the spec."""
 
+import copy
 import math
+import subprocess
+import sys
 import types
 
 import control
@@ -8,7 +11,7 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from sea_core.controller import DobImpedanceController
+from sea_core.controller import ControllerDesign, DobImpedanceController
 from sea_core.filters import DiscreteFilter
 from sea_core.model import ClosedLoopModel, dob_filter, plant_transfer_functions, pn_inverse
 from sea_core.params import ControllerConfig, PlantParameters
@@ -81,7 +84,8 @@ def test_pn_inverse_as_implemented_inverts_the_fixed_output_torque_loop():
     def response(f: DiscreteFilter):
         return np.polyval(f.b[::-1], 1 / z) / np.polyval(f.a[::-1], 1 / z)
 
-    implemented = response(ctrl._pn_inv_q) / response(ctrl._q)
+    pn_inv_q, q, _ = ctrl.design.observer
+    implemented = response(pn_inv_q) / response(q)
     # The fixed-output plant: W(s) of eq. (6) with J_L -> infinity, evaluated numerically.
     fixed = types.SimpleNamespace(**{**cfg.nominal.__dict__, 'JL': 1e12})
     n_w, d_w = plant_transfer_functions(fixed)['W']
@@ -207,3 +211,86 @@ def test_reconfigure_refuses_a_new_rate():
     ctrl = DobImpedanceController(ControllerConfig())
     with pytest.raises(ValueError, match='control_rate_hz = 1000 Hz cannot change at runtime'):
         ctrl.reconfigure(ControllerConfig(control_rate_hz=1000.0))
+
+
+@pytest.mark.process
+def test_the_loop_controller_does_not_load_python_control():
+    # The controller that runs in the loop needs numpy and scipy only (sea_core.design).
+    code = ('import sys, sea_core.controller, sea_core.controller_bank; '
+            'print(sorted(m for m in sys.modules if m.split(".")[0] == "control"))')
+    loaded = subprocess.run([sys.executable, '-c', code], check=True, capture_output=True,
+                            text=True).stdout.strip()
+    assert loaded == '[]'
+
+
+def _run_with_change(ctrl, change_at, change, ticks=6000):
+    sea = __import__('sea_core.plant', fromlist=['SeaPlant']).SeaPlant(PLANT, ctrl.config.period)
+    x = np.zeros(4)
+    outputs = []
+    for n in range(ticks):
+        if n == change_at:
+            change(ctrl)
+        theta, tau = sea.measure(x)
+        out = ctrl.step(theta, tau, theta_ref=STEP * min(n / 2500, 1.0), tau_ff=0.1)
+        outputs.append(out)
+        x = sea.step(x, out.current, motor_disturbance=-0.05)
+    return outputs
+
+
+def test_a_gain_change_swaps_the_gains_and_keeps_every_filter():
+    cfg = ControllerConfig(dob_enabled=True)
+    new = cfg.replace(Kpi=150.0, Kdi=3.0, current_limit=20.0)
+    ctrl = DobImpedanceController(cfg)
+    before = ctrl.design
+    kept = {}
+
+    def change(c):
+        # The reference: what reconfigure did before a gain change was short (the config
+        # swapped, every filter carried on), on a copy of the controller at this tick.
+        kept['old_path'] = copy.deepcopy(c)
+        kept['old_path'].config = new
+        c.set_impedance_gains(150.0, 3.0)
+        c.reconfigure(c.config.replace(current_limit=20.0))
+
+    got = _run_with_change(ctrl, 3000, change)
+    assert ctrl.config == new
+    assert ctrl.design.derivative is before.derivative
+    assert ctrl.design.observer is before.observer
+    reference = kept['old_path']
+    sea = __import__('sea_core.plant', fromlist=['SeaPlant']).SeaPlant(PLANT, cfg.period)
+    # Carry the reference through the same inputs as the changed controller saw.
+    x = np.zeros(4)
+    for n in range(6000):
+        theta, tau = sea.measure(x)
+        out = got[n]
+        if n >= 3000:
+            assert reference.step(theta, tau, theta_ref=STEP * min(n / 2500, 1.0),
+                                  tau_ff=0.1) == out, n
+        x = sea.step(x, out.current, motor_disturbance=-0.05)
+    assert got[3000].impedance_torque != got[2999].impedance_torque
+
+
+@pytest.mark.parametrize('change, rebuilt', [
+    (dict(Kpi=10.0, Kdi=1.0), ()), (dict(current_limit=3.0), ()), (dict(dob_enabled=False), ()),
+    (dict(wq=300.0), ('observer',)), (dict(Kdt=0.0), ('observer',)),
+    (dict(nominal=PlantParameters(k=300.0)), ('observer',)),
+    (dict(derivative_cutoff_hz=100.0), ('derivative',))])
+def test_design_updated_rediscretizes_only_what_the_change_enters(change, rebuilt):
+    old = ControllerDesign.of(ControllerConfig())
+    new = old.updated(old.config.replace(**change))
+    fresh = ControllerDesign.of(new.config)
+    for group in ('derivative', 'observer'):
+        assert (getattr(new, group) is not getattr(old, group)) == (group in rebuilt), group
+        assert getattr(new, group) == getattr(fresh, group), group
+    assert (new.slope, new.q_gap) == (fresh.slope, fresh.q_gap)
+
+
+def test_dob_enabled_is_one_state_the_config_and_the_switch():
+    cfg = ControllerConfig(dob_enabled=False)
+    ctrl = DobImpedanceController(cfg)
+    ctrl.reconfigure(cfg.replace(dob_enabled=True))
+    assert ctrl.dob_enabled and ctrl.config.dob_enabled
+    assert ctrl.step(0.0, 1.0).dob_enabled
+    ctrl.set_dob_enabled(False)
+    assert not ctrl.dob_enabled and not ctrl.config.dob_enabled
+    assert not ctrl.step(0.0, 1.0).dob_enabled

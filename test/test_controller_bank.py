@@ -128,7 +128,7 @@ def _apply(event, bank, singles, inputs):
         bank.set_impedance_gains(j, *argument)
         singles[j].set_impedance_gains(*argument)
     elif kind == 'prime':
-        theta_L, tau_k, theta_ref, _, tau_ff = inputs
+        theta_L, tau_k, theta_ref, tau_ff = inputs
         bank.prime(theta_L, tau_k, theta_ref, tau_ff, joints=[j])
         singles[j].prime(theta_L[j], tau_k[j], theta_ref[j], tau_ff[j])
     elif kind == 'reset':
@@ -153,7 +153,6 @@ def _run(seed, n, ticks=TICKS, vectorized=None):
     theta_L = np.stack([_smooth(rng, ticks, period, 0.1) for _ in range(n)], axis=1)
     tau_k = np.stack([_smooth(rng, ticks, period, 30.0) for _ in range(n)], axis=1)
     theta_ref = np.stack([_piecewise(rng, ticks, 0.2) for _ in range(n)], axis=1)
-    omega_ref = rng.normal(size=(ticks, n))
     tau_ff = np.stack([_piecewise(rng, ticks, 5.0, 700) for _ in range(n)], axis=1)
     events = _events(rng, n, ticks, rate)
     got = {name: np.empty((ticks, n), dtype=bool if name in FLAGS else float)
@@ -162,13 +161,13 @@ def _run(seed, n, ticks=TICKS, vectorized=None):
     fading = np.zeros((ticks, n), dtype=bool)
     e = 0
     for tick in range(ticks):
-        inputs = (theta_L[tick], tau_k[tick], theta_ref[tick], omega_ref[tick], tau_ff[tick])
+        inputs = (theta_L[tick], tau_k[tick], theta_ref[tick], tau_ff[tick])
         while e < len(events) and events[e][0] == tick:
             _apply(events[e], bank, singles, inputs)
             e += 1
-        out = bank.step(*inputs)
+        out = bank.step(*inputs[:3], tau_ff=inputs[3])
         for j, single in enumerate(singles):
-            expected = single.step(*(x[j] for x in inputs))
+            expected = single.step(*(x[j] for x in inputs[:3]), tau_ff=inputs[3][j])
             for name in FLOATS + FLAGS:
                 want[name][tick, j] = getattr(expected, name)
         for name in FLOATS + FLAGS:
@@ -291,23 +290,32 @@ def _one_line_error(error_type, match, call, *args, **kwargs):
     assert '\n' not in str(info.value), str(info.value)
 
 
-@pytest.mark.parametrize('name, position', [('theta_L', 0), ('tau_k', 1), ('theta_ref', 2),
-                                            ('omega_ref', 3), ('tau_ff', 4)])
-def test_step_refuses_arrays_of_the_wrong_length(name, position):
+@pytest.mark.parametrize('name', ['theta_L', 'tau_k', 'theta_ref', 'tau_ff'])
+def test_step_refuses_arrays_of_the_wrong_length(name):
     bank = ControllerBank([ControllerConfig()] * 5)
-    args = [np.zeros(5), np.zeros(5), np.zeros(5), np.zeros(5), np.zeros(5)]
-    args[position] = np.arange(3.0)
+    args = {'theta_L': np.zeros(5), 'tau_k': np.zeros(5), 'theta_ref': np.zeros(5),
+            'tau_ff': np.zeros(5)}
+    args[name] = np.arange(3.0)
     _one_line_error(ValueError, rf'{name} = \[0, 1, 2\] has shape \(3,\); expected .*'
-                    r'one value per joint, shape \(5,\)', bank.step, *args)
-    args[position] = np.zeros((5, 2))
-    _one_line_error(ValueError, rf'{name} = .* has shape \(5, 2\)', bank.step, *args)
+                    r'one value per joint, shape \(5,\)', bank.step, **args)
+    args[name] = np.zeros((5, 2))
+    _one_line_error(ValueError, rf'{name} = .* has shape \(5, 2\)', bank.step, **args)
+
+
+def test_a_reference_velocity_is_no_argument():
+    # It enters no term: a call that still passes one fails instead of taking it for tau_ff.
+    bank = ControllerBank([ControllerConfig()] * 2)
+    with pytest.raises(TypeError):
+        bank.step(np.zeros(2), np.zeros(2), 0.05, 0.0)
+    with pytest.raises(TypeError):
+        DobImpedanceController(ControllerConfig()).step(0.0, 0.0, 0.05, 0.0, 1.0)
 
 
 def test_step_refuses_a_scalar_measurement_but_broadcasts_a_scalar_reference():
     bank = ControllerBank([ControllerConfig()] * 2)
     _one_line_error(ValueError, r'theta_L = 0 has shape \(\); expected one value per joint',
                     bank.step, 0.0, np.zeros(2))
-    out = bank.step(np.zeros(2), np.zeros(2), 0.05, 0.0, 1.0)
+    out = bank.step(np.zeros(2), np.zeros(2), 0.05, tau_ff=1.0)
     np.testing.assert_array_equal(out.position_error, [0.05, 0.05])
 
 
@@ -372,3 +380,30 @@ def test_a_bad_gain_is_refused_with_the_parameter_named():
     _one_line_error(SeaParameterError, r'Kpi = -1\.0 is out of range', bank.set_impedance_gains,
                     1, -1.0, 1.0)
     assert bank.configs[1] == ControllerConfig()
+
+
+def test_dob_enabled_is_one_state_in_the_bank():
+    configs = [ControllerConfig(dob_enabled=False)] * 2
+    for vectorized in (None, True):
+        bank = ControllerBank(configs[:1], vectorized=vectorized)
+        bank.reconfigure(0, configs[0].replace(dob_enabled=True))
+        assert bank.configs[0].dob_enabled and bank.dob_enabled[0]
+        assert bank.step(np.zeros(1), np.ones(1)).dob_enabled[0]
+        bank.set_dob_enabled(0, False)
+        assert not bank.configs[0].dob_enabled and not bank.dob_enabled[0]
+    bank = ControllerBank(configs)
+    bank.reconfigure_joints({1: configs[1].replace(dob_enabled=True)})
+    np.testing.assert_array_equal(bank.step(np.zeros(2), np.ones(2)).dob_enabled, [False, True])
+    assert [c.dob_enabled for c in bank.configs] == [False, True]
+
+
+def test_a_gain_change_keeps_the_bank_filters():
+    bank = ControllerBank([ControllerConfig()] * 3)
+    before = bank.designs[1]
+    b, a = bank.b.copy(), bank.a.copy()
+    bank.set_impedance_gains(1, 10.0, 1.0)
+    assert bank.designs[1].observer is before.observer
+    assert bank.designs[1].derivative is before.derivative
+    np.testing.assert_array_equal(bank.b, b)
+    np.testing.assert_array_equal(bank.a, a)
+    assert bank.configs[1].Kpi == 10.0

@@ -209,7 +209,7 @@ def test_commands_equal_one_single_controller_per_joint(tmp_path, n):
             if k == 0:
                 for j, single in enumerate(singles):
                     single.prime(position[j], torque[j], theta_ref[j], tau_ff[j])
-            want.append([single.step(position[j], torque[j], theta_ref[j], 0.0, tau_ff[j])
+            want.append([single.step(position[j], torque[j], theta_ref[j], tau_ff=tau_ff[j])
                          .current for j, single in enumerate(singles)])
         report = sensors.report(samples)
         states = {stamp_ns(s): s for s in sensors.states if stamp_ns(s) >= RUN_BASE}

@@ -292,7 +292,7 @@ def _replay(plan, got, tripped):
             controller = DobImpedanceController(config)
             controller.prime(p, tau, 0.0, 0.0)
             faulted = False
-        commands.append(controller.step(p, tau, 0.0, 0.0, 0.0).current)
+        commands.append(controller.step(p, tau, 0.0).current)
         used.append(p)
     return commands, used, faults
 

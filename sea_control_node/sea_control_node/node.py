@@ -460,8 +460,6 @@ class SeaControlNode(HotPathOwner, Node):
         if changes:
             # Between ticks (under the lock): takes effect at the next tick, bumplessly.
             self._bank.reconfigure_joints(changes)
-            for j, config in changes.items():
-                self._bank.set_dob_enabled(j, config.dob_enabled)
             self._set_gain_fields()
         if values['sensor_timeout'] != self._sensor_timeout:
             self._sensor_timeout = values['sensor_timeout']
@@ -882,7 +880,7 @@ class SeaControlNode(HotPathOwner, Node):
         theta_ref, omega_ref, tau_ff = self._reference
         if self._any_prime:
             self._prime(position, torque)
-        out = self._bank.step(position, torque, theta_ref, 0.0, tau_ff)
+        out = self._bank.step(position, torque, theta_ref, tau_ff=tau_ff)
         current, saturated = out.current, out.saturated
         if self._any_fault:
             current = np.where(self._faulted, 0.0, current)
@@ -919,7 +917,7 @@ class SeaControlNode(HotPathOwner, Node):
         if references and references[0][0] <= key:
             self._take_references(key)
         theta_ref, omega_ref, tau_ff = self._reference_one
-        out = self._bank.single.step(position, torque, theta_ref, 0.0, tau_ff)
+        out = self._bank.single.step(position, torque, theta_ref, tau_ff=tau_ff)
         current = out.current
         if not math.isfinite(current):
             self._output_fault(*_arrays(current, position, torque))

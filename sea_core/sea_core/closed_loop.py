@@ -97,8 +97,8 @@ class Event:
         ``(theta_ref [rad], omega_ref [rad/s], tau_ff [N*m])`` from this tick on.
     parameters : mapping or None
         Controller parameters (:class:`ControllerConfig` fields) to set, as the node's
-        parameter callback does: ``reconfigure`` on the new config, ``set_dob_enabled``
-        when ``dob_enabled`` is among them.
+        parameter callback does: ``reconfigure`` on the new config (which switches the DOB
+        when ``dob_enabled`` is among them).
     dob_enabled : bool or None
         A DOB switch request alone (the config is left as it is).
     """
@@ -206,10 +206,7 @@ def run_closed_loop(controller: DobImpedanceController, plant, ticks: int,
             if event.reference is not None:
                 reference = event.reference
             if event.parameters is not None:
-                config = controller.config.replace(**event.parameters)
-                if 'dob_enabled' in event.parameters:
-                    controller.set_dob_enabled(config.dob_enabled)
-                controller.reconfigure(config)
+                controller.reconfigure(controller.config.replace(**event.parameters))
             if event.dob_enabled is not None:
                 controller.set_dob_enabled(event.dob_enabled)
             next_event += 1
@@ -219,7 +216,7 @@ def run_closed_loop(controller: DobImpedanceController, plant, ticks: int,
         if prime and k == 0:
             controller.prime(m.position, m.spring_torque, theta_ref, tau_ff)
         out: ControllerOutput = controller.step(m.position, m.spring_torque, theta_ref,
-                                                omega_ref, tau_ff)
+                                                tau_ff=tau_ff)
         columns[k] = (m.time, theta_ref, omega_ref, tau_ff, m.position, m.velocity,
                       m.spring_torque, tau_ext, out.current, out.current_unlimited,
                       out.impedance_torque, out.disturbance_estimate, out.torque_command)

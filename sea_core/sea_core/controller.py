@@ -14,11 +14,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .filters import DiscreteFilter
-from .model import dob_filter, pn_inverse, filtered_derivative
+from .filters import DiscreteFilter, FilterCoefficients
+from .design import dob_filter, filtered_derivative, pn_inverse
 from .params import ControllerConfig, SeaParameterError
 
-__all__ = ['ControllerOutput', 'DobImpedanceController', 'FILTER_NAMES', 'controller_filters']
+__all__ = ['ControllerDesign', 'ControllerOutput', 'DobImpedanceController', 'FILTER_NAMES',
+           'controller_filters']
 
 
 @dataclass(frozen=True)
@@ -59,28 +60,99 @@ class ControllerOutput:
 FILTER_NAMES = ('d_error', 'd_torque', 'pn_inv_q', 'q', 'fade')
 
 
+def _derivative_inputs(config: ControllerConfig) -> tuple:
+    # What the derivative filters' coefficients depend on.
+    return config.control_rate_hz, config.derivative_cutoff_hz
+
+
+def _observer_inputs(config: ControllerConfig) -> tuple:
+    # What the observer's (Pn^-1 Q, Q and its fade copy) depend on: eqs. (9)-(10).
+    return config.control_rate_hz, config.Kpt, config.Kdt, config.wq, config.nominal
+
+
+def _derivative_filters(config: ControllerConfig) -> tuple[FilterCoefficients, ...]:
+    d = FilterCoefficients.from_continuous(
+        *filtered_derivative(2.0 * math.pi * config.derivative_cutoff_hz), config.period)
+    return d, d
+
+
+def _observer_filters(config: ControllerConfig) -> tuple[FilterCoefficients, ...]:
+    num_p, den_p = pn_inverse(config.nominal, config.Kpt, config.Kdt)
+    num_q, den_q = dob_filter(config.wq)
+    # Pn^-1 Q is proper (relative degree 1) although Pn^-1 alone is not.
+    pn_inv_q = FilterCoefficients.from_continuous(np.polymul(num_p, num_q),
+                                                  np.polymul(den_p, den_q), config.period)
+    q = FilterCoefficients.from_continuous(num_q, den_q, config.period)
+    return pn_inv_q, q, q
+
+
+@dataclass(frozen=True)
+class ControllerDesign:
+    """One joint's control law for a config: its gains and its five filters' coefficients.
+
+    What :class:`DobImpedanceController` and :class:`~sea_core.controller_bank.ControllerBank`
+    both tick with (the single controller's filters and the bank's stacked rows are built from
+    it). Build one with :meth:`of`; :meth:`updated` makes the design of a changed config,
+    discretizing again only the filters whose continuous blocks the change enters (a new
+    Kpi or Kdi, current limit or DOB switch enters none: the filters are kept, the very
+    objects).
+
+    Attributes
+    ----------
+    config : ControllerConfig
+        The configuration designed for.
+    derivative : tuple of FilterCoefficients
+        ``(d_error, d_torque)``: ``s wf/(s + wf)`` at ``derivative_cutoff_hz``.
+    observer : tuple of FilterCoefficients
+        ``(pn_inv_q, q, fade)``: Pn^-1 Q (eqs. 9-10), Q (eq. 10) and the copy of Q that fades
+        the estimate out when the DOB is switched off.
+    """
+
+    config: ControllerConfig
+    derivative: tuple[FilterCoefficients, ...]
+    observer: tuple[FilterCoefficients, ...]
+
+    @classmethod
+    def of(cls, config: ControllerConfig) -> 'ControllerDesign':
+        """The design of ``config``: every filter Tustin-discretized at its period."""
+        return cls(config, _derivative_filters(config), _observer_filters(config))
+
+    def updated(self, config: ControllerConfig) -> 'ControllerDesign':
+        """The design of ``config``, sharing the filters it does not change with this one
+        (``new.derivative is old.derivative`` when the derivative filters stay)."""
+        old = self.config
+        derivative = self.derivative if _derivative_inputs(config) == _derivative_inputs(old) \
+            else _derivative_filters(config)
+        observer = self.observer if _observer_inputs(config) == _observer_inputs(old) \
+            else _observer_filters(config)
+        return ControllerDesign(config, derivative, observer)
+
+    @property
+    def filters(self) -> tuple[FilterCoefficients, ...]:
+        """The five filters in the order of :data:`FILTER_NAMES`."""
+        return self.derivative + self.observer
+
+    @property
+    def slope(self) -> float:
+        """d current / d tau_d of a tick [A/(N*m)]: FF + Kpt + Kdt b0 of d_torque (eq. 8)."""
+        c = self.config
+        return c.feedforward + c.Kpt + c.Kdt * self.derivative[1].b[0]
+
+    @property
+    def q_gap(self) -> float:
+        """1 - b0 of Q: the divisor of the DOB loop solved for tau_d (Fig. 4)."""
+        return 1.0 - self.observer[1].b[0]
+
+
 def controller_filters(config: ControllerConfig) -> tuple[DiscreteFilter, ...]:
     """The five discrete filters of the controller for ``config``, at zero state.
 
     Returns
     -------
     tuple of DiscreteFilter
-        In the order of :data:`FILTER_NAMES`: the derivative filters of the position error
-        and of the torque error (``s wf/(s + wf)``), Pn^-1 Q (eqs. 9-10), Q (eq. 10) and the
-        copy of Q that fades the estimate out when the DOB is switched off.
+        In the order of :data:`FILTER_NAMES` (see :class:`ControllerDesign`).
     """
-    dt = config.period
-    wf = 2.0 * math.pi * config.derivative_cutoff_hz
-    d_error = DiscreteFilter.from_continuous(*filtered_derivative(wf), dt)
-    d_torque = DiscreteFilter.from_continuous(*filtered_derivative(wf), dt)
-    num_p, den_p = pn_inverse(config.nominal, config.Kpt, config.Kdt)
-    num_q, den_q = dob_filter(config.wq)
-    # Pn^-1 Q is proper (relative degree 1) although Pn^-1 alone is not.
-    pn_inv_q = DiscreteFilter.from_continuous(np.polymul(num_p, num_q),
-                                              np.polymul(den_p, den_q), dt)
-    q = DiscreteFilter.from_continuous(num_q, den_q, dt)
-    fade = DiscreteFilter.from_continuous(num_q, den_q, dt)
-    return d_error, d_torque, pn_inv_q, q, fade
+    return tuple(DiscreteFilter.from_coefficients(c) for c in ControllerDesign.of(config).filters)
 
 
 class DobImpedanceController:
@@ -103,24 +175,28 @@ class DobImpedanceController:
     FADE_EPS = 1e-9
 
     def __init__(self, config: ControllerConfig):
-        self.config = config
+        self._set_design(ControllerDesign.of(config))
         (self._d_error, self._d_torque, self._pn_inv_q, self._q,
-         self._fade) = controller_filters(config)
+         self._fade) = (DiscreteFilter.from_coefficients(c) for c in self.design.filters)
         self._dob_on = False
         self._fading = False
-        self._dob_requested = config.dob_enabled
         self._last_estimate = 0.0
+
+    def _set_design(self, design: ControllerDesign) -> None:
+        self.design = design
+        self.config = design.config
 
     # -- configuration -------------------------------------------------------------------------
 
     @property
     def dob_enabled(self) -> bool:
-        """The DOB switch as last requested."""
-        return self._dob_requested
+        """The DOB switch as last requested: ``config.dob_enabled``."""
+        return self.config.dob_enabled
 
     def set_dob_enabled(self, enabled: bool) -> None:
-        """Switch the DOB at the next tick, bumplessly."""
-        self._dob_requested = bool(enabled)
+        """Switch the DOB at the next tick, bumplessly (``config.dob_enabled`` follows)."""
+        if bool(enabled) != self.config.dob_enabled:
+            self.reconfigure(self.config.replace(dob_enabled=bool(enabled)))
 
     def set_impedance_gains(self, Kpi: float, Kdi: float) -> None:
         """Change Kpi [N*m/rad] and Kdi [N*m*s/rad] from the next tick (validated)."""
@@ -129,39 +205,41 @@ class DobImpedanceController:
     def reconfigure(self, config: ControllerConfig) -> None:
         """Use ``config`` from the next tick on, keeping the filters' signals continuous.
 
-        Filters whose coefficients change (new cutoff, torque gains or nominal plant) are
-        rebuilt and primed at steady state on their last input; the DOB's estimate is carried
-        over, so a change of Kpt, Kdt, wq or the nominal plant does not step it.
+        Only the filters whose coefficients change (:meth:`ControllerDesign.updated`: a new
+        cutoff, torque gain, wq or nominal plant) are rebuilt, and primed at steady state on
+        their last input; the DOB's estimate is carried over, so a change of Kpt, Kdt, wq or
+        the nominal plant does not step it. A change of Kpi, Kdi or the current limit only
+        swaps the gains. ``config.dob_enabled`` switches the DOB at the next tick, bumplessly
+        (as :meth:`set_dob_enabled`).
 
         Raises
         ------
         SeaParameterError
             If ``config`` changes ``control_rate_hz`` (read-only: the filters are built for it).
         """
-        old = self.config
-        if config.control_rate_hz != old.control_rate_hz:
+        old = self.design
+        if config.control_rate_hz != old.config.control_rate_hz:
             raise SeaParameterError(
                 f'control_rate_hz = {config.control_rate_hz:g} Hz cannot change at runtime '
-                f'(running at {old.control_rate_hz:g} Hz)')
-        rebuilt = DobImpedanceController(config)
-        if config.derivative_cutoff_hz != old.derivative_cutoff_hz:
-            for name in ('_d_error', '_d_torque'):
-                new, previous = getattr(rebuilt, name), getattr(self, name)
-                new.prime(previous.last_input)
-                setattr(self, name, new)
-        observer_changed = (config.Kpt, config.Kdt, config.wq, config.nominal) != \
-            (old.Kpt, old.Kdt, old.wq, old.nominal)
-        if observer_changed:
+                f'(running at {old.config.control_rate_hz:g} Hz)')
+        new = old.updated(config)
+        if new.derivative is not old.derivative:
+            for name, coefficients in zip(('_d_error', '_d_torque'), new.derivative):
+                rebuilt = DiscreteFilter.from_coefficients(coefficients)
+                rebuilt.prime(getattr(self, name).last_input)
+                setattr(self, name, rebuilt)
+        if new.observer is not old.observer:
             tau_k = self._pn_inv_q.last_input
             estimate = self._last_estimate
-            self._pn_inv_q, self._q, self._fade = rebuilt._pn_inv_q, rebuilt._q, rebuilt._fade
+            self._pn_inv_q, self._q, self._fade = (DiscreteFilter.from_coefficients(c)
+                                                   for c in new.observer)
             # Same trick as at enable: both observer paths at steady state, offset so that
             # d_hat = Pn^-1 Q tau_k - Q tau_d starts from the estimate it had.
             self._pn_inv_q.prime(tau_k)
             self._q.prime(tau_k - estimate)
             if self._fading:
                 self._fade.prime(estimate)
-        self.config = config
+        self._set_design(new)
 
     def reset(self) -> None:
         """Start afresh, as a new controller of this config starts: every filter at zero
@@ -188,7 +266,8 @@ class DobImpedanceController:
     # -- the tick ---------------------------------------------------------------------------------
 
     def _apply_switch(self, tau_k: float) -> None:
-        if self._dob_requested and not self._dob_on:
+        requested = self.config.dob_enabled
+        if requested and not self._dob_on:
             # Zero estimate primed with the present signal: both observer paths at steady
             # state for tau_k, so d_hat = Pn^-1 Q tau_k - Q tau_k = 0 (Pn^-1(0) = Q(0) = 1).
             self._pn_inv_q.prime(tau_k)
@@ -198,13 +277,13 @@ class DobImpedanceController:
                 self._q.prime(tau_k - self._fade.output(0.0))
                 self._fading = False
             self._dob_on = True
-        elif not self._dob_requested and self._dob_on:
+        elif not requested and self._dob_on:
             self._fade.prime(self._last_estimate)
             self._fading = True
             self._dob_on = False
 
-    def step(self, theta_L: float, tau_k: float, theta_ref: float = 0.0,
-             omega_ref: float = 0.0, tau_ff: float = 0.0) -> ControllerOutput:
+    def step(self, theta_L: float, tau_k: float, theta_ref: float = 0.0, *,
+             tau_ff: float = 0.0) -> ControllerOutput:
         """Compute one tick.
 
         Per tick, with the paper's symbols:
@@ -230,12 +309,12 @@ class DobImpedanceController:
             Measured spring torque [N*m].
         theta_ref : float
             Reference output angle [rad].
-        omega_ref : float
-            Reference velocity [rad/s]; unused: the derivative acts on the error, as I(s)
-            does in eq. (15), so a reference given as samples of a smooth trajectory gets its
-            velocity from them. Accepted so that callers can pass a whole reference.
-        tau_ff : float
+        tau_ff : float, keyword-only
             Feed-forward torque added to the impedance torque [N*m].
+
+        The reference velocity enters no term: the derivative acts on the error, as I(s) does
+        in eq. (15), so a reference given as samples of a smooth trajectory gets its velocity
+        from them (keyword-only ``tau_ff`` makes a call that still passes one fail).
 
         Returns
         -------
@@ -283,4 +362,4 @@ class DobImpedanceController:
             estimate = 0.0
         self._last_estimate = estimate
         return ControllerOutput(current, current_unlimited, saturated, error,
-                                tau_imp, estimate, tau_d, self._dob_requested)
+                                tau_imp, estimate, tau_d, cfg.dob_enabled)

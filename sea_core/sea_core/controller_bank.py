@@ -19,7 +19,8 @@ from typing import Mapping, NamedTuple, Sequence
 
 import numpy as np
 
-from .controller import FILTER_NAMES, ControllerOutput, DobImpedanceController, controller_filters
+from .controller import FILTER_NAMES, ControllerDesign, ControllerOutput, DobImpedanceController
+from .filters import FilterCoefficients
 from .params import ControllerConfig, SeaParameterError
 
 __all__ = ['BankOutput', 'ControllerBank', 'ORDER', 'BANK_FILTERS']
@@ -30,7 +31,7 @@ ORDER = 3
 #: known at the start of a tick first, then those fed the torque command, then the fade copy.
 BANK_FILTERS = ('d_error', 'pn_inv_q', 'd_torque', 'q', 'fade')
 D_ERROR, PN_INV_Q, D_TORQUE, Q, FADE = range(len(BANK_FILTERS))
-#: Row in the bank of each filter of controller_filters().
+#: Row in the bank of each filter of ControllerDesign.filters.
 _ROW = tuple(BANK_FILTERS.index(name) for name in FILTER_NAMES)
 # Per-joint constants of the tick, as arrays of shape (N,).
 _CONSTANTS = ('Kpi', 'Kdi', 'Kpt', 'Kdt', 'ff', 'limit', 'neg_limit', 'slope', 'q_gap')
@@ -153,6 +154,8 @@ class ControllerBank:
         # One joint (by default): its own controller ticks, on floats; the arrays stay at rest.
         self._single = DobImpedanceController(configs[0]) \
             if (vectorized is None and n == 1) or vectorized is False else None
+        self._designs = [ControllerDesign.of(config) for config in configs] \
+            if self._single is None else [self._single.design]
         self._configs = configs
         self._shape = (n,)
         rows = len(BANK_FILTERS)
@@ -194,10 +197,10 @@ class ControllerBank:
         self._rows = (inputs, outputs, inputs[:D_TORQUE], outputs[:D_TORQUE],
                       inputs[D_TORQUE:FADE], outputs[D_TORQUE:FADE]) + tuple(inputs[:FADE]) \
             + tuple(outputs)
-        for j, config in enumerate(configs):
-            for k, new in zip(_ROW, controller_filters(config)):
+        for j, design in enumerate(self._designs):
+            for k, new in zip(_ROW, design.filters):
                 self._set_filter(k, j, new)
-            self._set_gains(j, config)
+            self._set_gains(j, design)
         self._update_modes()
 
     # -- configuration -------------------------------------------------------------------------
@@ -230,6 +233,11 @@ class ControllerBank:
     def configs(self) -> tuple[ControllerConfig, ...]:
         """The configuration of each joint."""
         return self._configs
+
+    @property
+    def designs(self) -> tuple[ControllerDesign, ...]:
+        """The design (gains and filter coefficients) each joint ticks with."""
+        return tuple(self._designs)
 
     @property
     def control_rate_hz(self) -> float:
@@ -283,7 +291,7 @@ class ControllerBank:
         copy.flags.writeable = False
         return copy
 
-    def _set_filter(self, k: int, j: int, new) -> None:
+    def _set_filter(self, k: int, j: int, new: FilterCoefficients) -> None:
         size = len(new.b)
         for array in (self._b, self._a, self._zi_unit, self._state_ext):
             array[:, k, j] = 0.0
@@ -294,15 +302,15 @@ class ControllerBank:
         self._zi_unit[:size - 1, k, j] = new.zi_unit
         self.last_input[k, j] = 0.0
 
-    def _set_gains(self, j: int, config: ControllerConfig) -> None:
+    def _set_gains(self, j: int, design: ControllerDesign) -> None:
+        config = design.config
         g = self._gains
         g['Kpi'][j], g['Kdi'][j] = config.Kpi, config.Kdi
         g['Kpt'][j], g['Kdt'][j] = config.Kpt, config.Kdt
         g['ff'][j], g['limit'][j] = config.feedforward, config.current_limit
         g['neg_limit'][j] = -config.current_limit
         # The single controller's per-tick constants: d current / d tau_d and 1 - Q's b0.
-        g['slope'][j] = config.feedforward + config.Kpt + config.Kdt * self._b[0, D_TORQUE, j]
-        g['q_gap'][j] = 1.0 - self._b[0, Q, j]
+        g['slope'][j], g['q_gap'][j] = design.slope, design.q_gap
 
     def _prime(self, k: int, j, u) -> None:
         # Steady state for the constant input u (DiscreteFilter.prime), joints j.
@@ -310,13 +318,11 @@ class ControllerBank:
         self.last_input[k, j] = u
 
     def set_dob_enabled(self, index: int, enabled: bool) -> None:
-        """Switch the DOB of joint ``index`` at the next tick, bumplessly."""
+        """Switch the DOB of joint ``index`` at the next tick, bumplessly (its
+        ``configs[index].dob_enabled`` follows)."""
         j = self._index(index)
-        self._dob_requested[j] = bool(enabled)
-        self._dob_snapshot = self._frozen(self._dob_requested)
-        self._switch_pending = True
-        if self._single is not None:
-            self._single.set_dob_enabled(enabled)
+        if bool(enabled) != self._configs[j].dob_enabled:
+            self.reconfigure_joints({j: self._configs[j].replace(dob_enabled=bool(enabled))})
 
     def set_impedance_gains(self, index: int, Kpi: float, Kdi: float) -> None:
         """Change Kpi [N*m/rad] and Kdi [N*m*s/rad] of joint ``index`` from the next tick."""
@@ -330,10 +336,11 @@ class ControllerBank:
     def reconfigure_joints(self, changes: Mapping[int, ControllerConfig]) -> None:
         """Give some joints a new configuration from the next tick on, all or none.
 
-        Per joint as DobImpedanceController.reconfigure: filters whose coefficients change
-        are rebuilt and primed at steady state on their last input, the DOB estimate carried
-        over; ``config.dob_enabled`` is not applied (the switch is :meth:`set_dob_enabled`'s,
-        as in the single controller). Every entry is checked before any is applied.
+        Per joint as DobImpedanceController.reconfigure: only the filters whose coefficients
+        change are rebuilt (a change of Kpi, Kdi or the current limit swaps gains alone) and
+        primed at steady state on their last input, the DOB estimate carried over;
+        ``config.dob_enabled`` switches the DOB at the next tick, bumplessly. Every entry is
+        checked before any is applied.
 
         Parameters
         ----------
@@ -361,32 +368,36 @@ class ControllerBank:
         for j, config in checked.items():
             if self._single is not None:
                 self._single.reconfigure(config)
+                self._designs[j] = self._single.design
             else:
                 self._reconfigure_joint(j, config)
             configs[j] = config
+            if config.dob_enabled != self._dob_requested[j]:
+                self._dob_requested[j] = config.dob_enabled
+                self._switch_pending = True
+        self._dob_snapshot = self._frozen(self._dob_requested)
         self._configs = tuple(configs)
 
     def _reconfigure_joint(self, j: int, config: ControllerConfig) -> None:
-        old = self._configs[j]
-        rebuilt = dict(zip(_ROW, controller_filters(config)))
-        if config.derivative_cutoff_hz != old.derivative_cutoff_hz:
-            for k in (D_ERROR, D_TORQUE):
+        old = self._designs[j]
+        new = self._designs[j] = old.updated(config)
+        if new.derivative is not old.derivative:
+            for k, coefficients in zip((D_ERROR, D_TORQUE), new.derivative):
                 previous = self.last_input[k, j]
-                self._set_filter(k, j, rebuilt[k])
+                self._set_filter(k, j, coefficients)
                 self._prime(k, j, previous)
-        if (config.Kpt, config.Kdt, config.wq, config.nominal) != \
-                (old.Kpt, old.Kdt, old.wq, old.nominal):
+        if new.observer is not old.observer:
             tau_k = self.last_input[PN_INV_Q, j]
             estimate = self.last_estimate[j]
-            for k in (PN_INV_Q, Q, FADE):
-                self._set_filter(k, j, rebuilt[k])
+            for k, coefficients in zip((PN_INV_Q, Q, FADE), new.observer):
+                self._set_filter(k, j, coefficients)
             # As at enable: both observer paths at steady state, offset so that
             # d_hat = Pn^-1 Q tau_k - Q tau_d starts from the estimate it had.
             self._prime(PN_INV_Q, j, tau_k)
             self._prime(Q, j, tau_k - estimate)
             if self.fading[j]:
                 self._prime(FADE, j, estimate)
-        self._set_gains(j, config)
+        self._set_gains(j, new)
 
     def _chosen(self, joints) -> np.ndarray:
         chosen = np.zeros(self._shape, dtype=bool)
@@ -469,8 +480,8 @@ class ControllerBank:
 
     def _step_single(self, theta_L, tau_k, theta_ref, tau_ff) -> BankOutput:
         # The one joint's controller on floats, its output as arrays of one.
-        out = self._single.step(float(theta_L[0]), float(tau_k[0]), _first(theta_ref), 0.0,
-                                _first(tau_ff))
+        out = self._single.step(float(theta_L[0]), float(tau_k[0]), _first(theta_ref),
+                                tau_ff=_first(tau_ff))
         return BankOutput(np.array((out.current,)), np.array((out.current_unlimited,)),
                           np.array((out.saturated,)), np.array((out.position_error,)),
                           np.array((out.impedance_torque,)),
@@ -502,7 +513,7 @@ class ControllerBank:
         self._all_on = bool(self.dob_on.all())
         self._none_on = not self.dob_on.any()
 
-    def step(self, theta_L, tau_k, theta_ref=0.0, omega_ref=0.0, tau_ff=0.0) -> BankOutput:
+    def step(self, theta_L, tau_k, theta_ref=0.0, *, tau_ff=0.0) -> BankOutput:
         """Compute one tick of every joint.
 
         Parameters
@@ -513,10 +524,9 @@ class ControllerBank:
             Measured spring torques [N*m].
         theta_ref : float or array_like, shape (N,)
             Reference output angles [rad].
-        omega_ref : float or array_like, shape (N,)
-            Reference velocities [rad/s]; unused, as in DobImpedanceController.step.
-        tau_ff : float or array_like, shape (N,)
-            Feed-forward torques added to the impedance torques [N*m].
+        tau_ff : float or array_like, shape (N,), keyword-only
+            Feed-forward torques added to the impedance torques [N*m]. (No reference
+            velocity: it enters no term, as in DobImpedanceController.step.)
 
         Returns
         -------
@@ -537,8 +547,6 @@ class ControllerBank:
             tau_k = self._joint_vector(tau_k, 'tau_k', scalar=False)
         if type(theta_ref) is not float:
             theta_ref = self._joint_vector(theta_ref, 'theta_ref')
-        if type(omega_ref) is not float:
-            self._joint_vector(omega_ref, 'omega_ref')
         no_feedforward = type(tau_ff) is float and tau_ff == 0.0
         if type(tau_ff) is not float:
             tau_ff = self._joint_vector(tau_ff, 'tau_ff')

@@ -9,12 +9,12 @@ for a filter of order 1-3 that is several times faster per sample than numpy.
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 import numpy as np
 import scipy.signal
 
-__all__ = ['DiscreteFilter', 'tustin']
+__all__ = ['DiscreteFilter', 'FilterCoefficients', 'tustin']
 
 
 def tustin(num: Sequence[float], den: Sequence[float], dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -39,6 +39,30 @@ def tustin(num: Sequence[float], den: Sequence[float], dt: float) -> tuple[np.nd
     b, a = b / a[0], a / a[0]
     size = max(len(a), len(b))
     return np.pad(b, (size - len(b), 0)), np.pad(a, (0, size - len(a)))
+
+
+class FilterCoefficients(NamedTuple):
+    """The coefficients of one discrete filter, immutable: what several filters (or a bank of
+    them) built for one design share.
+
+    Attributes
+    ----------
+    b, a : tuple of float
+        Numerator and denominator in z^-1, ``a[0] == 1``, equal length (order + 1).
+    zi_unit : tuple of float
+        Steady-state transposed direct form II state for a unit constant input
+        (``scipy.signal.lfilter_zi``), length order.
+    """
+
+    b: tuple[float, ...]
+    a: tuple[float, ...]
+    zi_unit: tuple[float, ...]
+
+    @classmethod
+    def from_continuous(cls, num: Sequence[float], den: Sequence[float],
+                        dt: float) -> 'FilterCoefficients':
+        """Tustin-discretize ``num/den`` (in s) at period ``dt`` [s]."""
+        return DiscreteFilter.from_continuous(num, den, dt).coefficients
 
 
 class DiscreteFilter:
@@ -76,6 +100,20 @@ class DiscreteFilter:
                         dt: float) -> 'DiscreteFilter':
         """Tustin-discretize ``num/den`` (in s) at period ``dt`` [s]."""
         return cls(*tustin(num, den, dt))
+
+    @classmethod
+    def from_coefficients(cls, coefficients: FilterCoefficients) -> 'DiscreteFilter':
+        """A filter at zero state with these (already normalized) coefficients."""
+        self = cls.__new__(cls)
+        self.b, self.a, self._zi_unit = coefficients
+        self.state = [0.0] * len(self._zi_unit)
+        self.last_input = 0.0
+        return self
+
+    @property
+    def coefficients(self) -> FilterCoefficients:
+        """``(b, a, zi_unit)``: what :meth:`from_coefficients` takes."""
+        return FilterCoefficients(self.b, self.a, self._zi_unit)
 
     @property
     def feedthrough(self) -> float:

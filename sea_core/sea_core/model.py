@@ -22,6 +22,8 @@ from typing import Mapping, Sequence
 import control
 import numpy as np
 
+# The controller's blocks live in design (no python-control there: the loop imports them).
+from .design import dob_filter, filtered_derivative, pn_inverse
 from .params import ControllerConfig, PlantParameters
 
 __all__ = [
@@ -40,52 +42,6 @@ def _poly(*coefficients: float) -> Poly:
 
 def _mul(*polys: Sequence[float]) -> Poly:
     return reduce(np.polymul, polys, _poly(1.0))
-
-
-def filtered_derivative(cutoff: float | None) -> tuple[Poly, Poly]:
-    """The derivative term's operator: ``s`` or ``s wf / (s + wf)``.
-
-    Parameters
-    ----------
-    cutoff : float > 0 or None
-        Filter cutoff wf [rad/s]; None for the ideal derivative the paper's equations use.
-
-    Returns
-    -------
-    num, den : ndarray
-    """
-    if cutoff is None:
-        return _poly(1.0, 0.0), _poly(1.0)
-    return _poly(cutoff, 0.0), _poly(1.0, cutoff)
-
-
-def pn_inverse(nominal: PlantParameters, Kpt: float, Kdt: float) -> tuple[Poly, Poly]:
-    """Inverse of the nominal fixed-output torque loop, eq. (9).
-
-    Parameters
-    ----------
-    nominal : PlantParameters
-        Nominal plant (J_L is irrelevant: the output is fixed).
-    Kpt : float
-        Torque proportional gain [A/(N*m)].
-    Kdt : float
-        Torque derivative gain [A*s/(N*m)].
-
-    Returns
-    -------
-    num, den : ndarray
-        Pn^-1(s); improper (second over first order), DC gain 1.
-    """
-    p = nominal
-    nkk = p.N * p.kt * p.k
-    num = _poly(p.N ** 2 * p.Jm, p.N ** 2 * p.bm + nkk * Kdt, p.k + nkk * Kpt)
-    den = _poly(nkk * Kdt, p.k + nkk * Kpt)
-    return num, den
-
-
-def dob_filter(wq: float) -> tuple[Poly, Poly]:
-    """Second-order Butterworth low-pass Q(s) of the DOB, eq. (10), cutoff ``wq`` [rad/s]."""
-    return _poly(1.0), _poly(1.0 / wq ** 2, math.sqrt(2.0) / wq, 1.0)
 
 
 def plant_transfer_functions(p: PlantParameters) -> dict[str, tuple[Poly, Poly]]:
