@@ -393,7 +393,7 @@ def test_the_study_report_shows_each_joints_plot(two_joints, tmp_path):
 
 
 def test_a_torque_that_changes_every_sample_is_no_step():
-    from sea_analysis.bag import RecordedRun
+    from sea_analysis.recorded_run import RecordedRun
     from sea_analysis.segments import find_steps
     t = np.arange(5000) * PERIOD
     empty = {'time': np.array([]), 'position': np.array([])}
@@ -503,7 +503,7 @@ def test_joint_arrays_equal_mcap_ros2_message_by_message(two_joints):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
-    from sea_analysis.bag import locate_bag, read_run
+    from sea_analysis.recorded_run import locate_bag, read_run
     run = read_run(locate_bag(str(two_joints)))
     expected = {joint: {'js': [], 'cs': [], 'ext': []} for joint in JOINTS}
     with open(two_joints / 'bag_0.mcap', 'rb') as handle:
@@ -536,7 +536,7 @@ def test_joint_arrays_equal_mcap_ros2_message_by_message(two_joints):
 
 
 def test_parameters_seen_per_joint():
-    from sea_analysis.bag import joint_parameters
+    from sea_analysis.recorded_run import joint_parameters
     values = {'knee.Kpi': 300.0, 'hip.Kpi': 50.0, 'knee.nominal.k': 5000.0,
               'control_rate_hz': 1000.0, 'joints': ['hip', 'knee']}
     assert joint_parameters(values, 'knee', ['hip', 'knee']) == {
@@ -548,7 +548,7 @@ def test_parameters_seen_per_joint():
 def test_a_reference_naming_one_joint_leaves_the_others(tmp_path):
     from rclpy.serialization import serialize_message
 
-    from sea_analysis.bag import locate_bag, read_run
+    from sea_analysis.recorded_run import locate_bag, read_run
     from sea_msgs.msg import ImpedanceReference
     folder = _synthetic_bag(tmp_path / 'run' / 'bag', duration=0.05, joints=JOINTS,
                             topics=['/joint_states', '/controller_state'])
@@ -578,7 +578,7 @@ def test_a_reference_naming_one_joint_leaves_the_others(tmp_path):
 
 def test_joints_that_differ_between_topics_or_are_missing_are_one_line_errors(tmp_path):
     from sea_analysis.analyze import analyse
-    from sea_analysis.bag import BagError
+    from sea_analysis.recorded_run import BagError
     other = _synthetic_bag(tmp_path / 'a' / 'bag', duration=0.02, joints=JOINTS,
                            state_names=('hip', 'ankle'))
     with pytest.raises(BagError) as error:
@@ -599,7 +599,7 @@ def test_joints_that_differ_between_topics_or_are_missing_are_one_line_errors(tm
                           'before the joint arrays')])
 def test_a_bag_of_before_the_joint_arrays_is_a_one_line_error(tmp_path, topic, expected):
     from sea_analysis.analyze import analyse
-    from sea_analysis.bag import BagError
+    from sea_analysis.recorded_run import BagError
     with pytest.raises(BagError, match='^' + expected) as error:
         analyse(old_layout_bag(tmp_path / 'old' / 'bag', topic))
     assert '\n' not in str(error.value)

@@ -143,10 +143,10 @@ def test_non_finite_signal_is_refused():
 
 
 def test_recorded_names_are_trace_signals_and_recorded_fields(tmp_path):
-    from sea_analysis.bag import locate_bag, read_run
+    from sea_analysis.recorded_run import locate_bag, read_run
     from synthetic_bags import synthetic_bag
-    # A bag laid out as the nodes publish (test/data/fig9_head holds the layout of before
-    # issue 9, which the analysis refuses), of two joints: each joint's view has the fields.
+    # A bag laid out as the nodes publish (test/data/fig9_head holds the one-joint layout of
+    # before the joint arrays, which the analysis refuses), of two joints: each joint's view has the fields.
     run = read_run(locate_bag(str(synthetic_bag(tmp_path / 'run' / 'bag', duration=0.01,
                                                 joints=('hip', 'knee')))), joint='knee')
     signals = {f.name for f in dataclasses.fields(Trace)}

@@ -4,7 +4,7 @@ The shipped experiment config/experiments/chirp.yaml is played through sea_core
 (sea_bringup.offline: the controller ticking against the simulated actuator) on the ideal
 plant, its first two cases (Kpi = 100 N*m/rad, DOB off then on); the estimate from those
 samples must lie on the closed-loop model (14), which shares no code with the simulation,
-within 0.5 dB wherever the coherence exceeds 0.95 (issue 10). Noise added to the position
+within 0.5 dB wherever the coherence exceeds 0.95. Noise added to the position
 must show as low coherence, reported and left out of the fidelity bandwidth.
 """
 
@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from ros_harness import ROOT
-from sea_analysis.bag import RecordedRun
+from sea_analysis.recorded_run import RecordedRun
 from sea_analysis.impedance import (chirp_window_metrics, estimate_response, fidelity_bandwidth,
                                     low_coherence_bands)
 from sea_analysis.report import paper_rows, plot_frequency_responses, table_rows

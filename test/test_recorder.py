@@ -433,7 +433,7 @@ def test_every_message_decodes_with_the_stored_schema(lockstep):
     assert len(state.position) == len(state.velocity) == len(state.effort) == 1
     truth = bag.by_topic('/sea_plant_sim_node/ground_truth')[-1][1]
     assert _stamp_ns(truth.header.stamp) == (STEPS - 1) * PERIOD_NS
-    # The joint arrays of issue 9: every sea_msgs message names its joints.
+    # The joint arrays: every sea_msgs message names its joints.
     external = bag.by_topic('/external_torque')[0][1]
     assert list(external.name) == ['sea_joint'] and list(external.torque) == [0.0]
     assert external.header.frame_id == ''
@@ -874,7 +874,7 @@ def test_the_joint_arrays_of_several_joints_are_recorded_and_analysed(tmp_path, 
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
 
-    from sea_analysis.bag import locate_bag, read_run
+    from sea_analysis.recorded_run import locate_bag, read_run
     from sea_msgs.msg import ControllerState, JointTorque
     from sea_ros_common import interfaces as io
     joints = ['hip', 'knee', 'ankle']

@@ -133,7 +133,7 @@ def test_study_report_and_run_folders(study):
 
 def test_recorded_run_equals_the_offline_player(study):
     """Lockstep over ROS and sea_bringup.offline are the same loop: equal up to a change."""
-    from sea_analysis.bag import locate_bag, read_run
+    from sea_analysis.recorded_run import locate_bag, read_run
     from sea_bringup.experiment import load_experiment
     from sea_bringup.offline import play_offline
     experiment = load_experiment(EXPERIMENTS[2])            # fig8: hand, noise, friction

@@ -1,10 +1,11 @@
 """``sea_analyze <bag folder> [--output-dir DIR] [--joint NAME]``: the step metrics of a run.
 
-Reads the bag without ROS (:mod:`sea_analysis.bag`), finds the segments and computes their
-metrics (:mod:`sea_analysis.segments`; windows moved from outside: :mod:`sea_analysis.windows`,
-or, in a torque chirp run, :mod:`sea_analysis.impedance`'s frequency responses), and writes ``metrics.json``, ``report.md`` and
-``analysis.png`` (:mod:`sea_analysis.report`) into the output folder, by default the run folder
-that holds the bag folder; each joint of the bag on its own (one plot each), or the one asked
+Reads the bag without ROS into a recorded run (:mod:`sea_analysis.recorded_run`), finds the
+segments and computes their metrics (:mod:`sea_analysis.segments`; windows moved from outside:
+:mod:`sea_analysis.windows`, or, in a torque chirp run, :mod:`sea_analysis.impedance`'s
+frequency responses), and writes ``metrics.json``, ``report.md`` and ``analysis.png``
+(:mod:`sea_analysis.report`) into the output folder, by default the run folder that holds the
+bag folder; each joint of the bag on its own (one plot each), or the one asked
 for. The comparison table is printed last.
 
 Exit codes: 0 done (also for a file cut short: analysed as far as it goes, with a warning);
@@ -19,7 +20,7 @@ import os
 import sys
 from typing import Any
 
-from .bag import BagError, locate_bag, read_run
+from .recorded_run import BagError, locate_bag, read_run
 from .runinfo import load_run_info
 
 # python-control, scipy and matplotlib (sea_analysis.segments, .report) take seconds to import;
@@ -72,7 +73,7 @@ def _joint_analysis(run, info, joint_name: str | None) -> dict:
     plant and where its parameters came from, and the warnings about it."""
     from sea_core.params import SeaParameterError
 
-    from .bag import joint_parameters
+    from .recorded_run import joint_parameters
     from .runconfig import CONTROLLER_NODE, SIMULATOR_NODE, plant_for
     from .segments import find_segments, find_steps, segment_metrics
     from .impedance import chirp_for, chirp_window_metrics
@@ -160,7 +161,7 @@ def analyse(path: str, namespace: str = '', joint: str | None = None) -> dict:
     Raises
     ------
     BagError
-        For a bag that cannot be analysed (see :func:`sea_analysis.bag.read_run`), or a
+        For a bag that cannot be analysed (see :func:`sea_analysis.recorded_run.read_run`), or a
         ``joint`` it does not have.
     """
     bag = locate_bag(path)

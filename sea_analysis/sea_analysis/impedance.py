@@ -20,7 +20,7 @@ from sea_core.actuator import EnvironmentConfig
 from sea_core.model import ClosedLoopModel, desired_external_torque_response, frequency_response
 from sea_core.params import PlantParameters, SeaParameterError, controller_from_mapping
 
-from .bag import RecordedRun
+from .recorded_run import RecordedRun
 from .runconfig import CONTROLLER_NODE, environment_for, sample_period
 from .windows import Window
 

@@ -415,8 +415,8 @@ def joint_parameters(values: dict[str, Any], joint: str, joints) -> dict[str, An
     return view
 
 
-#: The layout of issue 9 (every sea_msgs message one entry per joint, named): the topics
-#: checked, with the type each must have. A bag recorded before it has sea_msgs/SpringTorque,
+#: The joint arrays (every sea_msgs message one entry per joint, named): the topics checked,
+#: with the type each must have. A bag recorded before them has sea_msgs/SpringTorque,
 #: geometry_msgs/WrenchStamped or the one-joint sea_msgs types (no ``name[]``).
 LAYOUT_TYPES = {
     'controller_state': 'sea_msgs/msg/ControllerState',
@@ -426,12 +426,13 @@ LAYOUT_TYPES = {
     'motor_current_command': 'sea_msgs/msg/MotorCurrentCommand',
     'sea_plant_sim_node/ground_truth': 'sea_msgs/msg/PlantGroundTruth',
 }
-_BEFORE = ('the bag was recorded before the joint arrays of issue 9 (one joint per message); '
+_BEFORE = ('the bag was recorded before the joint arrays (one joint per message); '
            'record it again with this version')
 
 
 def _layout_error(topic: str, path: str, type_name: str, want: str, schema) -> str | None:
-    """Why a channel has the layout of before issue 9, one line; None when it has today's."""
+    """Why a channel has the one-joint layout of before the joint arrays, one line; None when it
+    has the joint arrays."""
     if _normal_type(type_name) != want:
         return f'{topic} in {path!r} has type {type_name}, expected {want}: {_BEFORE}'
     if schema is None or schema.encoding != 'ros2msg':

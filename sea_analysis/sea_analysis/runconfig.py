@@ -3,7 +3,8 @@
 Read from what a bag (and an ``experiment.yaml`` beside it) holds: start values, the nodes'
 ``/parameter_events`` and the gains ``controller_state`` reports. Segments (steps) and windows
 (interaction runs) both take their parameters from here. In a bag of several joints the run
-shows one joint, its parameters under the plain names (:func:`sea_analysis.bag.joint_parameters`).
+shows one joint, its parameters under the plain names
+(:func:`sea_analysis.recorded_run.joint_parameters`).
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from sea_core.actuator import EnvironmentConfig, environment_from_mapping
 from sea_core.params import (CONTROLLER_TABLE, PLANT_TABLE, PlantParameters, SeaParameterError,
                              plant_from_mapping)
 
-from .bag import RecordedRun
+from .recorded_run import RecordedRun
 
 __all__ = ['CONTROLLER_NODE', 'SIMULATOR_NODE', 'MODEL_PARAMETERS', 'controller_defaults',
            'sample_period', 'controller_changes', 'parameter_change_times', 'parameters_at',

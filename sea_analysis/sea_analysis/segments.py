@@ -20,7 +20,7 @@ from sea_core.model import ClosedLoopModel, desired_external_torque_response, \
     desired_reference_response
 from sea_core.params import PlantParameters, SeaParameterError, controller_from_mapping
 
-from .bag import RecordedRun
+from .recorded_run import RecordedRun
 from .runconfig import (CONTROLLER_NODE, controller_changes, controller_defaults,
                         parameter_change_times, parameters_at, sample_period, start_parameters)
 

@@ -17,7 +17,7 @@ from sea_core.actuator import EnvironmentConfig
 from sea_core.model import ClosedLoopModel, desired_external_torque_response
 from sea_core.params import PlantParameters, SeaParameterError, controller_from_mapping
 
-from .bag import RecordedRun
+from .recorded_run import RecordedRun
 from .interaction import felt_torque_metrics, hand_loop_prediction, loop_width_at_zero, \
     stiffness_fit
 from .runconfig import (CONTROLLER_NODE, controller_changes, environment_for,

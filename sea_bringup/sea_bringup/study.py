@@ -40,7 +40,7 @@ def run_study(experiments, study_dir: str, log=print) -> list[dict]:
         ``summary`` (the analysis) and ``paths`` (its files) or ``error`` (one line).
     """
     from sea_analysis.analyze import analyse, write_outputs
-    from sea_analysis.bag import BagError
+    from sea_analysis.recorded_run import BagError
 
     outcomes = []
     for number, experiment in enumerate(experiments, 1):
