@@ -2,7 +2,8 @@
 
 Written with sea_bagfile's writer (messages serialized by rclpy, schemas from the installed
 interfaces) from the discrete closed loop of sea_core.closed_loop.simulate, one run per
-joint; and a bag of the one-joint layout of before issue 9 (schemas and CDR by hand).
+joint; and a bag of the one-joint layout of before the joint arrays (schemas and CDR by
+hand).
 """
 
 from __future__ import annotations
@@ -151,7 +152,7 @@ def synthetic_bag(folder, topics=None, duration=None, joints=('sea_joint',), sta
     return folder
 
 
-#: The one-joint layouts of before issue 9 (sea_msgs/SpringTorque; ControllerState of
+#: The one-joint layouts of before the joint arrays (sea_msgs/SpringTorque; ControllerState of
 #: scalars) as their .msg text: what a bag recorded then holds as schemas.
 _HEADER = """builtin_interfaces/Time stamp
 string frame_id
@@ -181,9 +182,9 @@ def _old_cdr(ns: int, frame: bytes, floats: int, bools: int = 0, tail: int = 0) 
 
 
 def old_layout_bag(folder, topic: str) -> str:
-    """A bag with joint_states (today's) and ``topic`` in its layout of before issue 9:
-    ``/spring_torque`` as sea_msgs/SpringTorque or ``/controller_state`` as the one-joint
-    ControllerState (same type name, no ``name[]``)."""
+    """A bag with joint_states (today's) and ``topic`` in its one-joint layout of before the
+    joint arrays: ``/spring_torque`` as sea_msgs/SpringTorque or ``/controller_state`` as the
+    one-joint ControllerState (same type name, no ``name[]``)."""
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
 

@@ -1,4 +1,4 @@
-"""The stability and passivity map (issue 10, part 1): sea_core.stability_map against the
+"""The stability and passivity map: sea_core.stability_map against the
 per-point model and discrete loop, Re Z against python-control, the sea_map command, and the
 map against the controller's refusal (its check function, then the node process)."""
 

@@ -180,13 +180,19 @@ def _is_ros_module(name):
     return parts[0] == 'rclpy' or any(part.endswith('_msgs') for part in parts)
 
 
-def test_sea_core_imports_no_ros():
-    sources = sorted((REPO / 'sea_core').rglob('*.py'))
-    assert sources, 'no .py files found under sea_core/'
+#: Packages that never import rclpy or a message type: the control law, the bag library and
+#: the analysis (which read bags where no ROS is installed).
+ROS_FREE = ('sea_core', 'sea_bagfile', 'sea_analysis')
+
+
+@pytest.mark.parametrize('package', ROS_FREE)
+def test_sea_core_imports_no_ros(package):
+    sources = sorted((REPO / package).rglob('*.py'))
+    assert sources, f'no .py files found under {package}/'
     offending = []
     for path in sources:
         tree = ast.parse(path.read_text(encoding='utf-8'), filename=str(path))
         for lineno, names in _imported_modules(tree):
             offending += [f'{path.relative_to(REPO)}:{lineno}: import {name}'
                           for name in names if _is_ros_module(name)]
-    assert not offending, 'sea_core must stay ROS-free:\n' + '\n'.join(offending)
+    assert not offending, f'{package} must stay ROS-free:\n' + '\n'.join(offending)

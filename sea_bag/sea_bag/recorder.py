@@ -461,7 +461,8 @@ class SeaRecorder(Node):
         handler, topic.lost_event = topic.lost_event, None
         if handler is None:
             return
-        handler._ready_to_take_data = True   # take now; no wait set marks it ready
+        # rclpy has no public take outside a wait set: take_data() reads once is_ready() set this.
+        handler._ready_to_take_data = True
         try:
             info = handler.take_data()
         except Exception as error:      # noqa: BLE001 - a context already shut down

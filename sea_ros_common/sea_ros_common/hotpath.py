@@ -1,11 +1,12 @@
 """The control loop's subscriptions, served by a thread of their own instead of the executor.
 
 An executor round (wake-up, readiness scan, a task per message) cost more than the control
-law itself (issue 8). A :class:`HotPath` waits on the loop's few subscriptions with an rcl
-wait set and takes each message straight from its handle, the way rclpy's own
-``wait_for_message`` does; the node's executor keeps everything else (parameter services,
-timers, the reference topic). A node that owns a hot path (as ``self._hot``) derives from
-:class:`HotPathOwner` first, which hides the hot path's subscriptions from the executor.
+law itself (measured in the README). A :class:`HotPath` waits on the loop's few
+subscriptions with an rcl wait set and takes each message straight from its handle, the way
+rclpy's own ``wait_for_message`` does; the node's executor keeps everything else (parameter
+services, timers, the reference topic). A node that owns a hot path (as ``self._hot``)
+derives from :class:`HotPathOwner` first, which hides the hot path's subscriptions from the
+executor.
 
 The wait set is rclpy's ``_rclpy.WaitSet``, the internal API ``wait_for_message`` uses (the
 rclpy version is pinned in constraints.txt). ``WaitSet.wait`` releases the GIL, so the executor
@@ -18,6 +19,7 @@ import threading
 from typing import Callable, Iterable
 
 from rclpy.guard_condition import GuardCondition
+# rclpy Jazzy has no public wait set; wait_for_message and the executors use this one.
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.subscription import Subscription
