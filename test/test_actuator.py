@@ -359,11 +359,19 @@ def test_amplifier_bandwidth_is_first_order():
     assert np.max(np.abs(ideal[:, 1] - exact[:, 1])) > 0.01 * np.max(np.abs(exact[:, 1]))
 
 
-def test_non_finite_command_is_refused():
-    actuator = _actuator()
-    with pytest.raises(ValueError, match=r'current_command = nan A must be finite'):
-        actuator.step(math.nan)
-    assert actuator.step_index == 0
+@pytest.mark.parametrize('bad', [math.nan, math.inf, -math.inf])
+@pytest.mark.parametrize('bandwidth', [0.0, 2000.0])
+def test_non_finite_command_trips_the_amplifier_to_zero_current(bad, bandwidth):
+    """A servo drive cannot use a command that is not finite: zero current for that period
+    (through its current loop, as a zero command), then it follows the next one."""
+    nonideal = NonIdealities(amplifier_current_limit=5.0, amplifier_bandwidth_hz=bandwidth)
+    tripped, reference = _actuator(nonideal), _actuator(nonideal)
+    for k in range(30):
+        command = 2.0 + 0.1 * k
+        tripped.step(bad if k in (3, 4, 20) else command)
+        reference.step(0.0 if k in (3, 4, 20) else command)
+        assert tripped.ground_truth() == reference.ground_truth(), k
+    assert tripped.step_index == 30
 
 
 # -- environment ------------------------------------------------------------------------------

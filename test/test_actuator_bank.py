@@ -308,30 +308,62 @@ def test_bad_input_is_refused_in_one_line():
     with pytest.raises(ValueError, match=r'current_commands has shape \(2,\); expected one '
                        r'value per joint, shape \(3,\)'):
         bank.step([0.0, 1.0])
-    with pytest.raises(ValueError, match=r'must be finite; not at joint\(s\) 1 \(nan\), '
-                       r'2 \(inf\) A'):
-        bank.step([0.0, math.nan, math.inf])
     assert bank.step_index == 0
 
 
 @pytest.mark.parametrize('vectorized', [False, True])
 @pytest.mark.parametrize('command, message', [
-    (math.nan, r'must be finite; not at joint\(s\) 0 \(nan\) A'),
-    ([math.inf], r'must be finite; not at joint\(s\) 0 \(inf\) A'),
-    (np.array([-math.inf]), r'must be finite; not at joint\(s\) 0 \(-inf\) A'),
     ((0.0, 1.0), r'current_commands has shape \(2,\); expected one value per joint, shape '
                  r'\(1,\)'),
     ([], r'current_commands has shape \(0,\)'),
     (np.zeros((1, 1)), r'current_commands has shape \(1, 1\)'),
     (['x'], r"current_commands = \['x'\] must be numbers, one per joint \(1\)"),
     (None, r'current_commands has shape \(\)'),
-], ids=['nan', 'inf', 'ndarray -inf', 'two', 'none', '2-d', 'text', 'None'])
+], ids=['two', 'none', '2-d', 'text', 'None'])
 def test_one_joint_refuses_what_several_do(vectorized, command, message):
-    """The single actuator's lane (floats, no numpy) refuses with the bank's own errors; a
-    float, which it takes, is refused by the arrays' shape check (vectorized) instead."""
+    """The single actuator's lane (floats, no numpy) refuses with the bank's own errors."""
     bank = ActuatorBank([PlantParameters()], PERIOD, SUBSTEPS, vectorized=vectorized)
-    if vectorized and command is not None and np.ndim(command) == 0:
-        message = r'current_commands has shape \(\)'
     with pytest.raises(ValueError, match=message):
         bank.step(command)
     assert bank.step_index == 0
+
+
+@pytest.mark.parametrize('vectorized', [False, True])
+@pytest.mark.parametrize('command', [math.nan, [math.inf], np.array([-math.inf]), [1.0e3]],
+                         ids=['nan', 'inf', 'ndarray -inf', 'beyond the limit'])
+def test_one_joint_amplifier_trips_and_saturates_as_the_single_actuator(vectorized, command):
+    """Not finite: zero current for the step; beyond the limit: the limit. Both lanes of one
+    joint as SimulatedActuator itself, bit for bit (the ideal, linear case)."""
+    nonideal = NonIdealities(amplifier_current_limit=5.0)
+    bank = ActuatorBank([PlantParameters()], PERIOD, SUBSTEPS, [nonideal],
+                        vectorized=vectorized)
+    single = SimulatedActuator(PlantParameters(), PERIOD, SUBSTEPS, nonideal)
+    if vectorized and np.ndim(command) == 0:
+        command = [command]              # (the arrays take no float: their shape is (1,))
+    for k in range(12):
+        bank.step(command if k % 3 == 1 else [0.5 * k])
+        single.step(np.ravel(command)[0] if k % 3 == 1 else 0.5 * k)
+        applied = bank.ground_truth().applied_current
+        assert applied[0] == single.ground_truth().applied_current, k
+        assert np.allclose(bank.state[:, 0], single.state, rtol=1e-12, atol=0.0), k
+        if k % 3 == 1:
+            assert applied[0] == (5.0 if np.isfinite(command).all() else 0.0), k
+
+
+def test_several_joints_trip_and_saturate_each_on_their_own():
+    """A NaN, an inf and a command beyond the limit, each at its joint only: zero, zero and
+    the limit there, the command elsewhere; the same as each joint's SimulatedActuator."""
+    limits = (5.0, 5.0, 5.0, 30.0)
+    nonideals = [NonIdealities(amplifier_current_limit=limit) for limit in limits]
+    bank = ActuatorBank([PlantParameters()] * 4, PERIOD, SUBSTEPS, nonideals)
+    singles = [SimulatedActuator(PlantParameters(), PERIOD, SUBSTEPS, ni) for ni in nonideals]
+    for k in range(10):
+        command = [math.nan, math.inf, -1.0e6, 2.0] if k % 2 else [1.0, -1.0, 2.0, 3.0]
+        bank.step(command)
+        for single, value in zip(singles, command):
+            single.step(value)
+        applied = bank.ground_truth().applied_current
+        assert list(applied) == [s.ground_truth().applied_current for s in singles], k
+        assert np.allclose(bank.state, np.array([s.state for s in singles]).T, rtol=1e-9,
+                           atol=1e-15), k
+    assert list(applied) == [0.0, 0.0, -5.0, 2.0]

@@ -32,6 +32,8 @@ __all__ = [
     'environment_from_mapping',
     'Measurement',
     'GroundTruth',
+    'ActuatorCoefficients',
+    'actuator_coefficients',
     'SimulatedActuator',
 ]
 
@@ -406,6 +408,187 @@ def _matrix_rows(plant: SeaPlant) -> tuple:
     return tuple(tuple(ad[row]) + (bd[row][0], bd[row][1], bd[row][2]) for row in range(4))
 
 
+@dataclass(frozen=True, slots=True)
+class ActuatorCoefficients:
+    """What one simulated actuator steps with: its ZOH matrices and non-ideality constants.
+
+    Built once by :func:`actuator_coefficients`; :class:`SimulatedActuator` (the one-joint
+    path, in Python floats) and :class:`~sea_core.actuator_bank.ActuatorBank` (any number of
+    joints, in numpy) both step with it, so the two never compute a coefficient twice.
+
+    Attributes
+    ----------
+    period : float > 0
+        Control period [s].
+    substeps : int >= 1
+        Sub-steps per period.
+    h : float
+        Sub-step ``period / substeps`` [s].
+    eps : float
+        Tolerance of every time threshold, ``1e-6 h`` [s].
+    rows : tuple of 4 tuples of 7 floats
+        Row r of the exact ZOH ``Ad`` (4 entries) and of ``Bd``'s current, load-torque and
+        motor-torque columns (3), of the plant with ``bm + motor_viscous`` and
+        ``bL + output_viscous`` (the viscous friction is linear: exact in the matrices).
+    rows_dropped : tuple or None
+        The same with the dropped mass on the lever (``JL + m L^2``); None without one.
+    mass_drop : bool
+        The profile is Fig. 7's dropped mass.
+    drop_velocity_ratio : float
+        ``JL / (JL + m L^2)``: omega_L's factor as the mass lands (1 without one).
+    drop_torque : float
+        ``m g L`` [N*m] (0 without a mass).
+    fc, fs : float
+        Coulomb friction Fc and Stribeck excess Fs on the motor shaft [N*m].
+    inv_vst, inv_vs : float
+        ``1 / v_st`` and ``1 / v_s`` [s/rad].
+    fc_out : float
+        Coulomb friction at the output bearing [N*m].
+    motor_friction, output_friction : bool
+        Some Coulomb/Stribeck friction at the motor, Coulomb at the output.
+    limit : float
+        The amplifier's current limit [A].
+    amp_decay, amp_mean : float or None
+        The current loop's first-order response over a sub-step, ``exp(-a h)``, and its mean
+        over it (the charge the held-input plant gets); None for an ideal amplifier.
+    has_profile : bool
+        A torque profile other than the mass acts (step, ramp, sine, chirp; non-zero).
+    windowed : bool
+        ``has_profile or mass_drop``: something switches at window edges.
+    hand : bool
+        The hand pulls the output.
+    hand_from : float
+        ``hand_start - eps`` [s].
+    hand_law : tuple
+        ``(K_h [N*m/rad], B_h [N*m*s/rad], amplitude [rad], w [rad/s], start [s])``.
+    environment_active : bool
+        Something acts at the output (a window or the hand).
+    """
+
+    period: float
+    substeps: int
+    h: float
+    eps: float
+    rows: tuple
+    rows_dropped: tuple | None
+    mass_drop: bool
+    drop_velocity_ratio: float
+    drop_torque: float
+    fc: float
+    fs: float
+    inv_vst: float
+    inv_vs: float
+    fc_out: float
+    motor_friction: bool
+    output_friction: bool
+    limit: float
+    amp_decay: float | None
+    amp_mean: float | None
+    has_profile: bool
+    windowed: bool
+    hand: bool
+    hand_from: float
+    hand_law: tuple
+    environment_active: bool
+
+
+def _linear_plant(plant: PlantParameters, **changes) -> PlantParameters:
+    try:
+        return plant.replace(**changes)
+    except SeaParameterError as error:
+        # e.g. plant.bm + nonideal.motor_viscous beyond plant.bm's range.
+        raise SeaParameterError(
+            f'plant with the non-ideal viscous friction or dropped mass added: {error}') \
+            from None
+
+
+def _check_explicit_terms(plant: PlantParameters, ni: NonIdealities, env: EnvironmentConfig,
+                          h: float) -> None:
+    vs = ni.friction_smoothing_velocity
+    checks = (
+        ('nonideal.motor_coulomb + nonideal.motor_stribeck',
+         ni.motor_coulomb + ni.motor_stribeck, plant.Jm, 'Jm'),
+        ('nonideal.output_coulomb', ni.output_coulomb, plant.JL, 'JL'),
+    )
+    for names, force, inertia, inertia_name in checks:
+        ratio = force * h / (inertia * vs)
+        if ratio > 1.0:
+            raise SeaParameterError(
+                f'nonideal.friction_smoothing_velocity = {vs:g} rad/s is too small for '
+                f'{names} = {force:g} N*m at the sub-step h = {h:g} s: '
+                f'F h / ({inertia_name} v_s) = {ratio:.3g} must be <= 1 (else the friction '
+                f'reverses the shaft within a sub-step and chatters); use '
+                f'friction_smoothing_velocity >= {force * h / inertia:.3g} rad/s or more '
+                f'substeps')
+    if env.hand_enabled:
+        # Same bound for the hand's damping, held over a sub-step like friction. Its
+        # stiffness, held too, adds a negative damping of only K_h h / 2 (0.01 N*m*s/rad
+        # at K_h = 1000 N*m/rad and h = 20 us).
+        ratio = env.hand_damping * h / plant.JL
+        if ratio > 1.0:
+            raise SeaParameterError(
+                f'environment.hand_damping = {env.hand_damping:g} N*m*s/rad is too large '
+                f'for the sub-step h = {h:g} s: B_h h / JL = {ratio:.3g} must be <= 1; use '
+                f'hand_damping <= {plant.JL / h:g} N*m*s/rad or more substeps')
+
+
+def actuator_coefficients(plant: PlantParameters, period: float, substeps: int = 10,
+                          nonideal: NonIdealities = NonIdealities(),
+                          environment: EnvironmentConfig = EnvironmentConfig()
+                          ) -> ActuatorCoefficients:
+    """The :class:`ActuatorCoefficients` of one actuator, its configuration checked.
+
+    Parameters and Raises are :class:`SimulatedActuator`'s (but ``seed``).
+    """
+    if not isinstance(plant, PlantParameters):
+        raise SeaParameterError(f'plant = {plant!r} must be PlantParameters')
+    if not isinstance(nonideal, NonIdealities):
+        raise SeaParameterError(f'nonideal = {nonideal!r} must be NonIdealities')
+    if not isinstance(environment, EnvironmentConfig):
+        raise SeaParameterError(f'environment = {environment!r} must be EnvironmentConfig')
+    ni, env = nonideal, environment
+    # The viscous friction is linear: exact in the ZOH matrices, never a stability limit.
+    linear = _linear_plant(plant, bm=plant.bm + ni.motor_viscous,
+                           bL=plant.bL + ni.output_viscous)
+    sea = SeaPlant(linear, period, substeps)
+    h = sea.period / sea.substeps
+    mass_drop = env.torque_profile == 'mass_drop'
+    rows_dropped, ratio, drop_torque = None, 1.0, 0.0
+    if mass_drop:
+        lever_inertia = env.drop_mass * env.drop_arm_length ** 2
+        dropped = _linear_plant(linear, JL=linear.JL + lever_inertia)
+        rows_dropped = _matrix_rows(SeaPlant(dropped, period, substeps))
+        ratio = plant.JL / (plant.JL + lever_inertia)
+        drop_torque = env.drop_mass * env.gravity * env.drop_arm_length
+    _check_explicit_terms(plant, ni, env, h)
+    if ni.amplifier_bandwidth_hz > 0.0:
+        a_h = 2.0 * math.pi * ni.amplifier_bandwidth_hz * h
+        # Exact first-order response over a sub-step, and its mean over the sub-step,
+        # which is the current the (held-input) plant gets: the charge is exact.
+        decay, mean = math.exp(-a_h), -math.expm1(-a_h) / a_h
+    else:
+        decay = mean = None
+    # Tolerance on time thresholds: k * period is not exactly the decimal start time.
+    eps = 1e-6 * h
+    has_profile = (env.torque_profile not in ('none', 'mass_drop')
+                   and env.torque_amplitude != 0.0)
+    windowed = has_profile or mass_drop
+    return ActuatorCoefficients(
+        period=sea.period, substeps=sea.substeps, h=h, eps=eps, rows=_matrix_rows(sea),
+        rows_dropped=rows_dropped, mass_drop=mass_drop, drop_velocity_ratio=ratio,
+        drop_torque=drop_torque,
+        # Friction at the start of a sub-step; viscous parts already in the matrices.
+        fc=ni.motor_coulomb, fs=ni.motor_stribeck, inv_vst=1.0 / ni.motor_stribeck_velocity,
+        inv_vs=1.0 / ni.friction_smoothing_velocity, fc_out=ni.output_coulomb,
+        motor_friction=ni.motor_coulomb > 0.0 or ni.motor_stribeck > 0.0,
+        output_friction=ni.output_coulomb > 0.0, limit=ni.amplifier_current_limit,
+        amp_decay=decay, amp_mean=mean, has_profile=has_profile, windowed=windowed,
+        hand=env.hand_enabled, hand_from=env.hand_start - eps,
+        hand_law=(env.hand_stiffness, env.hand_damping, env.hand_amplitude,
+                  2.0 * math.pi * env.hand_frequency_hz, env.hand_start),
+        environment_active=windowed or env.hand_enabled)
+
+
 class SimulatedActuator:
     """The testbed SEA of Fig. 2: plant of eqs. (1)-(2), non-idealities, sensors, environment.
 
@@ -458,114 +641,23 @@ class SimulatedActuator:
     def __init__(self, plant: PlantParameters, period: float, substeps: int = 10,
                  nonideal: NonIdealities = NonIdealities(),
                  environment: EnvironmentConfig = EnvironmentConfig(), seed: int = 0):
-        if not isinstance(plant, PlantParameters):
-            raise SeaParameterError(f'plant = {plant!r} must be PlantParameters')
-        if not isinstance(nonideal, NonIdealities):
-            raise SeaParameterError(f'nonideal = {nonideal!r} must be NonIdealities')
-        if not isinstance(environment, EnvironmentConfig):
-            raise SeaParameterError(f'environment = {environment!r} must be EnvironmentConfig')
+        c = actuator_coefficients(plant, period, substeps, nonideal, environment)
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ValueError(f'seed = {seed!r} must be an integer >= 0')
+        #: The ZOH matrices and constants it steps with (:class:`ActuatorCoefficients`).
+        self.coefficients = c
         self.plant = plant
         self.nonideal = nonideal
         self.environment = environment
         self.seed = int(seed)
-        ni, env = nonideal, environment
-
-        # The viscous friction is linear: exact in the ZOH matrices, never a stability limit.
-        linear = self._linear_plant(plant, bm=plant.bm + ni.motor_viscous,
-                                    bL=plant.bL + ni.output_viscous)
-        self._sea = SeaPlant(linear, period, substeps)
-        self.period = self._sea.period
-        self.substeps = self._sea.substeps
-        self._h = self.period / self.substeps
-        self._rows = _matrix_rows(self._sea)
-        self._mass_drop = env.torque_profile == 'mass_drop'
-        if self._mass_drop:
-            lever_inertia = env.drop_mass * env.drop_arm_length ** 2
-            dropped = self._linear_plant(linear, JL=linear.JL + lever_inertia)
-            self._rows_dropped = _matrix_rows(SeaPlant(dropped, period, substeps))
-            self._drop_velocity_ratio = plant.JL / (plant.JL + lever_inertia)
-            self._drop_torque = env.drop_mass * env.gravity * env.drop_arm_length
-        self._check_explicit_terms()
-
-        # Friction at the start of a sub-step; viscous parts already in the matrices.
-        self._fc = ni.motor_coulomb
-        self._fs = ni.motor_stribeck
-        self._inv_vst = 1.0 / ni.motor_stribeck_velocity
-        self._inv_vs = 1.0 / ni.friction_smoothing_velocity
-        self._fc_out = ni.output_coulomb
-        self._motor_friction = ni.motor_coulomb > 0.0 or ni.motor_stribeck > 0.0
-        self._output_friction = ni.output_coulomb > 0.0
-
-        self._limit = ni.amplifier_current_limit
-        if ni.amplifier_bandwidth_hz > 0.0:
-            a_h = 2.0 * math.pi * ni.amplifier_bandwidth_hz * self._h
-            # Exact first-order response over a sub-step, and its mean over the sub-step,
-            # which is the current the (held-input) plant gets: the charge is exact.
-            self._amp_decay = math.exp(-a_h)
-            self._amp_mean = -math.expm1(-a_h) / a_h
-        else:
-            self._amp_decay = None
-            self._amp_mean = None
-
-        # Tolerance on time thresholds: k * period is not exactly the decimal start time.
-        self._eps = 1e-6 * self._h
-        # The profile (or the dropped mass) switches on and off at its windows' edges; between
-        # them self._profile is None (see _update_window).
-        self._has_profile = (env.torque_profile not in ('none', 'mass_drop')
-                             and env.torque_amplitude != 0.0)
-        self._windowed = self._has_profile or self._mass_drop
-        self._hand = env.hand_enabled
-        self._hand_from = env.hand_start - self._eps
-        self._hand_law = (env.hand_stiffness, env.hand_damping, env.hand_amplitude,
-                          2.0 * math.pi * env.hand_frequency_hz, env.hand_start)
-        self._environment_active = self._windowed or self._hand
+        self.period = c.period
+        self.substeps = c.substeps
         self.reset()
-
-    @staticmethod
-    def _linear_plant(plant: PlantParameters, **changes) -> PlantParameters:
-        try:
-            return plant.replace(**changes)
-        except SeaParameterError as error:
-            # e.g. plant.bm + nonideal.motor_viscous beyond plant.bm's range.
-            raise SeaParameterError(
-                f'plant with the non-ideal viscous friction or dropped mass added: {error}') \
-                from None
-
-    def _check_explicit_terms(self) -> None:
-        ni, h, vs = self.nonideal, self._h, self.nonideal.friction_smoothing_velocity
-        checks = (
-            ('nonideal.motor_coulomb + nonideal.motor_stribeck',
-             ni.motor_coulomb + ni.motor_stribeck, self.plant.Jm, 'Jm'),
-            ('nonideal.output_coulomb', ni.output_coulomb, self.plant.JL, 'JL'),
-        )
-        for names, force, inertia, inertia_name in checks:
-            ratio = force * h / (inertia * vs)
-            if ratio > 1.0:
-                raise SeaParameterError(
-                    f'nonideal.friction_smoothing_velocity = {vs:g} rad/s is too small for '
-                    f'{names} = {force:g} N*m at the sub-step h = {h:g} s: '
-                    f'F h / ({inertia_name} v_s) = {ratio:.3g} must be <= 1 (else the friction '
-                    f'reverses the shaft within a sub-step and chatters); use '
-                    f'friction_smoothing_velocity >= {force * h / inertia:.3g} rad/s or more '
-                    f'substeps')
-        env = self.environment
-        if env.hand_enabled:
-            # Same bound for the hand's damping, held over a sub-step like friction. Its
-            # stiffness, held too, adds a negative damping of only K_h h / 2 (0.01 N*m*s/rad
-            # at K_h = 1000 N*m/rad and h = 20 us).
-            ratio = env.hand_damping * h / self.plant.JL
-            if ratio > 1.0:
-                raise SeaParameterError(
-                    f'environment.hand_damping = {env.hand_damping:g} N*m*s/rad is too large '
-                    f'for the sub-step h = {h:g} s: B_h h / JL = {ratio:.3g} must be <= 1; use '
-                    f'hand_damping <= {self.plant.JL / h:g} N*m*s/rad or more substeps')
 
     def _profile_function(self, env: EnvironmentConfig, start: float):
         # The profile of one window, as a function of the absolute time t [s]; its own time
         # is t - start [s], so every repetition restarts it.
-        kind, amp, eps = env.torque_profile, env.torque_amplitude, self._eps
+        kind, amp, eps = env.torque_profile, env.torque_amplitude, self.coefficients.eps
         if kind == 'step':
             return lambda t: amp if t >= start - eps else 0.0
         if kind == 'ramp':
@@ -599,6 +691,11 @@ class SimulatedActuator:
         """Number of steps taken since the start (or the last reset)."""
         return self._step_index
 
+    @property
+    def state(self) -> tuple[float, float, float, float]:
+        """``(theta_m, omega_m, theta_L, omega_L)`` now [rad, rad/s, rad, rad/s]."""
+        return self._x
+
     def reset(self) -> None:
         """Back to t = 0 at rest, the sensor history at rest, the noise sequence restarted."""
         self._step_index = 0
@@ -609,13 +706,13 @@ class SimulatedActuator:
         self._noise = None
         self._noise_next = 0
         self._dropped = False
-        self._active_rows = self._rows
+        self._active_rows = self.coefficients.rows
         self._profile = None
         self._window = -1          # index k of the last window entered (-1: none yet)
         self._window_on = False
         # Time of the next window edge, less the tolerance; inf: nothing more to switch.
-        self._next_switch = (self.environment.torque_start - self._eps if self._windowed
-                             else math.inf)
+        c = self.coefficients
+        self._next_switch = (self.environment.torque_start - c.eps if c.windowed else math.inf)
         if 0.0 >= self._next_switch:
             self._update_window(0.0)
         ni = self.nonideal
@@ -634,7 +731,7 @@ class SimulatedActuator:
         per sub-step. Like every time threshold here, an edge at time s is taken at the first
         sub-step with ``t >= s - eps``.
         """
-        env, eps = self.environment, self._eps
+        env, eps = self.environment, self.coefficients.eps
         start, duration, period = env.torque_start, env.torque_duration, env.torque_period
         # k: the last window started by t (start + k period - eps <= t), -1 if none yet.
         if t < start - eps:
@@ -667,21 +764,21 @@ class SimulatedActuator:
             self._next_switch = math.inf
 
     def _begin_window(self, window_start: float) -> None:
-        if self._has_profile:
+        if self.coefficients.has_profile:
             self._profile = self._profile_function(self.environment, window_start)
-        if self._mass_drop:
+        if self.coefficients.mass_drop:
             # Plastic impact: the mass lands without velocity of its own, angular momentum kept.
             self._dropped = True
-            self._active_rows = self._rows_dropped
+            self._active_rows = self.coefficients.rows_dropped
             x0, x1, x2, x3 = self._x
-            self._x = (x0, x1, x2, x3 * self._drop_velocity_ratio)
+            self._x = (x0, x1, x2, x3 * self.coefficients.drop_velocity_ratio)
 
     def _end_window(self) -> None:
         self._profile = None
-        if self._mass_drop:
+        if self.coefficients.mass_drop:
             # Lifted off with the lever's velocity: the state is kept, only JL changes back.
             self._dropped = False
-            self._active_rows = self._rows
+            self._active_rows = self.coefficients.rows
 
     def _gaussian(self) -> float:
         # Blocks of draws: one rng call per 1024 steps instead of one per step.
@@ -722,10 +819,11 @@ class SimulatedActuator:
         tau = 0.0
         if self._profile is not None:
             tau = self._profile(t)
+        c = self.coefficients
         if self._dropped:
-            tau += self._drop_torque * math.cos(theta)
-        if self._hand and t >= self._hand_from:
-            stiffness, damping, amplitude, w, start = self._hand_law
+            tau += c.drop_torque * math.cos(theta)
+        if c.hand and t >= c.hand_from:
+            stiffness, damping, amplitude, w, start = c.hand_law
             phase = w * (t - start)
             theta_h = amplitude * math.sin(phase)
             omega_h = amplitude * w * math.cos(phase)
@@ -734,7 +832,7 @@ class SimulatedActuator:
 
     def external_torque(self) -> float:
         """tau_ext applied at the present time [N*m]: profile plus hand."""
-        if not self._environment_active:
+        if not self.coefficients.environment_active:
             return 0.0
         return self._external(self._time, self._x[2], self._x[3])
 
@@ -752,12 +850,12 @@ class SimulatedActuator:
 
     def ground_truth(self) -> GroundTruth:
         """True state and torques at the present time."""
-        ni, p = self.nonideal, self.plant
+        ni, p, c = self.nonideal, self.plant, self.coefficients
         x0, x1, x2, x3 = self._x
         motor_friction = -ni.motor_viscous * x1
-        if self._motor_friction:
+        if c.motor_friction:
             motor_friction += self._motor_coulomb_stribeck(x1)
-        output_friction = -ni.output_viscous * x3 - self._fc_out * math.tanh(x3 * self._inv_vs)
+        output_friction = -ni.output_viscous * x3 - c.fc_out * math.tanh(x3 * c.inv_vs)
         return GroundTruth(
             time=self._time, motor_position=x0, motor_velocity=x1, load_position=x2,
             load_velocity=x3, spring_torque=p.k * (x0 / p.N - x2),
@@ -765,8 +863,8 @@ class SimulatedActuator:
             output_friction_torque=output_friction, applied_current=self._applied)
 
     def _motor_coulomb_stribeck(self, w: float) -> float:
-        return -(self._fc + self._fs * math.exp(-(w * self._inv_vst) ** 2)) * \
-            math.tanh(w * self._inv_vs)
+        c = self.coefficients
+        return -(c.fc + c.fs * math.exp(-(w * c.inv_vst) ** 2)) * math.tanh(w * c.inv_vs)
 
     def step(self, current_command: float) -> None:
         """Hold ``current_command`` over one period (zero-order hold) and advance.
@@ -776,25 +874,30 @@ class SimulatedActuator:
         current_command : float
             Motor current command [A]; the amplifier limits and filters it.
 
-        Raises
-        ------
-        ValueError
-            If the command is not finite (the node must hold a safe command instead).
+        Notes
+        -----
+        The amplifier does what a servo drive does with its current command. Beyond
+        ``nonideal.amplifier_current_limit`` (its peak current) it saturates: it applies
+        the limit with the command's sign and goes on. A command that is not finite it
+        cannot use: it trips to zero current for the period (a fault, as the simulator
+        node's :class:`~sea_core.simulator.AmplifierFailSafe` counts it), through its
+        current loop like any zero command. The node, the bank and an offline run thus
+        apply the same current for the same command sequence.
         """
+        c = self.coefficients
         command = float(current_command)
+        limit = c.limit
         if not math.isfinite(command):
-            raise ValueError(f'current_command = {current_command!r} A must be finite')
-        limit = self._limit
+            command = 0.0
         command = limit if command > limit else -limit if command < -limit else command
 
         x0, x1, x2, x3 = self._x
         applied = self._applied
-        decay, mean = self._amp_decay, self._amp_mean
-        motor_friction, output_friction = self._motor_friction, self._output_friction
-        environment, next_switch = self._environment_active, self._next_switch
-        fc, fs, inv_vst, inv_vs, fc_out = (self._fc, self._fs, self._inv_vst, self._inv_vs,
-                                           self._fc_out)
-        h, t0 = self._h, self._time
+        decay, mean = c.amp_decay, c.amp_mean
+        motor_friction, output_friction = c.motor_friction, c.output_friction
+        environment, next_switch = c.environment_active, self._next_switch
+        fc, fs, inv_vst, inv_vs, fc_out = c.fc, c.fs, c.inv_vst, c.inv_vs, c.fc_out
+        h, t0 = c.h, self._time
         tanh, exp = math.tanh, math.exp
         ((a00, a01, a02, a03, b00, b01, b02), (a10, a11, a12, a13, b10, b11, b12),
          (a20, a21, a22, a23, b20, b21, b22), (a30, a31, a32, a33, b30, b31, b32)) = \

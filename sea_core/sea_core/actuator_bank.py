@@ -121,8 +121,12 @@ class ActuatorBank:
     Notes
     -----
     Each joint is first built as a SimulatedActuator, which validates it and computes its ZOH
-    matrices and constants; the bank stacks those. State ``x`` of shape (4, N), rows as in
-    :mod:`sea_core.plant`.
+    matrices and constants (its public :class:`~sea_core.actuator.ActuatorCoefficients`); the
+    bank stacks those. One joint steps that SimulatedActuator: in Python floats it takes a
+    fraction of numpy's time for arrays of one (4.9 against 8.2 us a step ideal, 10 against
+    90 us with friction, noise and a hand); several step in numpy, and the vectorized path
+    at N = 1 is what the tests compare bit for bit with the single one. State ``x`` of shape
+    (4, N), rows as in :mod:`sea_core.plant`.
     """
 
     def __init__(self, plants: Sequence[PlantParameters], period: float, substeps: int = 10,
@@ -164,32 +168,35 @@ class ActuatorBank:
             else None
         self.period, self.substeps = first.period, first.substeps
         self._shape = (n,)
-        self._h, self._eps = first._h, first._eps
+        self._h, self._eps = first.coefficients.h, first.coefficients.eps
+
+        # Each joint's ZOH matrices and constants (SimulatedActuator's own), stacked.
+        coefficients = [single.coefficients for single in singles]
 
         def stack(getter, dtype=float):
-            return np.array([getter(s) for s in singles], dtype=dtype)
+            return np.array([getter(c) for c in coefficients], dtype=dtype)
 
         # ZOH rows of each joint: A[r, c] and B[r, c] (c: current, load, motor torque) as
         # arrays over the joints, shape (4, 4, N) and (4, 3, N).
-        rows = np.array([s._rows for s in singles])            # (N, 4, 7)
+        rows = np.array([c.rows for c in coefficients])            # (N, 4, 7)
         # All seven columns, (col, row, N): a sub-step is sum over col of M[col] * z[col],
         # z = [x0, x1, x2, x3, current, tau_l, tau_m]. numpy reduces an outer axis in order,
         # so this is SimulatedActuator's sum a_r0 x0 + ... + b_r2 tau_m term by term.
         self._M = np.ascontiguousarray(rows.transpose(2, 1, 0))
-        self._fc, self._fs = stack(lambda s: s._fc), stack(lambda s: s._fs)
-        self._inv_vst, self._inv_vs = stack(lambda s: s._inv_vst), stack(lambda s: s._inv_vs)
-        self._fc_out = stack(lambda s: s._fc_out)
-        self._any_motor_friction = any(s._motor_friction for s in singles)
+        self._fc, self._fs = stack(lambda c: c.fc), stack(lambda c: c.fs)
+        self._inv_vst, self._inv_vs = stack(lambda c: c.inv_vst), stack(lambda c: c.inv_vs)
+        self._fc_out = stack(lambda c: c.fc_out)
+        self._any_motor_friction = any(c.motor_friction for c in coefficients)
         self._any_stribeck = bool(self._fs.any())
-        self._any_output_friction = any(s._output_friction for s in singles)
-        self._limit = stack(lambda s: s._limit)
+        self._any_output_friction = any(c.output_friction for c in coefficients)
+        self._limit = stack(lambda c: c.limit)
         # Without a bandwidth: decay = mean = 0, so current = applied = command exactly.
-        self._decay = stack(lambda s: s._amp_decay or 0.0)
-        self._mean = stack(lambda s: s._amp_mean or 0.0)
-        self._any_amplifier = any(s._amp_decay is not None for s in singles)
+        self._decay = stack(lambda c: c.amp_decay or 0.0)
+        self._mean = stack(lambda c: c.amp_mean or 0.0)
+        self._any_amplifier = any(c.amp_decay is not None for c in coefficients)
         ni = nonideals
-        self._motor_viscous = stack(lambda s: s.nonideal.motor_viscous)
-        self._output_viscous = stack(lambda s: s.nonideal.output_viscous)
+        self._motor_viscous = np.array([x.motor_viscous for x in ni])
+        self._output_viscous = np.array([x.output_viscous for x in ni])
         self._k = np.array([p.k for p in plants])
         self._N = np.array([p.N for p in plants])
         self._bias = np.array([x.torque_bias for x in ni])
@@ -210,8 +217,8 @@ class ActuatorBank:
             else None
         # Environment: profile code, parameters, hand; all 0 where unused.
         env = environments
-        self._kind = np.array([_PROFILES[e.torque_profile] if s._has_profile else 0
-                               for e, s in zip(env, singles)])
+        self._kind = np.array([_PROFILES[e.torque_profile] if c.has_profile else 0
+                               for e, c in zip(env, coefficients)])
         self._any_profile = bool(self._kind.any())
         # Per profile code, the joints using it, or None if none does.
         self._kinds = [None] + [self._kind == code if (self._kind == code).any() else None
@@ -225,10 +232,10 @@ class ActuatorBank:
         self._chirp_duration = np.array([e.chirp_duration for e in env])
         self._chirp_rate = np.array([(e.chirp_end_hz - e.chirp_start_hz) / e.chirp_duration
                                      for e in env])
-        self._hand = stack(lambda s: s._hand, bool)
+        self._hand = stack(lambda c: c.hand, bool)
         self._any_hand = bool(self._hand.any())
-        self._hand_from = stack(lambda s: s._hand_from)
-        law = np.array([s._hand_law for s in singles])       # (N, 5)
+        self._hand_from = stack(lambda c: c.hand_from)
+        law = np.array([c.hand_law for c in coefficients])       # (N, 5)
         (self._hand_k, self._hand_b, self._hand_amp, self._hand_w,
          self._hand_start) = law.T.copy()
         self._hand_amp_w = self._hand_amp * self._hand_w     # amplitude * w, as the single's
@@ -237,17 +244,17 @@ class ActuatorBank:
         self._duration = np.array([e.torque_duration for e in env])
         self._torque_period = np.array([e.torque_period for e in env])
         self._period_safe = np.where(self._torque_period > 0.0, self._torque_period, 1.0)
-        self._drop = stack(lambda s: s._mass_drop, bool)
+        self._drop = stack(lambda c: c.mass_drop, bool)
         self._any_drop = bool(self._drop.any())
         self._any_events = self._any_drop or bool(
             ((self._duration > 0.0) | (self._torque_period > 0.0))[self._kind != 0].any())
-        self._drop_torque = stack(lambda s: s._drop_torque if s._mass_drop else 0.0)
-        self._drop_ratio = stack(lambda s: s._drop_velocity_ratio if s._mass_drop else 1.0)
+        self._drop_torque = stack(lambda c: c.drop_torque if c.mass_drop else 0.0)
+        self._drop_ratio = stack(lambda c: c.drop_velocity_ratio if c.mass_drop else 1.0)
         self._M_lever = self._M.copy()        # the bare lever's matrices, (7, 4, N)
         self._M_dropped = self._M.copy()      # with the mass on it (drop joints only)
-        for j, single in enumerate(singles):
-            if single._mass_drop:
-                self._M_dropped[:, :, j] = np.array(single._rows_dropped).T
+        for j, c in enumerate(coefficients):
+            if c.mass_drop:
+                self._M_dropped[:, :, j] = np.array(c.rows_dropped).T
         self._hysteresis_half = np.array([0.5 * x.torque_hysteresis for x in ni])
         self._any_hysteresis = bool(self._hysteresis_half.any())
         self._environment = self._any_profile or self._any_hand or self._any_drop
@@ -293,7 +300,7 @@ class ActuatorBank:
     def state(self) -> np.ndarray:
         """``[theta_m, omega_m, theta_L, omega_L]`` of every joint, shape (4, N) (a copy)."""
         if self._single is not None:
-            return np.array(self._single._x).reshape(4, 1)
+            return np.array(self._single.state).reshape(4, 1)
         return self._x.copy()
 
     def reset(self) -> None:
@@ -532,14 +539,15 @@ class ActuatorBank:
         Parameters
         ----------
         current_commands : array_like, shape (N,), or float
-            Motor current commands [A]; each amplifier limits and filters its own. A float
-            is taken for the one joint of a bank that is not vectorized.
+            Motor current commands [A]; each amplifier saturates, trips and filters its own
+            as :meth:`SimulatedActuator.step <sea_core.actuator.SimulatedActuator.step>`
+            does (beyond its limit: the limit; not finite: zero). A float is taken for the
+            one joint of a bank that is not vectorized.
 
         Raises
         ------
         ValueError
-            If the commands are not one finite number per joint (the message names the
-            joints; the node must hold a safe command instead).
+            If the commands are not numbers, one per joint (the message gives the shape).
         """
         single = self._single
         if single is not None:
@@ -547,9 +555,6 @@ class ActuatorBank:
             # lockstep step); anything else goes through the checks below.
             value = _plain_float(current_commands)
             if value is not None:
-                if not math.isfinite(value):
-                    raise ValueError(f'current_commands must be finite; not at joint(s) '
-                                     f'0 ({value!r}) A')
                 single.step(value)
                 self._measurement = None
                 return
@@ -561,14 +566,15 @@ class ActuatorBank:
         if command.shape != self._shape:
             raise ValueError(f'current_commands has shape {command.shape}; expected one '
                              f'value per joint, shape ({len(self)},)')
-        bad = ~np.isfinite(command)
-        if bad.any():
-            joints = ', '.join(f'{j} ({float(command[j])!r})' for j in np.flatnonzero(bad)[:5])
-            raise ValueError(f'current_commands must be finite; not at joint(s) {joints} A')
         if single is not None:
             single.step(command[0])
             self._measurement = None
             return
+        # The amplifiers: a command that is not finite trips its joint to zero, one beyond
+        # the limit saturates (SimulatedActuator.step's notes).
+        finite = np.isfinite(command)
+        if not finite.all():
+            command = np.where(finite, command, 0.0)
         command = np.minimum(np.maximum(command, -self._limit), self._limit)
 
         M, add_reduce = self._M, np.add.reduce

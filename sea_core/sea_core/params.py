@@ -27,6 +27,7 @@ __all__ = [
     'ChoiceSpec',
     'TextSpec',
     'JointNamesSpec',
+    'joints_spec',
     'joint_prefixes',
     'joint_mappings',
     'NameMatch',
@@ -196,6 +197,15 @@ class JointNamesSpec(ParameterSpec):
         if repeated:
             raise SeaParameterError(f'{self.name}: joint {repeated[0]!r} is named more than once')
         return list(value)
+
+
+def joints_spec(description: str = 'the joints served, in the order of their arrays'
+                ) -> JointNamesSpec:
+    """The ``joints`` row every node reads first (it names each per-joint parameter): one
+    definition of its name, default (the one joint ``sea_joint``) and range, with the node's
+    own ``description`` for ``ros2 param describe`` and the README."""
+    return JointNamesSpec('joints', list, default=['sea_joint'], unit='-', read_only=True,
+                          description=description)
 
 
 def joint_prefixes(joints: Iterable[str]) -> list[str]:
