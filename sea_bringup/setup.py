@@ -5,7 +5,7 @@ package_name = 'sea_bringup'
 setup(
     name=package_name,
     version='0.1.0',
-    packages=[package_name],
+    packages=[package_name, package_name + '.bench'],
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -19,7 +19,7 @@ setup(
     entry_points={
         'console_scripts': [
             'sea_study = sea_bringup.study:main',
-            'sea_bench = sea_bringup.bench:main',
+            'sea_bench = sea_bringup.bench.cli:main',
             'sea_experiment = sea_bringup.experiment:main',
             'sea_pingpong = sea_bringup.pingpong:main',
         ],
