@@ -22,8 +22,9 @@ from typing import Any
 
 import numpy as np
 
-from sea_bagfile.columnar import ColumnarError, columns, decode_each, parse_definition
+from sea_bagfile.columnar import ColumnarError, columns, decode_each
 from sea_bagfile.cutfile import CUT_ERRORS, PARAMETER_SNAPSHOT
+from sea_bagfile.definitions import DefinitionError, parse_definition
 from sea_bagfile.reader import MAGIC, BagError, BagFiles, Payloads, first_line, locate_bag, \
     read_file
 
@@ -441,7 +442,7 @@ def _layout_error(topic: str, path: str, type_name: str, want: str, schema) -> s
         parts = schema.name.split('/')
         root = parse_definition(schema.name, schema.data.decode('utf-8'))[
             f'{parts[0]}/{parts[-1]}']
-    except (ColumnarError, UnicodeDecodeError, KeyError):
+    except (DefinitionError, UnicodeDecodeError, KeyError):
         return None
     if not any(item.name == 'name' and item.kind == 'string' and item.count == -1
                for item in root):

@@ -31,7 +31,8 @@ from sea_ros_common import interfaces as io
 from sea_ros_common.parameters import ParameterBinding, StartupParameterError, table_specs
 from sea_ros_common.runner import EXECUTOR_SPEC, run_node
 from sea_bagfile.bagformat import qos_dict
-from sea_bagfile.definitions import message_definition, split_type, stamp_offset, type_hash
+from sea_bagfile.definitions import message_definition, split_type, type_hash
+from sea_bagfile.layout import stamp_offset
 from sea_bagfile.stamps import stamp_ns
 from sea_bagfile.writer import DEFAULT_CHUNK_SIZE, BagFolderError, BagWriter
 

@@ -4,174 +4,25 @@ The stack's own messages have a fixed CDR layout once their strings and sequence
 fixed length (``JointState`` of one joint, the sea_msgs types, ``WrenchStamped``,
 ``Float64``): the offset of every field is then the same in every message, and
 :func:`columns` reads all messages at once through a numpy structured dtype over their
-bytes. Any other channel is decoded message by message with mcap-ros2-support and flattened
-into the same columns.
+bytes (offsets from :func:`sea_bagfile.layout.find_layout`, the schema parsed by
+:func:`sea_bagfile.definitions.parse_definition`). Any other channel is decoded message by
+message with mcap-ros2-support and flattened into the same columns.
 """
 
 from __future__ import annotations
 
-import re
-from dataclasses import dataclass
-
 import numpy as np
 from mcap_ros2.decoder import DecoderFactory
 
+from .definitions import DefinitionError, Field, normal_type, parse_definition
+from .layout import PRIMITIVE_FORMATS, LayoutError, find_layout
 from .reader import Payloads
 
-__all__ = ['ColumnarError', 'Field', 'parse_definition', 'fixed_layout', 'columns',
-           'decode_each', 'flatten']
-
-_PRIMITIVES = {
-    'bool': '?', 'byte': 'u1', 'char': 'u1', 'int8': 'i1', 'uint8': 'u1', 'int16': 'i2',
-    'uint16': 'u2', 'int32': 'i4', 'uint32': 'u4', 'int64': 'i8', 'uint64': 'u8',
-    'float32': 'f4', 'float64': 'f8',
-}
-_TYPE_TOKEN = re.compile(r'^([A-Za-z][\w/]*)(?:<=\d+)?(?:\[(<=)?(\d*)\])?$')
+__all__ = ['ColumnarError', 'fixed_layout', 'columns', 'decode_each', 'flatten']
 
 
 class ColumnarError(ValueError):
-    """A schema the columnar reader cannot lay out (it falls back to per-message decoding)."""
-
-
-@dataclass(frozen=True)
-class Field:
-    """One field of a .msg: ``kind`` (primitive, ``string`` or ``pkg/Type``), ``name``, and
-    ``count`` (None: a single value; -1: a sequence; n: a fixed array of n)."""
-
-    kind: str
-    name: str
-    count: int | None = None
-
-
-def _normal(kind: str, package: str) -> str:
-    if kind in _PRIMITIVES or kind in ('string', 'wstring'):
-        return kind
-    parts = kind.split('/')
-    if len(parts) == 1:
-        return 'std_msgs/Header' if kind == 'Header' else f'{package}/{kind}'
-    return f'{parts[0]}/{parts[-1]}'
-
-
-def _fields(text: str, package: str) -> list[Field]:
-    fields = []
-    for raw in text.splitlines():
-        line = raw.strip()
-        if not line or line.startswith('#'):
-            continue
-        parts = line.split(None, 2)
-        if len(parts) < 2 or '=' in parts[1] or (len(parts) > 2 and parts[2].startswith('=')):
-            continue        # a constant
-        match = _TYPE_TOKEN.match(parts[0])
-        if not match:
-            raise ColumnarError(f'cannot read the field line {line!r}')
-        kind, bounded, size = match.groups()
-        count = None
-        if '[' in parts[0]:
-            count = -1 if bounded or not size else int(size)
-        fields.append(Field(_normal(kind, package), parts[1], count))
-    return fields
-
-
-def parse_definition(type_name: str, text: str) -> dict[str, list[Field]]:
-    """The fields of a ros2msg schema (``pkg/msg/Type`` and its ``MSG:`` sections), by type.
-
-    Keys are ``pkg/Type``; the root type is ``_normal(type_name)``.
-
-    Raises
-    ------
-    ColumnarError
-        If a field line cannot be read.
-    """
-    root = _normal(type_name, '')
-    sections = re.split(r'^=+\s*$', text, flags=re.MULTILINE)
-    types = {root: _fields(sections[0], root.split('/')[0])}
-    for section in sections[1:]:
-        body = section.lstrip('\n')
-        head, _, rest = body.partition('\n')
-        if not head.startswith('MSG:'):
-            continue
-        name = _normal(head[4:].strip(), '')
-        types[name] = _fields(rest, name.split('/')[0])
-    return types
-
-
-def _align(position: int, size: int) -> int:
-    # Alignment counts from the end of the 4-byte encapsulation header.
-    return 4 + -(-(position - 4) // size) * size
-
-
-class _Layout:
-    """Offsets of every field in one message; the length fields every message must share.
-
-    CDR (XCDR1, what ROS 2 writes): a 4-byte encapsulation header (its second byte 1 for
-    little-endian), then the fields in order, each primitive aligned to its size counted
-    from the end of that header; a string is a uint32 length (with its NUL), the bytes and
-    the NUL; a sequence a uint32 count, then its elements (an empty one adds no padding).
-    """
-
-    def __init__(self, types: dict[str, list[Field]], root: str, data: bytes, order: str):
-        self.types = types
-        self.data = data
-        self.order = order
-        self.names: list[str] = []
-        self.formats: list = []
-        self.offsets: list[int] = []
-        self.lengths: list[tuple[int, int]] = []     # (offset of a uint32 length, its value)
-        self.position = self.walk(root, '', 4)
-
-    def _u32(self, position: int) -> int:
-        if position + 4 > len(self.data):
-            raise ColumnarError('message shorter than its layout')
-        return int(np.frombuffer(self.data, dtype=self.order + 'u4', count=1,
-                                 offset=position)[0])
-
-    def _add(self, name: str, form, offset: int) -> None:
-        self.names.append(name)
-        self.formats.append(form)
-        self.offsets.append(offset)
-
-    def value(self, kind: str, name: str, position: int) -> int:
-        if kind in _PRIMITIVES:
-            size = np.dtype(_PRIMITIVES[kind]).itemsize
-            position = _align(position, size)
-            self._add(name, self.order + _PRIMITIVES[kind], position)
-            return position + size
-        if kind == 'string':
-            position = _align(position, 4)
-            length = self._u32(position)
-            if length == 0:
-                raise ColumnarError(f'{name}: a string of length 0 (no NUL)')
-            self.lengths.append((position, length))
-            # S<length> takes the NUL too; numpy drops trailing NULs.
-            self._add(name, f'S{length}', position + 4)
-            return position + 4 + length
-        if kind not in self.types:
-            raise ColumnarError(f'{name}: no definition of {kind}')
-        return self.walk(kind, name + '.', position)
-
-    def walk(self, kind: str, prefix: str, position: int) -> int:
-        for item in self.types[kind]:
-            name = prefix + item.name
-            if item.count is None:
-                position = self.value(item.kind, name, position)
-                continue
-            count = item.count
-            if count < 0:
-                position = _align(position, 4)
-                count = self._u32(position)
-                self.lengths.append((position, count))
-                position += 4
-            if item.kind in _PRIMITIVES and count > 0:
-                size = np.dtype(_PRIMITIVES[item.kind]).itemsize
-                position = _align(position, size)
-                self._add(name, (self.order + _PRIMITIVES[item.kind], (count,)), position)
-                position += size * count
-            elif item.kind in _PRIMITIVES:
-                self._add(name, (self.order + _PRIMITIVES[item.kind], (0,)), position)
-            else:
-                for index in range(count):
-                    position = self.value(item.kind, f'{name}[{index}]', position)
-        return position
+    """Messages the columnar reader cannot decode at all (no usable schema)."""
 
 
 def _layout(payloads: Payloads) -> tuple[np.dtype, list[tuple[str, int]]] | None:
@@ -186,16 +37,14 @@ def _layout(payloads: Payloads) -> tuple[np.dtype, list[tuple[str, int]]] | None
     if length < 4 or np.any(lengths != length):
         return None
     first = payloads.data(0)
-    if first[1] not in (0, 1):
-        return None
     try:
         types = parse_definition(schema.name, schema.data.decode('utf-8'))
-        layout = _Layout(types, _normal(schema.name, ''), first, '<' if first[1] == 1 else '>')
-    except (ColumnarError, UnicodeDecodeError, KeyError, RecursionError):
+        layout = find_layout(types, normal_type(schema.name, ''), first)
+    except (DefinitionError, LayoutError, UnicodeDecodeError):
         return None
-    if layout.position > length:
-        return None
-    names, formats, offsets = list(layout.names), list(layout.formats), list(layout.offsets)
+    names = [slot.name for slot in layout.slots]
+    formats = [slot.numpy_format for slot in layout.slots]
+    offsets = [slot.offset for slot in layout.slots]
     expected = [('_encapsulation', first[1])]
     names.append('_encapsulation')
     formats.append('u1')
@@ -259,7 +108,7 @@ def flatten(message, types: dict[str, list[Field]], kind: str, prefix: str = '')
                 values.update(flatten(value, types, item.kind, name + '.'))
             else:
                 values[name] = value.encode('utf-8') if isinstance(value, str) else value
-        elif item.kind in _PRIMITIVES:
+        elif item.kind in PRIMITIVE_FORMATS:
             values[name] = np.frombuffer(value, dtype=np.uint8) \
                 if isinstance(value, (bytes, bytearray)) else np.asarray(value)
         else:
@@ -317,6 +166,9 @@ def columns(payloads: Payloads) -> dict[str, np.ndarray]:
         return bulk
     schema = payloads.schema
     decoded = decode_each(payloads)
-    types = parse_definition(schema.name, schema.data.decode('utf-8'))
-    root = _normal(schema.name, '')
+    try:
+        types = parse_definition(schema.name, schema.data.decode('utf-8'))
+    except DefinitionError as error:
+        raise ColumnarError(f'{payloads.channel.topic}: {error}') from None
+    root = normal_type(schema.name, '')
     return _stack([flatten(message, types, root) for message in decoded])

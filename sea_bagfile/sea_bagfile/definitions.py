@@ -2,8 +2,9 @@
 
 What rosbag2 on Jazzy stores as an MCAP Schema for a topic type (its
 ``LocalMessageDefinitionSource``), rebuilt from the same files (:func:`message_definition`),
-and the RIHS01 type hash (:func:`type_hash`). Only ``ament_index_python`` is needed: no
-rclpy, no message import.
+the RIHS01 type hash (:func:`type_hash`), and the one parser of .msg text
+(:func:`msg_fields`, :func:`parse_definition`: a schema's field lines, by type). Only
+``ament_index_python`` is needed: no rclpy, no message import.
 """
 
 from __future__ import annotations
@@ -16,8 +17,9 @@ from dataclasses import dataclass
 
 from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
 
-__all__ = ['MessageDefinition', 'DefinitionNotFoundError', 'message_definition', 'type_hash',
-           'split_type', 'stamp_offset', 'DELIMITER']
+__all__ = ['MessageDefinition', 'DefinitionNotFoundError', 'DefinitionError', 'Field',
+           'message_definition', 'type_hash', 'split_type', 'msg_fields', 'normal_type',
+           'parse_definition', 'DELIMITER']
 
 #: The separator line rosbag2 puts before each appended definition.
 DELIMITER = '=' * 80
@@ -26,9 +28,11 @@ DELIMITER = '=' * 80
 PRIMITIVES = frozenset({'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16',
                         'uint16', 'int32', 'uint32', 'int64', 'uint64', 'string', 'wstring'})
 
-# The type of a field or constant line: first word, before an optional array suffix, followed
-# by white space. Comment lines start with '#' and never match.
-_MSG_FIELD_TYPE = re.compile(r'^\s*([A-Za-z0-9_/]+)(?:\[[^\]]*\])?\s+', re.MULTILINE)
+# A field's type: a name (pkg/Type, pkg/msg/Type or a primitive), an optional string bound
+# (string<=10) and an optional array suffix ([], [3], [<=3]).
+_TYPE_TOKEN = re.compile(r'^([A-Za-z][\w/]*)(?:<=\d+)?(?:\[(<=)?(\d*)\])?$')
+# The line before each appended definition of a schema: a line of '='.
+_SECTION = re.compile(r'^=+\s*$', re.MULTILINE)
 _IDL_INCLUDE = re.compile(r'^#include\s+["<]([A-Za-z0-9_/]+)\.idl[">]', re.MULTILINE)
 _NAME = r'[A-Za-z][A-Za-z0-9_]*'
 _TYPE_NAME = re.compile(rf'^({_NAME})/(?:({_NAME})/)?({_NAME})$')
@@ -36,6 +40,22 @@ _TYPE_NAME = re.compile(rf'^({_NAME})/(?:({_NAME})/)?({_NAME})$')
 
 class DefinitionNotFoundError(LookupError):
     """No interface file for a type (package not installed, or no such file)."""
+
+
+class DefinitionError(ValueError):
+    """A .msg field line that cannot be read."""
+
+
+@dataclass(frozen=True)
+class Field:
+    """One field of a .msg: ``kind`` (a primitive, ``string``, or a message type; as the
+    line spells it from :func:`msg_fields`, as ``pkg/Type`` from :func:`parse_definition`),
+    ``name``, and ``count`` (None: a single value; -1: a sequence, bounded or not; n: a
+    fixed array of n)."""
+
+    kind: str
+    name: str
+    count: int | None = None
 
 
 @dataclass(frozen=True)
@@ -94,12 +114,76 @@ def _read(type_name: str, extension: str) -> str:
         raise DefinitionNotFoundError(f'{type_name}: no {path}') from None
 
 
-def _msg_dependencies(text: str, package: str) -> list[str]:
-    found = set()
-    for kind in _MSG_FIELD_TYPE.findall(text):
-        if kind in PRIMITIVES:
+def msg_fields(text: str) -> list[Field]:
+    """The fields of one .msg text, in order; comments, blank lines and constants skipped.
+
+    Raises
+    ------
+    DefinitionError
+        If a line is neither (its type cannot be read).
+    """
+    fields = []
+    for raw in text.splitlines():
+        line = raw.strip()
+        if not line or line.startswith('#'):
             continue
-        found.add(kind if '/' in kind else f'{package}/{kind}')
+        parts = line.split(None, 2)
+        if len(parts) < 2 or '=' in parts[1] or (len(parts) > 2 and parts[2].startswith('=')):
+            continue        # a constant
+        match = _TYPE_TOKEN.match(parts[0])
+        if not match:
+            raise DefinitionError(f'cannot read the field line {line!r}')
+        kind, bounded, size = match.groups()
+        count = None
+        if '[' in parts[0]:
+            count = -1 if bounded or not size else int(size)
+        fields.append(Field(kind, parts[1].split('#', 1)[0], count))
+    return fields
+
+
+def normal_type(kind: str, package: str) -> str:
+    """``pkg/Type`` of a field's type as a .msg of ``package`` spells it (a bare ``Header``
+    is ``std_msgs/Header``, as rosidl reads it); a primitive as it is."""
+    if kind in PRIMITIVES:
+        return kind
+    parts = kind.split('/')
+    if len(parts) == 1:
+        return 'std_msgs/Header' if kind == 'Header' else f'{package}/{kind}'
+    return f'{parts[0]}/{parts[-1]}'
+
+
+def parse_definition(type_name: str, text: str) -> dict[str, list[Field]]:
+    """The fields of a ros2msg schema (``pkg/msg/Type`` and its ``MSG:`` sections), by type.
+
+    Keys are ``pkg/Type``, and so are the fields' message types; the root type is
+    ``normal_type(type_name, '')``.
+
+    Raises
+    ------
+    DefinitionError
+        If a field line cannot be read.
+    """
+    def normal(fields, package):
+        return [Field(normal_type(f.kind, package), f.name, f.count) for f in fields]
+
+    root = normal_type(type_name, '')
+    sections = _SECTION.split(text)
+    types = {root: normal(msg_fields(sections[0]), root.split('/')[0])}
+    for section in sections[1:]:
+        body = section.lstrip('\n')
+        head, _, rest = body.partition('\n')
+        if not head.startswith('MSG:'):
+            continue
+        name = normal_type(head[4:].strip(), '')
+        types[name] = normal(msg_fields(rest), name.split('/')[0])
+    return types
+
+
+def _msg_dependencies(text: str, package: str) -> list[str]:
+    # Named as the field spells it, a bare name with its package prefixed (rosbag2's rule,
+    # not rosidl's: a bare Header would be <package>/Header here).
+    found = {field.kind if '/' in field.kind else f'{package}/{field.kind}'
+             for field in msg_fields(text) if field.kind not in PRIMITIVES}
     return sorted(found)
 
 
@@ -145,7 +229,7 @@ def message_definition(type_name: str) -> MessageDefinition:
     try:
         text, order = _concatenate(type_name, '.msg', 'MSG', _msg_dependencies)
         return MessageDefinition(type_name, 'ros2msg', text, tuple(order))
-    except DefinitionNotFoundError:
+    except (DefinitionNotFoundError, DefinitionError):
         pass
     try:
         text, order = _concatenate(type_name, '.idl', 'IDL',
@@ -175,44 +259,3 @@ def type_hash(type_name: str) -> str:
         if entry.get('type_name') == full:
             return str(entry.get('hash_string', ''))
     return ''
-
-
-def _first_field_type(type_name: str) -> str | None:
-    try:
-        text = _read(type_name, '.msg')
-    except (DefinitionNotFoundError, ValueError):
-        return None
-    for line in text.splitlines():
-        line = line.split('#', 1)[0].strip()
-        if not line:
-            continue
-        parts = line.split()
-        if len(parts) < 2 or '=' in line:
-            continue        # a constant, not a field
-        kind = parts[0]
-        if kind in PRIMITIVES or '[' in kind or '<' in kind:
-            return kind
-        return kind if '/' in kind else f'{split_type(type_name)[0]}/{kind}'
-    return None
-
-
-@functools.lru_cache(maxsize=None)
-def stamp_offset(type_name: str) -> int | None:
-    """Byte offset of a leading ``builtin_interfaces/Time`` in the CDR of ``type_name``.
-
-    4 (just after the encapsulation header) when the first field is a Time or, recursively,
-    a message whose first field is one (``std_msgs/Header``: every ``*Stamped`` type,
-    ``JointState``, the sea_msgs types, ``rosgraph_msgs/Clock``, ``rcl_interfaces/Log``);
-    None otherwise. The recorder reads the stamp from there without decoding the message.
-    """
-    kind = type_name
-    for _ in range(10):
-        first = _first_field_type(kind)
-        if first is None:
-            return None
-        if first in ('builtin_interfaces/Time', 'builtin_interfaces/msg/Time'):
-            return 4
-        if first in PRIMITIVES or '[' in first or '<' in first:
-            return None
-        kind = first
-    return None

@@ -4,8 +4,8 @@
 ``rosgraph_msgs/Clock`` and ``rcl_interfaces/Log`` start with a stamp: ``int32 sec`` and
 ``uint32 nanosec`` just after the 4-byte encapsulation header, whose second byte says the
 byte order (1: little-endian). The recorder takes publish times from here and the bench counts
-steps with it, without decoding the messages (:func:`sea_bagfile.definitions.stamp_offset`
-says which types have one).
+steps with it, without decoding the messages (:func:`sea_bagfile.layout.stamp_offset` says
+which types have one, and where).
 """
 
 from __future__ import annotations

@@ -5,69 +5,42 @@ lengths). rclpy's ``publish(msg)`` converts and serializes a message per call (1
 the nodes here) and a take builds a new Python message (16-18 us). A :class:`FixedLayout`
 holds one message's CDR bytes with numpy views on its stamp and arrays; ``publish(bytes)``
 sends them as they are. :class:`KnownLayouts` reads the arrays of received bytes in place
-when their layout is one it has seen deserialized. Offsets are found in
-``rclpy.serialization``'s own output (markers and patterns, then checked by deserializing),
-not computed from CDR's rules; the serializer leaves CDR's alignment padding uninitialized,
-so a received layout is learnt with its sender's padding, never assumed.
+when their layout is one it has seen deserialized. The offsets are those of the bag library's
+layout finder (:func:`sea_bagfile.layout.message_layout`: the installed .msg definitions and
+CDR's alignment rules, over the template as ``rclpy.serialization`` serializes it), checked
+once by writing values through every view and deserializing them. The serializer leaves
+CDR's alignment padding uninitialized, so a received layout is learnt with its sender's
+padding, never assumed.
 """
 
 from __future__ import annotations
 
-import array
 import struct
 
 import numpy as np
 from rclpy.serialization import deserialize_message, serialize_message
 
+from sea_bagfile.layout import message_layout
+
 __all__ = ['FixedLayout', 'KnownLayouts']
 
-#: Eight bytes, all nonzero and unlike a length or a short string: a float64 marker (its
-#: first byte + i for the i-th array, so that each is found once).
-_MARKER = b'\x81\x92\xa3\xb4\xc5\xd6\xe7\xc7'
-
-
-#: builtin_interfaces/Time: int32 sec, uint32 nanosec; and a stamp marker.
+#: builtin_interfaces/Time: int32 sec, uint32 nanosec.
 _TIME = struct.Struct('<iI')
-_STAMP_MARKER = (0x5A3C1E2F, 0x3B2D4F6A)
 
 
-def _marker(i: int) -> bytes:
-    return bytes((_MARKER[0] + i,)) + _MARKER[1:]
+def _type_name(msg_type) -> str:
+    """``pkg/msg/Type`` of a generated message class (module ``pkg.msg._type``)."""
+    return f'{msg_type.__module__.split(".")[0]}/msg/{msg_type.__name__}'
 
 
-def _resolve(msg, path: str):
-    """The sub-message at dotted ``path`` of ``msg``."""
-    for part in path.split('.'):
-        msg = getattr(msg, part)
-    return msg
-
-
-def _find(data: bytes, marker: bytes, what: str) -> int:
-    offset = data.find(marker)
-    if offset < 0 or data.find(marker, offset + 1) >= 0:
-        raise ValueError(f'{what}: its serialized bytes were not found once in the message '
-                         f'({len(data)} bytes)')
-    return offset
-
-
-def _find_bools(probe, field: str, n: int) -> int:
-    """Offset of bool[] ``field``'s ``n`` bytes: where four probes (all true, all false,
-    two random patterns) each serialized their pattern, and only there."""
-    patterns = [[True] * n, [False] * n]
-    rng = np.random.default_rng(n)
-    patterns += [(rng.random(n) < 0.5).tolist() for _ in range(2)]
-    for _ in range(3):      # a coincidence in the uninitialized padding: probe again
-        candidates = None
-        for pattern in patterns:
-            setattr(probe, field, pattern)
-            data = np.frombuffer(serialize_message(probe), np.uint8)
-            want = np.array(pattern, np.uint8)
-            windows = np.lib.stride_tricks.sliding_window_view(data, n)
-            here = set(np.flatnonzero((windows == want).all(axis=1)).tolist())
-            candidates = here if candidates is None else candidates & here
-        if len(candidates) == 1:
-            return candidates.pop()
-    raise ValueError(f'{field}: its serialized bytes were not found once in the message')
+def _region(layout, field: str, kind: str, fmt: str, what: str) -> tuple[int, int]:
+    """``(offset, count)`` of the ``kind`` array ``field`` in ``layout`` (a ValueError naming
+    it and what it is, if it is not one)."""
+    slot = layout.slot(field)
+    if slot.count is None or slot.format != fmt:
+        raise ValueError(f'{what}.{field} is not a {kind} array (its layout: {slot.format}, '
+                         f'count {slot.count})')
+    return slot.offset, slot.count
 
 
 class FixedLayout:
@@ -100,8 +73,9 @@ class FixedLayout:
     Raises
     ------
     ValueError
-        If a field's bytes cannot be told apart in the serialized message (a check writes
-        values through every view and deserializes them).
+        If the type has no installed .msg definition, a field is not of the type, or the
+        bytes written through a view are not where rclpy's serializer puts the field (a
+        check writes values through every view and the stamp, and deserializes them).
     """
 
     def __init__(self, template, doubles=(), stamp: str | None = 'header.stamp',
@@ -110,54 +84,50 @@ class FixedLayout:
         doubles, bools = tuple(doubles), tuple(bools)
         self.fields = doubles
         self.names = tuple(getattr(template, 'name', ()))
-        probe = deserialize_message(serialize_message(template), self.msg_type)
-        sizes = [len(getattr(probe, field)) for field in doubles]
-        if len(doubles) > 64:
-            raise ValueError(f'{len(doubles)} arrays: at most 64')
-        for i, (field, n) in enumerate(zip(doubles, sizes)):
-            setattr(probe, field, array.array('d', _marker(i) * n))
-        if stamp is not None:
-            time = _resolve(probe, stamp)
-            time.sec, time.nanosec = _STAMP_MARKER
-        data = serialize_message(probe)
+        self._buffer = bytearray(serialize_message(template))
+        self.size = len(self._buffer)
+        what = self.msg_type.__name__
+        layout = message_layout(_type_name(self.msg_type), bytes(self._buffer))
+        if layout.order != '<':
+            raise ValueError(f'{what}: serialized big-endian; the views are little-endian')
         self._stamp_offset = None
         if stamp is not None:
-            self._stamp_offset = _find(data, _TIME.pack(*_STAMP_MARKER), stamp)
-        offsets = [_find(data, _marker(i) * n, field) if n else 0
-                   for i, (field, n) in enumerate(zip(doubles, sizes))]
-        bool_sizes = [len(getattr(probe, field)) for field in bools]
-        bool_offsets = [_find_bools(probe, field, n) if n else 0
-                        for field, n in zip(bools, bool_sizes)]
-        for field, n in zip(bools, bool_sizes):
-            setattr(probe, field, [False] * n)
-        self._buffer = bytearray(serialize_message(probe))
-        self.size = len(self._buffer)
+            self._stamp_offset = layout.slot(f'{stamp}.sec').offset
+            if layout.slot(f'{stamp}.nanosec').offset != self._stamp_offset + 4:
+                raise ValueError(f'{what}.{stamp} is not a builtin_interfaces/Time')
+        arrays = [_region(layout, field, 'float64', '<f8', what) for field in doubles]
+        flags = [_region(layout, field, 'bool', '<?', what) for field in bools]
         #: (offset, length) of every float64 array, then of every bool array, in bytes.
-        self.regions = tuple((offset, 8 * n) for offset, n in zip(offsets, sizes)) + \
-            tuple((offset, n) for offset, n in zip(bool_offsets, bool_sizes))
+        self.regions = tuple((offset, 8 * n) for offset, n in arrays) + tuple(flags)
         self.views = tuple(np.frombuffer(self._buffer, dtype='<f8', count=n, offset=offset)
-                           for n, offset in zip(sizes, offsets))
-        self.bool_views = tuple(
-            np.frombuffer(self._buffer, dtype=np.bool_, count=n, offset=offset)
-            for n, offset in zip(bool_sizes, bool_offsets))
-        for view in self.views:
-            view[...] = 0.0
-        if stamp is not None:
-            self.set_stamp(0)
-        self._check(doubles, bools)
+                           for offset, n in arrays)
+        self.bool_views = tuple(np.frombuffer(self._buffer, dtype=np.bool_, count=n,
+                                              offset=offset) for offset, n in flags)
+        self._check(doubles, bools, stamp)
 
-    def _check(self, doubles: tuple, bools: tuple) -> None:
-        """Write values through every view and read them back through the library."""
+    def _check(self, doubles: tuple, bools: tuple, stamp: str | None) -> None:
+        """Write values through every view and the stamp, read them back through the
+        library, then write zeros (and a zero stamp)."""
         rng = np.random.default_rng(0)
         values = [rng.normal(size=len(view)) for view in self.views]
         flags = [rng.random(len(view)) < 0.5 for view in self.bool_views]
         for view, value in zip(self.views + self.bool_views, values + flags):
             view[...] = value
+        if stamp is not None:
+            self.set_stamp(1_234_567_890_123_456_789)
         got = self.message()
         for field, value in zip(doubles + bools, values + flags):
             if np.asarray(getattr(got, field)).tolist() != value.tolist():
                 raise ValueError(f'{self.msg_type.__name__}.{field}: the bytes written are '
                                  'not where the serializer puts the field')
+        if stamp is not None:
+            time = got
+            for part in stamp.split('.'):
+                time = getattr(time, part)
+            if (time.sec, time.nanosec) != (1_234_567_890, 123_456_789):
+                raise ValueError(f'{self.msg_type.__name__}.{stamp}: the stamp written is '
+                                 'not where the serializer puts it')
+            self.set_stamp(0)
         for view in self.views + self.bool_views:
             view[...] = 0
 
