@@ -163,7 +163,7 @@ def _run(node, steps, raw=False):
             elif kind == 'reference':
                 node._on_reference(argument)
             elif kind == 'fault':
-                node._enter_fault(0, 'a fault of the test')
+                node.loop.enter_fault(0, 'a fault of the test')
     return commands.taken, states.taken
 
 
@@ -182,15 +182,15 @@ def test_the_float_lane_publishes_what_the_general_path_does():
     lane = SeaControlNode(parameter_overrides=overrides)
     general = SeaControlNode(parameter_overrides=overrides)
     try:
-        general._one = False
+        general.loop.float_lane = False
         used = []
-        tick_one = lane._tick_one
+        tick_one = lane.loop._tick_one
 
         def counted(*args):
             ticked = tick_one(*args)
             used.append(ticked)
             return ticked
-        lane._tick_one = counted
+        lane.loop._tick_one = counted
         steps = _script()
         got = _run(lane, steps)
         _assert_same(got, _run(general, steps), 'lane', 'general')
@@ -224,7 +224,7 @@ def test_serialized_messages_read_in_place_publish_what_messages_do(one):
     raw = SeaControlNode(parameter_overrides=overrides)
     plain = SeaControlNode(parameter_overrides=overrides)
     try:
-        raw._one = plain._one = one
+        raw.loop.float_lane = plain.loop.float_lane = one
         fast = []
         for reader in (raw._joint_reader, raw._torque_reader):
             def counted(data, read=reader.read):
@@ -257,17 +257,17 @@ def test_a_burst_of_watchdog_runs_is_one_look():
             for k in range(1, 4):
                 node._on_joint_state(_joint_state(k, (0.01,)))
                 node._on_spring_torque(_torque(k, (1.0,)))
-        assert len(commands.taken) == 3 and not node._any_fault
-        node._last_valid_rx[0] = time.monotonic() - 1.0       # no sample for 1 s
-        node._ticked = False
+        assert len(commands.taken) == 3 and not node.loop.any_fault
+        node.loop.last_valid_rx[0] = time.monotonic() - 1.0       # no sample for 1 s
+        node.loop.ticked = False
         with node._lock:
-            node._on_watchdog()
-            node._on_watchdog()                               # at once: a burst
-        assert not node._any_fault and node.counters['sensor_timeouts'] == 0
+            node.loop.watchdog()
+            node.loop.watchdog()                               # at once: a burst
+        assert not node.loop.any_fault and node.counters['sensor_timeouts'] == 0
         time.sleep(0.1 / 5.0)
         with node._lock:
-            node._on_watchdog()                               # a period later: tripped
-        assert node._any_fault and node.counters['sensor_timeouts'] == 1
+            node.loop.watchdog()                               # a period later: tripped
+        assert node.loop.any_fault and node.counters['sensor_timeouts'] == 1
         assert commands.taken[-1][1] == (0.0,)
     finally:
         node.destroy_node()
@@ -284,7 +284,7 @@ def test_a_joint_state_waits_beside_the_next_for_its_torque(lane):
     from sea_control_node.node import SeaControlNode
     node = SeaControlNode(parameter_overrides=[Parameter('sensor_timeout', value=10.0)])
     try:
-        node._one = lane
+        node.loop.float_lane = lane
         node._hot.stop()
         node._command_pub = commands = _Capture(('current',), MotorCurrentCommand)
         node._state_pub = states = _Capture(('position', 'spring_torque'), ControllerState)
@@ -314,14 +314,14 @@ def test_a_joint_state_waits_beside_the_next_for_its_torque(lane):
         # A dead torque sensor: pair_timeout counts from the oldest half's arrival (not the
         # newer one's) ...
         feed(('joint', 15))
-        time.sleep(1.5 * node._pair_timeout)
+        time.sleep(1.5 * node.loop.pair_timeout)
         feed(('joint', 16))
         with node._lock:
-            node._on_pair_timeout()
+            node.loop.pair_timeout_check()
         assert len(commands.taken) == 15 and node.counters['late_samples'] == 2
         assert states.taken[-1][1:] == ((0.001 * 15,), (15.0,))
         with node._lock:
-            node._on_pair_timeout()         # joint state 16 waits a timeout of its own
+            node.loop.pair_timeout_check()         # joint state 16 waits a timeout of its own
         assert len(commands.taken) == 15
         # ... and the third joint state flushes the oldest.
         feed(('joint', 17))

@@ -160,8 +160,9 @@ class DobImpedanceController:
 
     Parameters
     ----------
-    config : ControllerConfig
-        Gains, cutoffs, limit, rate and nominal plant.
+    config : ControllerConfig or ControllerDesign
+        Gains, cutoffs, limit, rate and nominal plant (a design: with its filters' coefficients
+        already discretized).
 
     Notes
     -----
@@ -174,8 +175,9 @@ class DobImpedanceController:
     #: A fading estimate below this magnitude [N*m] is dropped.
     FADE_EPS = 1e-9
 
-    def __init__(self, config: ControllerConfig):
-        self._set_design(ControllerDesign.of(config))
+    def __init__(self, config: ControllerConfig | ControllerDesign):
+        self._set_design(config if isinstance(config, ControllerDesign)
+                         else ControllerDesign.of(config))
         (self._d_error, self._d_torque, self._pn_inv_q, self._q,
          self._fade) = (DiscreteFilter.from_coefficients(c) for c in self.design.filters)
         self._dob_on = False
