@@ -221,9 +221,11 @@ def test_one_joint_gives_a_simulated_actuators_samples_exactly(tmp_path):
 
 def test_a_faulty_entry_zeroes_its_joint_only_and_is_counted(tmp_path):
     """Per step band, one fault: the other joints follow their commands, the faulty joint
-    applies zero (read back as the ground truth's applied current one step later)."""
+    applies zero (read back as the ground truth's applied current one step later); a
+    command beyond a joint's limit is no fault: the amplifier applies the limit."""
     steps = 400           # faults in the first 100 steps; reports during the rest
     plain = {name: {'plant': {'k': 3700.0}} for name in JOINTS}
+    plain['ankle']['nonideal'] = {'amplifier_current_limit': 30.0}
     good = [1.0, 2.0, 3.0]
 
     def command(k):
@@ -242,7 +244,7 @@ def test_a_faulty_entry_zeroes_its_joint_only_and_is_counted(tmp_path):
                                                   reported=100)
     truths = _by_step(truths)
     applied = np.array([truths[k].applied_current for k in range(1, steps)])  # of step k - 1
-    expected = {1: [1.0, 0.0, 3.0], 3: [1.0, 2.0, 0.0], 4: [0.0, 2.0, 0.0]}
+    expected = {1: [1.0, 0.0, 3.0], 3: [1.0, 2.0, 0.0], 4: [0.0, 2.0, 30.0]}
     for k in range(steps - 1):
         assert list(applied[k]) == expected.get(k // 20, good), (k, applied[k])
     final = _last_report(diagnostics)
@@ -250,15 +252,18 @@ def test_a_faulty_entry_zeroes_its_joint_only_and_is_counted(tmp_path):
     assert final['amplifier_faults_missing'] == '20'
     assert final['amplifier_faults_unknown'] == '20'
     assert final['amplifier_faults_length'] == '20'
-    assert final['amplifier_faults_value'] == '40'     # two joints per command of band 4
-    assert final['amplifier_faults'] == str(20 + 20 + 40)  # joint-commands zeroed
+    assert final['amplifier_faults_value'] == '20'     # hip's NaN in band 4
+    assert final['amplifier_faults'] == str(20 + 20 + 20)  # joint-commands zeroed
+    assert final['amplifier_saturations'] == '20'      # ankle's 1e6 A in band 4
     assert (final['hip.amplifier_faults'], final['knee.amplifier_faults'],
-            final['ankle.amplifier_faults']) == ('20', '20', '40')
+            final['ankle.amplifier_faults']) == ('20', '20', '20')
     output = sim.output()
     for kind in ('joint not in the command', 'name not a joint of this simulator',
-                 'name and current of different lengths',
-                 'current not finite or beyond the limit'):
+                 'name and current of different lengths', 'current not finite'):
         assert output.count(f'amplifier fault ({kind})') == 1, (kind, output)
+    assert output.count('amplifier at its current limit') == 1, output
+    assert "'ankle': current 1e+06 A is beyond ankle.nonideal.amplifier_current_limit = 30 A" \
+        in output, output
     assert "unknown joint(s) ['elbow']" in output and "joint(s) ['knee'] not in" in output
 
 
@@ -376,6 +381,7 @@ def _in_process_lockstep(general, steps, raw=False):
     from rclpy.parameter import Parameter
 
     import sea_core.actuator_bank as actuator_bank
+    from sea_core.simulator import AmplifierFailSafe
     from sea_plant_sim_node.messages import StepMessages
     from sea_plant_sim_node.node import SeaPlantSimNode
 
@@ -395,7 +401,7 @@ def _in_process_lockstep(general, steps, raw=False):
     node = SeaPlantSimNode(context=context, parameter_overrides=[
         Parameter(key, value=value) for key, value in {
             **physics, 'seed': 5, 'monitor_decimation': 3, 'command_watchdog': 0.001,
-            'command_timeout': 60.0}.items()])
+            'command_timeout': 60.0, 'nonideal.amplifier_current_limit': 5.0}.items()])
     published, kinds = {}, []
     plain_float = actuator_bank._plain_float
     layout = FixedLayout(MotorCurrentCommand(name=['sea_joint'], current=[0.0]), ('current',))
@@ -410,7 +416,9 @@ def _in_process_lockstep(general, steps, raw=False):
             publisher.publish = lambda msg, out=out, real=real, kind=publisher.msg_type: (
                 out.append(_snapshot(deserialize_message(msg, kind))), real(msg))
         if general:
-            node._one_joint = None
+            amplifier = node._amplifier
+            node._amplifier = AmplifierFailSafe(node._joints, amplifier.limits,
+                                                amplifier.watchdog, node._log, float_lane=False)
             actuator_bank._plain_float = lambda values: None
 
             class Fresh:
@@ -430,7 +438,7 @@ def _in_process_lockstep(general, steps, raw=False):
                 # step is taken late with zero current, then the next valid one untrips.
                 time.sleep(0.005)
                 with node._lock:
-                    node._deadline = time.monotonic() - 1.0
+                    node._schedule.deadline = time.monotonic() - 1.0
                     node._lockstep_due(time.monotonic())
             msg = command(k)
             msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(node._awaiting, 10 ** 9)
@@ -445,7 +453,7 @@ def _in_process_lockstep(general, steps, raw=False):
                     node._on_command_data(serialize_message(msg))
                 kinds.append(type(node._current).__name__)
         counters = node.counters
-        counters['fault_kinds'] = dict(node._fault_kinds)
+        counters['fault_kinds'] = dict(node._amplifier.fault_kinds)
         if raw:
             # In place: every command naming the joint with one current (NaN and 2e5 too,
             # refused after), but the first (deserialized, learnt).
@@ -470,10 +478,11 @@ def test_one_joint_fast_lane_publishes_what_the_general_path_does():
     assert raw == fast and raw_kinds == fast_kinds
     assert fast_counters['steps'] == steps + 1 and fast_counters['late_commands'] == 1
     assert fast_counters['watchdog_trips'] == 1
-    # Per 40 steps: nan, 2e5, -inf (value), knee (unknown, missing), duplicate, 2 currents
-    # and none (length), an unknown name besides the joint.
-    assert fast_counters['fault_kinds'] == {'value': 30, 'missing': 10, 'unknown': 20,
+    # Per 40 steps: nan, -inf (value), knee (unknown, missing), duplicate, 2 currents and
+    # none (length), an unknown name besides the joint; 2e5 A is applied at the limit.
+    assert fast_counters['fault_kinds'] == {'value': 20, 'missing': 10, 'unknown': 20,
                                             'duplicate': 10, 'length': 20}
+    assert fast_counters['amplifier_saturations'] == 10
     for topic in fast:
         assert len(fast[topic]) == len(general[topic]) > 0, topic
         different = [k for k, (a, b) in enumerate(zip(fast[topic], general[topic])) if a != b]

@@ -15,7 +15,8 @@ from typing import Any
 
 import yaml
 
-from sea_core.params import SeaParameterError, read_yaml_file
+from sea_core.params import SeaParameterError, joints_spec, read_yaml_file
+from sea_core.simulator import SIMULATOR_DEFAULTS
 
 __all__ = ['ExperimentError', 'Event', 'Experiment', 'load_experiment', 'ros_arguments',
            'merged_parameters', 'run_experiment', 'main']
@@ -221,7 +222,7 @@ def load_experiment(path: str) -> Experiment:
         if not os.path.isfile(params_file):
             raise ExperimentError(f'{where}.params_file: {params_file!r} does not exist')
     duration = _number(f'{where}.duration', raw['duration'], 1e-3, 1e5)
-    seed = raw.get('seed', 0)
+    seed = raw.get('seed', SIMULATOR_DEFAULTS['seed'])
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2 ** 31:
         raise ExperimentError(f'{where}.seed = {seed!r} must be an integer in [0, 2^31)')
     if not isinstance(raw['events'], list) or not raw['events']:
@@ -240,9 +241,7 @@ def load_experiment(path: str) -> Experiment:
 
 def _controller_joints(where: str, params_files) -> tuple[str, ...]:
     """The controller's ``joints`` from its parameter files (the default without one)."""
-    from sea_core.params import JointNamesSpec
-    spec = JointNamesSpec('joints', list, default=['sea_joint'], unit='-', read_only=True,
-                          description='joints of the controller')
+    spec = joints_spec('joints of the controller')
     try:
         values = merged_parameters(params_files, 'sea_control_node')
     except SeaParameterError as error:

@@ -1,7 +1,9 @@
 """Play an experiment file without ROS: the lockstep nodes' loop in one process, about 60x faster.
 
-:func:`play_offline` builds :class:`sea_core.actuator.SimulatedActuator` and the controller
-from the experiment's parameter files and overrides, turns its events into the schedule of
+:func:`play_offline` builds the simulated actuator as the simulator node does
+(:func:`sea_core.simulator.actuator_bank_from_mapping`, one joint: its SimulatedActuator,
+stepped at the simulator's ``rate_hz``) and the controller from the experiment's parameter
+files and overrides, turns its events into the schedule of
 :func:`sea_core.closed_loop.run_closed_loop` (each from the first tick at or after its
 ``at``; over ROS a parameter change lands a few ticks later: the service call is answered
 between ticks) and runs it. The friction calibration (``tools/calibrate_testbed.py``)
@@ -10,11 +12,10 @@ iterates on it; the recorded runs stay the measurement.
 
 from __future__ import annotations
 
-from sea_core.actuator import (SimulatedActuator, environment_from_mapping,
-                               nonidealities_from_mapping)
 from sea_core.closed_loop import Event, Trace, run_closed_loop, tick_at
 from sea_core.controller import DobImpedanceController
-from sea_core.params import CONTROLLER_TABLE, controller_from_mapping, plant_from_mapping
+from sea_core.params import CONTROLLER_TABLE, controller_from_mapping
+from sea_core.simulator import actuator_bank_from_mapping
 
 from .experiment import Experiment, ExperimentError, merged_parameters
 
@@ -67,11 +68,8 @@ def play_offline(experiment: Experiment, simulator_overrides=None,
     model, simulator = _controller_values(experiment, simulator_overrides)
     config = controller_from_mapping(model)
     controller = DobImpedanceController(config)
-    substeps = int(simulator.get('substeps', 10))
-    actuator = SimulatedActuator(plant_from_mapping(simulator), config.period, substeps,
-                                 nonidealities_from_mapping(simulator),
-                                 environment_from_mapping(simulator),
-                                 seed=int(simulator.get('seed', 0)))
+    # One joint: the bank steps its SimulatedActuator, whose floats the loop reads.
+    actuator = actuator_bank_from_mapping(simulator).single
     count = int(round((duration if duration is not None else experiment.duration)
                       / config.period))
     # Each event from the first tick at or after its time, as the lockstep nodes apply it.

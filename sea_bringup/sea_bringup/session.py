@@ -14,6 +14,7 @@ import numpy as np
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
+from sea_core.simulator import SIMULATOR_DEFAULTS
 from sea_msgs.msg import ImpedanceReference
 from sea_ros_common import interfaces as io
 
@@ -161,7 +162,8 @@ class LockstepSession:
         # Step 0 may come more than once (re-sent until a controller answered): the median of
         # the positive differences.
         steps = [b - a for a, b in zip(stamps, stamps[1:]) if b > a]
-        return 1.0 / float(np.median(steps)) if steps else 5000.0
+        return (1.0 / float(np.median(steps)) if steps
+                else float(SIMULATOR_DEFAULTS['rate_hz']))
 
     def samples(self, joint: str | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(time [s], theta_L [rad], tau_k [N*m])`` of one joint (by name; the first of
