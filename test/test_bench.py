@@ -3,6 +3,7 @@ while the others run, the names other code imports from ``sea_bringup.bench``, t
 of its defaults and the messages of its synthesized bag."""
 
 import json
+import signal
 
 import numpy as np
 import pytest
@@ -13,6 +14,7 @@ from sea_bringup import bench
 from sea_bringup.bench import cli
 from sea_core.controller import DobImpedanceController
 from sea_core.params import ControllerConfig
+from sea_ros_common.runner import StopSignals
 from std_msgs.msg import Header
 
 #: The names of the single sea_bringup.bench module before it became a package.
@@ -140,3 +142,12 @@ def test_the_synthesized_messages_carry_the_controller_tick():
     command = bench.current_command(header, 'hip', out)
     assert list(command.name) == ['hip'] and list(command.current) == [float(out.current)]
 
+
+def test_stop_signals_count_and_restore():
+    before = signal.getsignal(signal.SIGINT)
+    with StopSignals() as signals:
+        assert signals() == 0
+        signal.raise_signal(signal.SIGINT)
+        signal.raise_signal(signal.SIGTERM)
+        assert signals() == 2
+    assert signal.getsignal(signal.SIGINT) is before

@@ -20,10 +20,12 @@ import numpy as np
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 from std_msgs.msg import Float64
 
 from sea_ros_common.interfaces import LOOP_QOS
+from sea_ros_common.runner import StopSignals
 
 __all__ = ['main', 'PING_TOPIC', 'PONG_TOPIC']
 
@@ -112,14 +114,20 @@ class Ping(Node):
                 'median_us': float(np.median(times)), 'p99_us': float(np.percentile(times, 99))}
 
 
-def _ping(node: Ping, executor, match_timeout: float, answer_timeout: float) -> dict:
+def _ping(node: Ping, executor, match_timeout: float, answer_timeout: float,
+          stopped=lambda: False) -> dict:
+    """The round trips, until ``node.done``; ``KeyboardInterrupt`` once ``stopped()``."""
+    def spin_once(timeout_sec):
+        if stopped():
+            raise KeyboardInterrupt
+        executor.spin_once(timeout_sec=timeout_sec)
     deadline = time.monotonic() + match_timeout
     while not node.matched():
         if time.monotonic() > deadline:
             raise TimeoutError(f'no {PONG_TOPIC} publisher and {PING_TOPIC} reader after '
                                f'{match_timeout:g} s (is sea_pingpong --role pong running, '
                                'with the same ROS_DOMAIN_ID?)')
-        executor.spin_once(timeout_sec=0.05)
+        spin_once(0.05)
     # The first message again until an echo comes back.
     while not node.last_echo:
         if time.monotonic() > deadline:
@@ -127,9 +135,9 @@ def _ping(node: Ping, executor, match_timeout: float, answer_timeout: float) -> 
         node.send()
         resend = time.monotonic() + RESEND_PERIOD
         while not node.last_echo and time.monotonic() < resend:
-            executor.spin_once(timeout_sec=RESEND_PERIOD)
+            spin_once(RESEND_PERIOD)
     while not node.done:
-        executor.spin_once(timeout_sec=0.05)
+        spin_once(0.05)
         if time.monotonic() - node.last_echo > answer_timeout:
             raise TimeoutError(f'the pong stopped answering ({answer_timeout:g} s without '
                                'an echo)')
@@ -172,25 +180,29 @@ def main(argv=None) -> int:
         parser.error('--seconds and --count are options of --role ping')
     if args.seconds is None and args.count is None:
         args.seconds = 5.0
-    rclpy.init(args=argv)
-    executor = SingleThreadedExecutor()
-    node = Pong() if args.role == 'pong' else Ping(args.seconds, args.count)
-    executor.add_node(node)
-    try:
-        if args.role == 'pong':
-            while rclpy.ok():
-                executor.spin_once(timeout_sec=0.05)
-            return 0
-        result = _ping(node, executor, args.match_timeout, answer_timeout=5.0)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        return 0 if args.role == 'pong' else 130
-    except TimeoutError as error:
-        print(f'{PROGRAM}: error: {error}', file=sys.stderr)
-        return 1
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
+    # Signals only end the spin loop (sea_ros_common.runner.StopSignals): rclpy's own
+    # handlers act from a thread of their own, and once crashed the pong as it was stopped.
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    with StopSignals() as stopped:
+        executor = SingleThreadedExecutor()
+        node = Pong() if args.role == 'pong' else Ping(args.seconds, args.count)
+        executor.add_node(node)
+        try:
+            if args.role == 'pong':
+                while not stopped() and rclpy.ok():
+                    executor.spin_once(timeout_sec=0.05)
+                return 0
+            result = _ping(node, executor, args.match_timeout, answer_timeout=5.0,
+                           stopped=stopped)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            return 0 if args.role == 'pong' else 130
+        except TimeoutError as error:
+            print(f'{PROGRAM}: error: {error}', file=sys.stderr)
+            return 1
+        finally:
+            executor.shutdown()
+            node.destroy_node()
+            rclpy.try_shutdown()
     print(f'ping-pong (two processes, Float64 each way): {result["round_trips_per_s"]:.0f} '
           f'round trips/s, median {result["median_us"]:.0f} us, p99 {result["p99_us"]:.0f} us '
           f'({result["round_trips"]} round trips in {result["seconds"]:.1f} s)')
