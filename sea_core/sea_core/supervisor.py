@@ -496,8 +496,8 @@ class ControlSupervisor:
             # One joint, the usual message: one entry, named as the joint or unnamed.
             if len(position) == 1 and len(velocity) <= 1 and \
                     (not names or names == self.joints):
-                if self._joint_state_one(key, position[0],
-                                         velocity[0] if len(velocity) else 0.0):
+                if self._joint_state_one(key, float(position[0]),
+                                         float(velocity[0]) if len(velocity) else 0.0):
                     return
         mapping = self.mapping(names)
         position, velocity = _floats(position), _floats(velocity)
@@ -576,7 +576,7 @@ class ControlSupervisor:
     def spring_torque(self, key: int, names, torque) -> None:
         """A spring torque message's ``names`` and torques [N*m], stamped ``key`` [ns]."""
         if self.float_lane and len(torque) == 1 and (not names or names == self.joints):
-            if self._spring_torque_one(key, torque[0]):
+            if self._spring_torque_one(key, float(torque[0])):
                 return
         mapping = self.mapping(names)
         torque = _floats(torque)
