@@ -182,9 +182,9 @@ def _old_cdr(ns: int, frame: bytes, floats: int, bools: int = 0, tail: int = 0) 
 
 
 def old_layout_bag(folder, topic: str) -> str:
-    """A bag with joint_states (today's) and ``topic`` in its one-joint layout of before the
-    joint arrays: ``/spring_torque`` as sea_msgs/SpringTorque or ``/controller_state`` as the
-    one-joint ControllerState (same type name, no ``name[]``)."""
+    """A bag with joint_states (as the nodes publish it) and ``topic`` in its one-joint
+    layout of before the joint arrays: ``/spring_torque`` as sea_msgs/SpringTorque or
+    ``/controller_state`` as the one-joint ControllerState (same type name, no ``name[]``)."""
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
 
