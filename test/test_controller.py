@@ -166,8 +166,9 @@ def test_discrete_filter_matches_lfilter_and_primes_at_steady_state():
     ours = [f.advance(x) for x in u]
     assert np.allclose(ours, scipy.signal.lfilter(b, a, u), rtol=1e-12, atol=1e-12)
     f.prime(3.0)
-    assert f.output(3.0) == pytest.approx(3.0 * f.dc_gain)
-    assert all(f.advance(3.0) == pytest.approx(3.0 * f.dc_gain) for _ in range(10))
+    dc_gain = sum(f.b) / sum(f.a)
+    assert f.output(3.0) == pytest.approx(3.0 * dc_gain)
+    assert all(f.advance(3.0) == pytest.approx(3.0 * dc_gain) for _ in range(10))
 
 
 def test_prime_takes_over_without_kick():
@@ -249,7 +250,7 @@ def test_a_gain_change_swaps_the_gains_and_keeps_every_filter():
         # swapped, every filter carried on), on a copy of the controller at this tick.
         kept['old_path'] = copy.deepcopy(c)
         kept['old_path'].config = new
-        c.set_impedance_gains(150.0, 3.0)
+        c.reconfigure(c.config.replace(Kpi=150.0, Kdi=3.0))
         c.reconfigure(c.config.replace(current_limit=20.0))
 
     got = _run_with_change(ctrl, 3000, change)

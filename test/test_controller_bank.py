@@ -1,6 +1,6 @@
 """ControllerBank (N joints, vectorized) against N single-joint DobImpedanceControllers.
 
-Criterion of issue 9: every output of the bank equals the single controller's to 1e-12
+The criterion: every output of the bank equals the single controller's to 1e-12
 relative. Values that pass through 0 (the estimate with the DOB off, the position error at a
 crossing) have no meaningful relative error, so the bound has an absolute floor: 1e-12 times
 the peak magnitude of that signal on that joint over the run.
@@ -17,7 +17,7 @@ from sea_core.params import CONTROLLER_TABLE, ControllerConfig, PlantParameters,
 
 # Some random sets (Kdt ~ 1e-5 beside Kpt ~ 300: Pn^-1 with a pole near 1e7 rad/s, far past
 # Nyquist) make scipy's bilinear transform warn of an ill-conditioned solve. Bank and single
-# controller share those coefficients (controller_filters), so their equality stands.
+# controller share those coefficients (ControllerDesign), so their equality stands.
 pytestmark = pytest.mark.filterwarnings('ignore::scipy.linalg.LinAlgWarning')
 
 RTOL = 1e-12
@@ -125,8 +125,9 @@ def _apply(event, bank, singles, inputs):
         bank.reconfigure(j, config)
         singles[j].reconfigure(config)
     elif kind == 'gains':
-        bank.set_impedance_gains(j, *argument)
-        singles[j].set_impedance_gains(*argument)
+        config = singles[j].config.replace(Kpi=argument[0], Kdi=argument[1])
+        bank.reconfigure(j, config)
+        singles[j].reconfigure(config)
     elif kind == 'prime':
         theta_L, tau_k, theta_ref, tau_ff = inputs
         bank.prime(theta_L, tau_k, theta_ref, tau_ff, joints=[j])
@@ -350,12 +351,10 @@ def test_reconfigure_refuses_a_new_rate_and_applies_nothing():
     assert bank.configs == (good, configs[1])
 
 
-@pytest.mark.parametrize('call', ['set_dob_enabled', 'set_impedance_gains', 'reconfigure',
-                                  'prime'])
+@pytest.mark.parametrize('call', ['set_dob_enabled', 'reconfigure', 'prime'])
 def test_joint_index_out_of_range(call):
     bank = ControllerBank([ControllerConfig()] * 3)
-    args = {'set_dob_enabled': (3, True), 'set_impedance_gains': (3, 10.0, 1.0),
-            'reconfigure': (3, ControllerConfig())}.get(call)
+    args = {'set_dob_enabled': (3, True), 'reconfigure': (3, ControllerConfig())}.get(call)
     if call == 'prime':
         _one_line_error(SeaParameterError, r'joint index 3 is out of range for 3 joints '
                         r'\(0 to 2\)', bank.prime, np.zeros(3), np.zeros(3), joints=[0, 3])
@@ -377,9 +376,14 @@ def test_configs_must_be_controller_configs_and_not_empty():
 
 def test_a_bad_gain_is_refused_with_the_parameter_named():
     bank = ControllerBank([ControllerConfig()] * 2)
-    _one_line_error(SeaParameterError, r'Kpi = -1\.0 is out of range', bank.set_impedance_gains,
-                    1, -1.0, 1.0)
-    assert bank.configs[1] == ControllerConfig()
+    # A gain change is a new config: refused where it is made, the parameter named ...
+    _one_line_error(SeaParameterError, r'Kpi = -1\.0 is out of range', bank.configs[1].replace,
+                    Kpi=-1.0)
+    # ... and a batch with anything else applies none of its entries.
+    _one_line_error(SeaParameterError, r"joint 1: config = \{'Kpi': -1\.0\} must be a "
+                    'ControllerConfig', bank.reconfigure_joints,
+                    {0: ControllerConfig(Kpi=10.0), 1: {'Kpi': -1.0}})
+    assert bank.configs == (ControllerConfig(),) * 2
 
 
 def test_dob_enabled_is_one_state_in_the_bank():
@@ -401,7 +405,7 @@ def test_a_gain_change_keeps_the_bank_filters():
     bank = ControllerBank([ControllerConfig()] * 3)
     before = bank.designs[1]
     b, a = bank.b.copy(), bank.a.copy()
-    bank.set_impedance_gains(1, 10.0, 1.0)
+    bank.reconfigure(1, bank.configs[1].replace(Kpi=10.0, Kdi=1.0))
     assert bank.designs[1].observer is before.observer
     assert bank.designs[1].derivative is before.derivative
     np.testing.assert_array_equal(bank.b, b)

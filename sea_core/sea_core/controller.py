@@ -18,8 +18,7 @@ from .filters import DiscreteFilter, FilterCoefficients
 from .design import dob_filter, filtered_derivative, pn_inverse
 from .params import ControllerConfig, SeaParameterError
 
-__all__ = ['ControllerDesign', 'ControllerOutput', 'DobImpedanceController', 'FILTER_NAMES',
-           'controller_filters']
+__all__ = ['ControllerDesign', 'ControllerOutput', 'DobImpedanceController', 'FILTER_NAMES']
 
 
 @dataclass(frozen=True)
@@ -56,7 +55,7 @@ class ControllerOutput:
     dob_enabled: bool
 
 
-#: The controller's filters, in the order :func:`controller_filters` returns them.
+#: The controller's filters, in the order of :attr:`ControllerDesign.filters`.
 FILTER_NAMES = ('d_error', 'd_torque', 'pn_inv_q', 'q', 'fade')
 
 
@@ -144,17 +143,6 @@ class ControllerDesign:
         return 1.0 - self.observer[1].b[0]
 
 
-def controller_filters(config: ControllerConfig) -> tuple[DiscreteFilter, ...]:
-    """The five discrete filters of the controller for ``config``, at zero state.
-
-    Returns
-    -------
-    tuple of DiscreteFilter
-        In the order of :data:`FILTER_NAMES` (see :class:`ControllerDesign`).
-    """
-    return tuple(DiscreteFilter.from_coefficients(c) for c in ControllerDesign.of(config).filters)
-
-
 class DobImpedanceController:
     """Discrete DOB impedance controller with explicit, inspectable state.
 
@@ -199,10 +187,6 @@ class DobImpedanceController:
         """Switch the DOB at the next tick, bumplessly (``config.dob_enabled`` follows)."""
         if bool(enabled) != self.config.dob_enabled:
             self.reconfigure(self.config.replace(dob_enabled=bool(enabled)))
-
-    def set_impedance_gains(self, Kpi: float, Kdi: float) -> None:
-        """Change Kpi [N*m/rad] and Kdi [N*m*s/rad] from the next tick (validated)."""
-        self.reconfigure(self.config.replace(Kpi=Kpi, Kdi=Kdi))
 
     def reconfigure(self, config: ControllerConfig) -> None:
         """Use ``config`` from the next tick on, keeping the filters' signals continuous.

@@ -324,11 +324,6 @@ class ControllerBank:
         if bool(enabled) != self._configs[j].dob_enabled:
             self.reconfigure_joints({j: self._configs[j].replace(dob_enabled=bool(enabled))})
 
-    def set_impedance_gains(self, index: int, Kpi: float, Kdi: float) -> None:
-        """Change Kpi [N*m/rad] and Kdi [N*m*s/rad] of joint ``index`` from the next tick."""
-        j = self._index(index)
-        self.reconfigure(j, self._configs[j].replace(Kpi=Kpi, Kdi=Kdi))
-
     def reconfigure(self, index: int, config: ControllerConfig) -> None:
         """Use ``config`` for joint ``index`` from the next tick on (see :meth:`reconfigure_joints`)."""
         self.reconfigure_joints({index: config})

@@ -130,11 +130,6 @@ class DiscreteFilter:
         """Steady-state state for a unit constant input (``lfilter_zi``); :meth:`prime` scales it."""
         return self._zi_unit
 
-    @property
-    def dc_gain(self) -> float:
-        """Steady-state gain sum(b)/sum(a)."""
-        return sum(self.b) / sum(self.a)
-
     def output(self, u: float) -> float:
         """Output for input ``u`` this tick, state unchanged."""
         return self.b[0] * u + (self.state[0] if self.state else 0.0)
