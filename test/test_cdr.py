@@ -177,3 +177,17 @@ def test_known_layouts_read_only_what_they_learnt_and_read_it_right():
     reversed_names = FixedLayout(JointState(name=names[::-1], **{f: [0.0] * 25 for f in fields}),
                                  fields)
     assert not KnownLayouts(reversed_names).learn(first, deserialize_message(first, JointState))
+
+
+def test_a_field_that_is_not_an_array_of_the_kind_is_refused_by_name():
+    """The offsets come from sea_bagfile.layout (the .msg definitions): a field of another
+    type, or none of that name, is a ValueError naming it."""
+    template = ControllerState(name=['a'], position=[0.0], saturated=[False])
+    with pytest.raises(ValueError, match=r"ControllerState\.saturated is not a float64 array"):
+        FixedLayout(template, ('saturated',))
+    with pytest.raises(ValueError, match=r"ControllerState\.position is not a bool array"):
+        FixedLayout(template, (), bools=('position',))
+    with pytest.raises(ValueError, match="ControllerState: no field 'nothing'"):
+        FixedLayout(template, ('nothing',))
+    with pytest.raises(ValueError, match=r"ControllerState\.time_step is not a builtin_"):
+        FixedLayout(template, ('position',), stamp='time_step')

@@ -20,7 +20,7 @@ import struct
 import numpy as np
 from rclpy.serialization import deserialize_message, serialize_message
 
-from sea_bagfile.layout import message_layout
+from sea_bagfile.layout import LayoutError, message_layout
 
 __all__ = ['FixedLayout', 'KnownLayouts']
 
@@ -36,7 +36,10 @@ def _type_name(msg_type) -> str:
 def _region(layout, field: str, kind: str, fmt: str, what: str) -> tuple[int, int]:
     """``(offset, count)`` of the ``kind`` array ``field`` in ``layout`` (a ValueError naming
     it and what it is, if it is not one)."""
-    slot = layout.slot(field)
+    try:
+        slot = layout.slot(field)
+    except LayoutError as error:
+        raise ValueError(f'{what}: {error}') from None
     if slot.count is None or slot.format != fmt:
         raise ValueError(f'{what}.{field} is not a {kind} array (its layout: {slot.format}, '
                          f'count {slot.count})')
@@ -92,9 +95,13 @@ class FixedLayout:
             raise ValueError(f'{what}: serialized big-endian; the views are little-endian')
         self._stamp_offset = None
         if stamp is not None:
-            self._stamp_offset = layout.slot(f'{stamp}.sec').offset
-            if layout.slot(f'{stamp}.nanosec').offset != self._stamp_offset + 4:
-                raise ValueError(f'{what}.{stamp} is not a builtin_interfaces/Time')
+            try:
+                self._stamp_offset = layout.slot(f'{stamp}.sec').offset
+                if layout.slot(f'{stamp}.nanosec').offset != self._stamp_offset + 4:
+                    raise LayoutError('its nanosec does not follow its sec')
+            except LayoutError as error:
+                raise ValueError(f'{what}.{stamp} is not a builtin_interfaces/Time: '
+                                 f'{error}') from None
         arrays = [_region(layout, field, 'float64', '<f8', what) for field in doubles]
         flags = [_region(layout, field, 'bool', '<?', what) for field in bools]
         #: (offset, length) of every float64 array, then of every bool array, in bytes.
