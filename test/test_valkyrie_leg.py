@@ -11,12 +11,12 @@ import os
 import pytest
 import yaml
 
-from sea_core.actuator import (ACTUATOR_TABLE, ENVIRONMENT_TABLE, environment_from_mapping,
-                               nonidealities_from_mapping)
+from sea_core.actuator import environment_from_mapping, nonidealities_from_mapping
 from sea_core.model import ClosedLoopModel, discrete_stability
-from sea_core.params import (CONTROLLER_TABLE, PLANT_TABLE, JointNamesSpec, PlantParameters,
+from sea_core.params import (CONTROLLER_TABLE, PLANT_TABLE, PlantParameters, joints_spec,
                              controller_from_mapping, joint_mappings, joint_prefixes,
                              load_parameter_file, plant_from_mapping)
+from sea_core.simulator import JOINT_TABLES
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 LEG = os.path.join(HERE, '..', 'config', 'valkyrie_leg.yaml')
@@ -24,16 +24,14 @@ HIP = os.path.join(HERE, '..', 'config', 'valkyrie_hip.yaml')
 CONTROL, SIM = 'sea_control_node', 'sea_plant_sim_node'
 JOINTS = ['hip_yaw', 'hip_roll', 'hip_pitch', 'knee', 'ankle_pitch', 'ankle_roll']
 
-JOINTS_SPEC = JointNamesSpec('joints', list, default=['sea_joint'], unit='-', read_only=True)
+JOINTS_SPEC = joints_spec()
 # Node-wide rows (the contract: the control rate is common to all joints); the file sets no
 # other node-wide row.
 CONTROL_NODE_WIDE = {'joints', 'control_rate_hz'}
 SIM_NODE_WIDE = {'joints'}
 CONTROL_PER_JOINT = ({spec.name for spec in CONTROLLER_TABLE} - CONTROL_NODE_WIDE) | \
     {f'nominal.{spec.name}' for spec in PLANT_TABLE}
-SIM_PER_JOINT = {f'plant.{spec.name}' for spec in PLANT_TABLE} | \
-    {f'nonideal.{spec.name}' for spec in ACTUATOR_TABLE} | \
-    {f'environment.{spec.name}' for spec in ENVIRONMENT_TABLE}
+SIM_PER_JOINT = {prefix + spec.name for table, prefix in JOINT_TABLES for spec in table}
 
 
 def unknown_keys(values, node_wide, per_joint):

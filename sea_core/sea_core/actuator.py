@@ -1,13 +1,16 @@
 """The simulated hardware of the paper's single-axis testbed (Fig. 2), sensors and all.
 
-:class:`SimulatedActuator` is what ``sea_plant_sim_node`` runs: the SEA of eqs. (1)-(2)
+:class:`SimulatedActuator` is one joint of what ``sea_plant_sim_node`` runs (several:
+:class:`~sea_core.actuator_bank.ActuatorBank`, which steps one joint as its
+SimulatedActuator): the SEA of eqs. (1)-(2)
 integrated exactly (zero-order hold, :class:`~sea_core.plant.SeaPlant`) with the
 non-idealities the paper's model leaves out (:class:`NonIdealities`, all off by default),
 and the environment its experiments put at the output (:class:`EnvironmentConfig`: torque
 profiles, Fig. 7's dropped mass, Fig. 8/9's hand). One :meth:`~SimulatedActuator.step` per
 control period holds the current command; :meth:`~SimulatedActuator.measurement` is what
 the encoder and the torque sensor report, :meth:`~SimulatedActuator.ground_truth` what
-really happened.
+really happened. :class:`ActuatorCoefficients` holds what a step computes with, shared with
+the bank.
 """
 
 from __future__ import annotations

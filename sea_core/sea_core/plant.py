@@ -10,6 +10,14 @@ measurements the controller uses, output angle [rad] and spring torque (3) [N*m]
 Between control ticks the inputs are held (zero-order hold), so the linear dynamics are
 integrated exactly with the matrix exponential; a state-dependent disturbance such as friction
 is re-evaluated at each of ``substeps`` sub-steps of the period.
+
+:class:`SeaPlant` computes the discretized matrices every simulated actuator steps with
+(:func:`sea_core.actuator.actuator_coefficients`), and its :meth:`SeaPlant.step` is the
+readable reference, ``Ad @ x + Bd @ u`` per sub-step, that the simulator's fast path
+(:class:`~sea_core.actuator.SimulatedActuator`, and through it
+:class:`~sea_core.actuator_bank.ActuatorBank`) is tested against. The closed-loop model's
+ideal plant (:func:`sea_core.closed_loop.simulate`, Fig. 5) steps it too: any input
+sequence and a disturbance callback, which the simulator's plant does not take.
 """
 
 from __future__ import annotations
