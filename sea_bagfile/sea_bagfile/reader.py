@@ -264,10 +264,6 @@ class FileContents:
         schema = self.schemas.get(channel.schema_id)
         return schema.name if schema else ''
 
-    def by_topic(self, topic: str) -> list[Payloads]:
-        """The payloads of the channels named ``topic`` (usually one)."""
-        return [p for p in self.payloads.values() if p.channel.topic == topic]
-
 
 def first_line(error: BaseException) -> str:
     """``Type: first line of the message`` of an exception, for one-line warnings."""
