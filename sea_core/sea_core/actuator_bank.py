@@ -298,7 +298,9 @@ class ActuatorBank:
 
     @property
     def state(self) -> np.ndarray:
-        """``[theta_m, omega_m, theta_L, omega_L]`` of every joint, shape (4, N) (a copy)."""
+        """``[theta_m, omega_m, theta_L, omega_L]`` of every joint, shape (4, N) (a copy).
+
+        For inspection and the tests (the node publishes :meth:`ground_truth`)."""
         if self._single is not None:
             return np.array(self._single.state).reshape(4, 1)
         return self._x.copy()

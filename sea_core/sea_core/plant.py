@@ -138,5 +138,9 @@ class SeaPlant:
         return x
 
     def measure(self, x: np.ndarray) -> tuple[float, float]:
-        """Return the measurements ``(theta_L [rad], tau_k [N*m])`` of state ``x``."""
+        """Return the measurements ``(theta_L [rad], tau_k [N*m])`` of state ``x``.
+
+        What an ideal encoder and torque sensor read: the tests drive a controller with it
+        (the simulator's sensors, with their non-idealities, are SimulatedActuator's).
+        """
         return float(x[THETA_L]), spring_torque(self.params, x)
