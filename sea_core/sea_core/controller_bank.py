@@ -104,7 +104,8 @@ class ControllerBank:
     vectorized : bool, optional
         False ticks the one joint as its DobImpedanceController (N = 1 only: :attr:`single`);
         True runs numpy's arrays whatever N (the tests' way to check them at N = 1). Default:
-        False for one joint, True for several (one joint on arrays of one costs some 5x).
+        False for one joint, True for several (one joint on arrays of one: a median 10.7 us a
+        tick in-process, against 4.5 us through its single controller).
 
     Raises
     ------
