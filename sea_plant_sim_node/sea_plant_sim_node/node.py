@@ -97,7 +97,6 @@ class SeaPlantSimNode(HotPathOwner, Node):
         self._steps_total = (round(values['duration'] / self._period)
                              if values['duration'] > 0.0 else None)
         self._wait_for_subscribers = values['wait_for_subscribers']
-        self._real_time_factor = values['real_time_factor']
         self._monitor_decimation = values['monitor_decimation']
         self._thread_settings = (values['realtime_priority'], values['cpu_core'])
         try:
@@ -112,7 +111,7 @@ class SeaPlantSimNode(HotPathOwner, Node):
             self._joints, [ni.amplifier_current_limit for ni in self._actuator.nonideals],
             values['command_watchdog'], self._log)
         self._schedule = LockstepSchedule(self._period, values['command_timeout'],
-                                          values['start_retry'], self._real_time_factor)
+                                          values['start_retry'], values['real_time_factor'])
         self._awaiting = None          # stamp key of the published step awaiting its command
         self._answered = False         # realtime: a command came
         self._started = False          # realtime: step 0 published
@@ -174,7 +173,6 @@ class SeaPlantSimNode(HotPathOwner, Node):
             self._schedule.command_timeout = values['command_timeout']
             self._amplifier.watchdog = values['command_watchdog']
             self._monitor_decimation = values['monitor_decimation']
-            self._real_time_factor = values['real_time_factor']
             self._schedule.set_real_time_factor(values['real_time_factor'],
                                                 self._actuator.step_index, time.monotonic())
         self._hot.wake()                     # the thread's wait ends on the new values
@@ -390,7 +388,7 @@ class SeaPlantSimNode(HotPathOwner, Node):
                   'watchdog': 'tripped' if amplifier.any_tripped else 'ok',
                   'overruns': self._overruns,
                   'undecodable_commands': self._undecodable,
-                  'real_time_factor': f'{self._real_time_factor:g}',
+                  'real_time_factor': f'{self._schedule.real_time_factor:g}',
                   'time_mode': 'lockstep' if self._lockstep else 'realtime',
                   'joints': len(joints)}
         values.update({f'amplifier_faults_{kind}': count
