@@ -610,3 +610,54 @@ def test_command_bytes_that_are_no_message_are_dropped_and_counted():
     finally:
         node.destroy_node()
         rclpy.try_shutdown(context=context)
+
+
+def test_the_node_applies_what_an_offline_actuator_does_beyond_the_limit_and_for_nan():
+    """The same commands, beyond the amplifier's limit and not finite among them, to the
+    node (in this process, as HotPath hands them over) and to the SimulatedActuator an
+    offline run steps: the same ground truth, bit for bit (the limit, zero for NaN and inf),
+    and the node counts the saturations and faults."""
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from sea_plant_sim_node.node import SeaPlantSimNode
+
+    physics = {**flatten(PHYSICS['hip']), 'nonideal.amplifier_current_limit': 30.0,
+               'nonideal.amplifier_bandwidth_hz': 2000.0}
+    commands = [1.0, 45.0, math.nan, -2.0, -1.0e3, math.inf, 0.5] * 5
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = SeaPlantSimNode(context=context, parameter_overrides=[
+        Parameter(key, value=value) for key, value in {
+            **physics, 'seed': 4, 'command_timeout': 60.0, 'command_watchdog': 0.0}.items()])
+    truths = []
+    try:
+        node.stop()                     # this test takes the stepping thread's place
+        real = node._truth_pub.publish
+        node._truth_pub.publish = lambda data: (
+            truths.append(deserialize_message(data, PlantGroundTruth)), real(data))
+        with node._lock:
+            node._publish_step()
+            for current in commands:
+                msg = MotorCurrentCommand(name=['sea_joint'], current=[current])
+                msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(node._awaiting, 10 ** 9)
+                node._on_command(msg)
+        counters = node.counters
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    offline = SimulatedActuator(plant_from_mapping(physics), PERIOD, 10,
+                                nonidealities_from_mapping(physics),
+                                environment_from_mapping(physics), seed=4)
+    expected = [offline.ground_truth()]
+    for current in commands:
+        offline.step(current)
+        expected.append(offline.ground_truth())
+    assert len(truths) == len(commands) + 1
+    fields = ('applied_current', 'motor_position', 'motor_velocity', 'load_position',
+              'external_torque', 'motor_friction_torque')
+    for k, (msg, truth) in enumerate(zip(truths, expected)):
+        assert [getattr(msg, field)[0] for field in fields] == \
+            [getattr(truth, field) for field in fields], k
+    assert counters['amplifier_saturations'] == 10 and counters['faults_value'] == 10
+    assert counters['amplifier_faults'] == 10
