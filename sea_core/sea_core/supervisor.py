@@ -24,8 +24,8 @@ from typing import Callable, Protocol, Sequence
 import numpy as np
 
 from .controller_bank import ControllerBank
-from .params import (CONTROLLER_TABLE, PLANT_TABLE, ControllerConfig, JointNamesSpec,
-                     ParameterSpec, match_names)
+from .params import (CONTROLLER_TABLE, PLANT_TABLE, ControllerConfig, ParameterSpec,
+                     joints_spec, match_names)
 
 __all__ = ['JOINTS', 'SUPERVISOR_TABLE', 'LIMITS_TABLE', 'COMMON_CONTROLLER',
            'JOINT_CONTROLLER', 'PER_JOINT_NAMES', 'CHECKED_NAMES', 'checked_values',
@@ -34,10 +34,9 @@ __all__ = ['JOINTS', 'SUPERVISOR_TABLE', 'LIMITS_TABLE', 'COMMON_CONTROLLER',
            'PAIR_DEPTH', 'MAX_PENDING_REFERENCES', 'REACTION_WINDOW']
 
 #: The joints the node controls: read first, it names every per-joint parameter.
-JOINTS = JointNamesSpec('joints', list, default=['sea_joint'], unit='-', read_only=True,
-                        description='the joints controlled, in the order of the command and '
-                        "state arrays; with several, each joint's parameters are "
-                        '<joint>.<name> (knee.Kpi), with one the plain names (Kpi)')
+JOINTS = joints_spec('the joints controlled, in the order of the command and state arrays; '
+                     "with several, each joint's parameters are <joint>.<name> (knee.Kpi), "
+                     'with one the plain names (Kpi)')
 
 #: The node-wide rows of the supervision (timeouts, pairing, reporting).
 SUPERVISOR_TABLE = (
