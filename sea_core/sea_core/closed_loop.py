@@ -9,7 +9,7 @@ Signal names, once for every trace (the paper's symbols, SI units, one sample pe
 ``theta_ref``, ``omega_ref``, ``tau_ff`` (the reference), ``theta_L``, ``omega_L``, ``tau_k``
 (the measurement), ``tau_ext`` (eq. 2), ``current``, ``current_unlimited``, ``tau_imp``
 (eq. 11), ``d_hat``, ``tau_d`` (Fig. 4), ``saturated``, ``dob_enabled``. :data:`RECORDED_NAMES`
-maps them to the topic fields of a recorded run (``sea_analysis.bag.RecordedRun``).
+maps them to the topic fields of a recorded run (``sea_analysis.recorded_run.RecordedRun``).
 """
 
 from __future__ import annotations

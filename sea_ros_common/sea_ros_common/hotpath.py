@@ -1,7 +1,7 @@
 """The control loop's subscriptions, served by a thread of their own instead of the executor.
 
 An executor round (wake-up, readiness scan, a task per message) cost more than the control
-law itself (measured in the README). A :class:`HotPath` waits on the loop's few
+law itself (measured in docs/performance.md). A :class:`HotPath` waits on the loop's few
 subscriptions with an rcl wait set and takes each message straight from its handle, the way
 rclpy's own ``wait_for_message`` does; the node's executor keeps everything else (parameter
 services, timers, the reference topic). A node that owns a hot path (as ``self._hot``)

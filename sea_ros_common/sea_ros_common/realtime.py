@@ -1,6 +1,6 @@
 """What a node's control thread asks of the operating system: its core and its scheduler.
 
-Both are levers measured in the README (the loop's tick and jitter); both are optional. A
+Both are levers measured in docs/performance.md (the loop's tick and jitter); both are optional. A
 process that may not use ``SCHED_FIFO`` (no CAP_SYS_NICE, ``ulimit -r`` 0) or name a core gets
 a one-line warning and goes on with the default scheduler: never a failure, as ros2_control's
 controller_manager does for its update thread.
