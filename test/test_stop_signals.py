@@ -1,9 +1,12 @@
 """Every process of the stack exits 0 when it is stopped (SIGINT), also while its peer still
 talks to it: the ping-pong pair and the two nodes in realtime, each stopped many times in a
 row at varying moments (sea_ros_common.runner.StopSignals: rclpy's own signal handlers, which
-act from a thread of their own, made the pong exit 1 or crash as it was stopped)."""
+act from a thread of their own, made the pong exit 1 or crash as it was stopped). A guard
+against that race coming back, not a proof of its absence: it shows under load."""
 
+import os
 import random
+import shutil
 import time
 
 import pytest
@@ -23,8 +26,15 @@ NODE_PAIR_STOPS = 4
 
 
 def _pingpong(tmp_path, role, tag, *arguments):
-    return NodeProcess('sea_bringup', 'sea_pingpong', [], tmp_path, tag=tag,
-                       arguments=['--role', role, *arguments])
+    process = NodeProcess('sea_bringup', 'sea_pingpong', [], tmp_path, tag=tag,
+                          arguments=['--role', role, *arguments])
+    if role == 'pong' and shutil.which('taskset'):
+        # On one CPU the main thread and rclpy's signal thread take turns: with rclpy's own
+        # handlers the pong so failed 21 of 150 stops on a loaded machine (but 0 of 40 here
+        # on an idler one: the race needs that thread preempted); 0 of 150 without them.
+        cpu = min(os.sched_getaffinity(0))
+        process.command = ['taskset', '-c', str(cpu), *process.command]
+    return process
 
 
 @pytest.mark.process
