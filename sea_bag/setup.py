@@ -20,6 +20,7 @@ setup(
     entry_points={
         'console_scripts': [
             'sea_record = sea_bag.recorder:main',
+            'sea_bag = sea_bag.cli:main',
         ],
     },
 )
