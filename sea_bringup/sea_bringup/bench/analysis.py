@@ -9,17 +9,16 @@ from builtin_interfaces.msg import Time
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Header
 
-from sea_core.actuator import (SimulatedActuator, environment_from_mapping,
-                               nonidealities_from_mapping)
 from sea_core.closed_loop import Event, run_closed_loop, tick_at
 from sea_core.controller import DobImpedanceController
-from sea_core.params import controller_from_mapping, load_parameter_file, plant_from_mapping
+from sea_core.params import controller_from_mapping, load_parameter_file
+from sea_core.simulator import SIMULATOR_DEFAULTS, actuator_bank_from_mapping
+from sea_control_node.messages import controller_state as node_controller_state
 from sea_msgs.msg import ControllerState, ImpedanceReference, MotorCurrentCommand
 from sea_ros_common import interfaces as io
 
 from sea_plant_sim_node.messages import step_messages
 
-from .defaults import sim_default
 
 __all__ = ['GROUND_TRUTH_TOPIC', 'STEP_TOPICS', 'SIM_TOPICS', 'analysis_references',
            'synthesize_bag', 'analysis_speed', 'controller_state', 'current_command']
@@ -71,7 +70,8 @@ def current_command(header: Header, joint: str, out) -> MotorCurrentCommand:
 
 def controller_state(header: Header, joint: str, config, reference, sample,
                      out) -> ControllerState:
-    """The controller's state message of one tick, as ``sea_control_node`` fills it.
+    """The controller's state message of one tick: ``sea_control_node``'s own filler
+    (:func:`sea_control_node.messages.controller_state`) with one joint's values.
 
     Parameters
     ----------
@@ -84,16 +84,9 @@ def controller_state(header: Header, joint: str, config, reference, sample,
         controller's output (:meth:`sea_core.controller.DobImpedanceController.step`).
     """
     theta_ref, omega_ref, _ = reference
-    return ControllerState(
-        header=header, time_step=config.period, name=[joint],
-        reference_position=[theta_ref], reference_velocity=[omega_ref],
-        position=[sample.position], velocity=[sample.velocity],
-        spring_torque=[sample.spring_torque], position_error=[out.position_error],
-        impedance_torque=[out.impedance_torque],
-        disturbance_estimate=[out.disturbance_estimate],
-        torque_command=[out.torque_command], current_command=[out.current],
-        current_unlimited=[out.current_unlimited], saturated=[bool(out.saturated)],
-        dob_enabled=[bool(out.dob_enabled)], kpi=[config.Kpi], kdi=[config.Kdi])
+    inputs = (theta_ref, omega_ref, sample.position, sample.velocity, sample.spring_torque)
+    return node_controller_state(header, (joint,), config.period, inputs, out, config.Kpi,
+                                 config.Kdi)
 
 
 def synthesize_bag(folder: str, params_file: str, duration: float) -> dict:
@@ -122,14 +115,13 @@ def synthesize_bag(folder: str, params_file: str, duration: float) -> dict:
     sim_values = load_parameter_file(params_file, 'sea_plant_sim_node')
     config = controller_from_mapping(load_parameter_file(params_file, 'sea_control_node'),
                                      others='ignore')
-    value = {name: sim_values.get(name, sim_default(name))
-             for name in ('rate_hz', 'joints', 'substeps', 'seed')}
-    period = 1.0 / float(value['rate_hz'])
-    joint = str(value['joints'][0])
-    actuator = SimulatedActuator(
-        plant_from_mapping(sim_values), period, int(value['substeps']),
-        nonideal=nonidealities_from_mapping(sim_values),
-        environment=environment_from_mapping(sim_values), seed=int(value['seed']))
+    # The simulator's own factory and defaults for what the file leaves out; one joint.
+    joints = list(sim_values.get('joints', SIMULATOR_DEFAULTS['joints']))
+    if len(joints) != 1:
+        raise ValueError(f'{params_file}: the synthesized bag is of one joint, the file names '
+                         f'{len(joints)}')
+    actuator, joint = actuator_bank_from_mapping(sim_values).single, str(joints[0])
+    period = actuator.period
     controller = DobImpedanceController(config)
     steps = int(round(duration / period))
 
@@ -269,7 +261,7 @@ def analysis_speed(params_file: str, work_dir: str, duration: float,
     median = seconds_read[1]
     lines = [
         head.format(count=count),
-        f'  reading (sea_analysis.bag.read_run, sea_bagfile columnar; median of 3: '
+        f'  reading (sea_analysis.recorded_run.read_run, sea_bagfile columnar; median of 3: '
         f'{", ".join(f"{s:.3f}" for s in seconds_read)} s): {median:6.3f} s, '
         f'{count / median:8.0f} messages/s ({decoded} decoded: {decoded / median:.0f}/s)',
         f'  whole analyse(<bag folder>):  {seconds:6.2f} s, {count / seconds:8.0f} messages/s '

@@ -1,7 +1,7 @@
 """The defaults the bench falls back on where a params file leaves a value out.
 
 One place: every section that needs a node's default reads it here (from the simulator's
-parameter table, the one the node declares from).
+parameter tables: sea_core's, and the node's realtime rows).
 """
 
 from __future__ import annotations

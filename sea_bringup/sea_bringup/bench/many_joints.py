@@ -16,7 +16,7 @@ from sea_core.params import (ControllerConfig, PlantParameters, joint_prefixes,
                              load_parameter_file)
 
 from sea_control_node.node import PER_JOINT_NAMES as CONTROL_PER_JOINT
-from sea_plant_sim_node.node import JOINT_TABLES as SIM_JOINT_TABLES
+from sea_core.simulator import JOINT_TABLES as SIM_JOINT_TABLES
 
 from .compute import _percentiles
 from .loops import _failed, lockstep_run, realtime_run
