@@ -131,7 +131,19 @@ class HotPath:
 
     def destroy(self) -> None:
         """Release the wait set and the guard condition (the node destroys the
-        subscriptions)."""
+        subscriptions).
+
+        A loop thread still running (a handler blocked past :meth:`stop`'s wait, e.g. in a
+        publish to a peer that just died) gets up to 10 s more; freeing the guard condition
+        under its wait would crash the process, so one that outlives that keeps it (the
+        process is ending anyway).
+        """
+        thread = self._thread
+        if thread is not None and thread is not threading.current_thread() \
+                and thread.is_alive():
+            thread.join(timeout=10.0)
+            if thread.is_alive():
+                return
         self._wait_set = None
         self._guard.destroy()
 
