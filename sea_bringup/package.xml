@@ -19,6 +19,11 @@
   <exec_depend>sea_bagfile</exec_depend>
   <exec_depend>sea_bag</exec_depend>
   <exec_depend>sea_analysis</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <!-- sea_foxglove: foxglove-sdk from PyPI (requirements.txt; no rosdep key), and the
+       independent client of its tests, websockets (rosdep: python3-websockets). -->
+  <test_depend>python3-websockets</test_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -22,6 +22,7 @@ setup(
             'sea_bench = sea_bringup.bench.cli:main',
             'sea_experiment = sea_bringup.experiment:main',
             'sea_pingpong = sea_bringup.pingpong:main',
+            'sea_foxglove = sea_bringup.foxglove_bridge:main',
         ],
     },
 )
