@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 __all__ = ['VERBS', 'main']
@@ -40,13 +41,26 @@ def main(argv=None) -> int:
     for name, text in VERBS.items():
         sub = verbs.add_parser(name, help=text, description=text)
         if name == chosen:
-            modules[name] = importlib.import_module(f'sea_bag.{name}')
+            try:
+                modules[name] = importlib.import_module(f'sea_bag.{name}')
+            except ModuleNotFoundError as error:
+                if error.name != f'sea_bag.{name}':
+                    raise
+                print(f'sea_bag {name}: error: this verb is not installed (no module '
+                      f'sea_bag.{name})', file=sys.stderr)
+                return 2
             modules[name].add_arguments(sub)
     args = parser.parse_args(argv)
     if args.verb is None:
         parser.print_help(sys.stderr)
         return 2
-    return int(modules[args.verb].main(args) or 0)
+    try:
+        return int(modules[args.verb].main(args) or 0)
+    except BrokenPipeError:
+        # The reader of stdout left (``sea_bag info BAG | head``): stop quietly, and keep
+        # Python from failing again on flushing stdout at exit.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
 
 
 if __name__ == '__main__':
