@@ -3,6 +3,7 @@ project(sea_msgs)
 
 find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
+find_package(builtin_interfaces REQUIRED)
 find_package(std_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
@@ -11,7 +12,12 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/JointTorque.msg"
   "msg/MotorCurrentCommand.msg"
   "msg/PlantGroundTruth.msg"
-  DEPENDENCIES std_msgs
+  "srv/GetRate.srv"
+  "srv/IsPaused.srv"
+  "srv/PlayNext.srv"
+  "srv/Seek.srv"
+  "srv/SetRate.srv"
+  DEPENDENCIES builtin_interfaces std_msgs
 )
 
 ament_export_dependencies(rosidl_default_runtime)

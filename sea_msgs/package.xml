@@ -3,13 +3,14 @@
 <package format="3">
   <name>sea_msgs</name>
   <version>0.1.0</version>
-  <description>Messages of the SEA stack: motor current command, spring torque, impedance reference, controller state and the simulator's ground truth. Every field in SI units (REP 103).</description>
+  <description>Messages of the SEA stack: motor current command, spring torque, impedance reference, controller state and the simulator's ground truth; the services of the bag player (sea_bag play) that rosbag2_interfaces would give. Every field in SI units (REP 103).</description>
   <maintainer email="maintainers@sea-stack.invalid">SEA stack maintainers</maintainer>
   <license>Apache-2.0</license>
 
   <buildtool_depend>ament_cmake</buildtool_depend>
   <buildtool_depend>rosidl_default_generators</buildtool_depend>
 
+  <depend>builtin_interfaces</depend>
   <depend>std_msgs</depend>
 
   <exec_depend>rosidl_default_runtime</exec_depend>
