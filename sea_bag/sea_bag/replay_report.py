@@ -1,0 +1,409 @@
+"""What ``sea_bag replay`` compares and schedules, free of ROS: numbers in, numbers out.
+
+- :func:`schedule_changes`: the tick at which each recorded parameter change took effect.
+  ``/parameter_events`` gives the new values and a log time (the recorder's sim time when it
+  received the event, a tick or so after the change); the gains and the DOB switch are in
+  every recorded ``controller_state`` (``kpi``, ``kdi``, ``dob_enabled``), so a change of
+  those is placed at the tick where the recorded state shows it. A change the state cannot
+  show (``Kpt``, a filter cutoff) is placed at its log time, shifted as the confirmed ones
+  were, and marked unconfirmed.
+- :class:`Series` and :func:`compare`: a signal of the recorded and of the replayed run,
+  compared bit for bit tick by tick (the float64 bit patterns: ``-0.0`` differs from
+  ``0.0``, a NaN equals the same NaN).
+- :func:`verdict`, :func:`report_dict`, :func:`report_markdown`: the one-line verdict and
+  the report files.
+
+Ticks count the samples fed to the controller, from 0; stamps are the samples' [ns].
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+__all__ = ['SIGNALS', 'STATE_FIELDS', 'OPEN_LOOP', 'Series', 'SignalDiff', 'ScheduledChange',
+           'series_from_columns', 'schedule_changes', 'compare', 'verdict', 'report_dict',
+           'report_markdown']
+
+#: The signals compared: the command, then two of the controller state's.
+SIGNALS = ('current_command', 'torque_command', 'disturbance_estimate')
+#: Parameters every recorded controller_state shows, and its field for each.
+STATE_FIELDS = {'Kpi': 'kpi', 'Kdi': 'kdi', 'dob_enabled': 'dob_enabled'}
+#: What the verdict says of any difference: the replay cannot close the loop.
+OPEN_LOOP = 'open-loop replay: the plant did not answer these commands'
+#: Ticks around a change's log time searched for the tick the recorded state shows it at.
+SEARCH_TICKS = 200
+
+
+@dataclass
+class Series:
+    """One signal of every joint, a row per tick.
+
+    Attributes
+    ----------
+    stamps : ndarray of int64, shape (n,)
+        The ticks' stamps [ns], increasing, unique.
+    values : ndarray of float64, shape (n, joints)
+        The signal (SI units: [A], [N*m]).
+    joints : tuple of str
+        The joint of each column.
+    """
+
+    stamps: np.ndarray
+    values: np.ndarray
+    joints: tuple[str, ...]
+
+
+def series_from_columns(stamps, values, joints: Sequence[str]) -> Series:
+    """A :class:`Series` of messages as read (in arrival order, stamps maybe repeated).
+
+    A stamp that comes more than once (a re-sent sample answered again, or the node's last
+    zero command) keeps its first message: the one the tick sent.
+
+    Parameters
+    ----------
+    stamps : array_like of int, shape (n,)
+        Each message's stamp [ns].
+    values : array_like of float, shape (n, joints) or (n,)
+        Each message's signal per joint.
+    joints : sequence of str
+    """
+    stamps = np.asarray(stamps, dtype=np.int64)
+    values = np.asarray(values, dtype=np.float64).reshape(len(stamps), -1)
+    unique, first = np.unique(stamps, return_index=True)
+    return Series(unique, values[first], tuple(joints))
+
+
+@dataclass
+class SignalDiff:
+    """How one joint's signal of the replay differs from the recording.
+
+    Attributes
+    ----------
+    joint, signal : str
+    ticks : int
+        Ticks compared (stamps in both runs).
+    differing : int
+        Ticks whose values differ in any bit.
+    first_tick, first_stamp : int or None
+        The first differing tick (index among the samples fed) and its stamp [ns].
+    first_recorded, first_replayed : float or None
+        The two values there.
+    max_abs : float
+        Largest absolute difference (0 when none; inf when one side is not finite).
+    max_tick, max_stamp : int or None
+        Where it is.
+    missing : int
+        Recorded ticks the replay has no value for, and the other way round.
+    """
+
+    joint: str
+    signal: str
+    ticks: int
+    differing: int
+    first_tick: int | None = None
+    first_stamp: int | None = None
+    first_recorded: float | None = None
+    first_replayed: float | None = None
+    max_abs: float = 0.0
+    max_tick: int | None = None
+    max_stamp: int | None = None
+    missing: int = 0
+
+    @property
+    def identical(self) -> bool:
+        return self.differing == 0 and self.missing == 0
+
+    def as_dict(self) -> dict[str, Any]:
+        def number(value):
+            return None if value is None else (value if math.isfinite(value) else str(value))
+        return {'joint': self.joint, 'signal': self.signal, 'ticks': self.ticks,
+                'differing_ticks': self.differing, 'missing_ticks': self.missing,
+                'first_tick': self.first_tick,
+                'first_time_s': None if self.first_stamp is None else self.first_stamp * 1e-9,
+                'first_recorded': number(self.first_recorded),
+                'first_replayed': number(self.first_replayed),
+                'max_abs_difference': number(self.max_abs), 'max_tick': self.max_tick,
+                'max_time_s': None if self.max_stamp is None else self.max_stamp * 1e-9}
+
+
+def compare(recorded: Series, replayed: Series, signal: str,
+            ticks: np.ndarray) -> list[SignalDiff]:
+    """Each joint's :class:`SignalDiff` of ``signal``.
+
+    Parameters
+    ----------
+    recorded, replayed : Series
+        The joints of ``replayed`` are looked up in ``recorded`` by name.
+    signal : str
+        Its name, for the report.
+    ticks : ndarray of int64, shape (samples,)
+        The stamps of the samples fed [ns], increasing: a stamp's tick is its index here.
+
+    Raises
+    ------
+    ValueError
+        If a joint of ``replayed`` is not in ``recorded``.
+    """
+    common, in_recorded, in_replayed = np.intersect1d(recorded.stamps, replayed.stamps,
+                                                      assume_unique=True, return_indices=True)
+    fed = np.isin(recorded.stamps, ticks)
+    missing = int(np.count_nonzero(fed)) - common.size + (replayed.stamps.size - common.size)
+    diffs = []
+    for column, joint in enumerate(replayed.joints):
+        if joint not in recorded.joints:
+            raise ValueError(f'joint {joint!r} of the replay is not in the recording (joints: '
+                             f'{", ".join(recorded.joints)})')
+        a = recorded.values[in_recorded, recorded.joints.index(joint)]
+        b = replayed.values[in_replayed, column]
+        differ = a.view(np.uint64) != b.view(np.uint64)
+        diff = SignalDiff(joint, signal, int(common.size), int(np.count_nonzero(differ)),
+                          missing=missing)
+        if diff.differing:
+            first = int(np.argmax(differ))
+            diff.first_stamp = int(common[first])
+            diff.first_tick = int(np.searchsorted(ticks, diff.first_stamp))
+            diff.first_recorded, diff.first_replayed = float(a[first]), float(b[first])
+            with np.errstate(invalid='ignore'):
+                gap = np.abs(a - b)
+            # Where one side is not finite (and the other differs) the gap is unbounded.
+            gap = np.where(differ & ~np.isfinite(gap), np.inf, np.where(differ, gap, 0.0))
+            where = int(np.argmax(gap))
+            diff.max_abs = float(gap[where])
+            diff.max_stamp = int(common[where])
+            diff.max_tick = int(np.searchsorted(ticks, diff.max_stamp))
+        diffs.append(diff)
+    return diffs
+
+
+@dataclass
+class ScheduledChange:
+    """A recorded parameter change and the tick the replay applies it before.
+
+    Attributes
+    ----------
+    values : dict
+        Parameter name (as the node has it: ``Kpi``, ``knee.Kpi``) to the new value.
+    log_time : int
+        The event's log time [ns].
+    tick : int
+        Index of the first sample that ran with the new values.
+    confirmed : bool
+        The recorded controller_state shows the change at ``tick``.
+    how : str
+        One line on how the tick was found.
+    """
+
+    values: dict[str, Any]
+    log_time: int
+    tick: int
+    confirmed: bool
+    how: str
+
+    def as_dict(self, ticks: np.ndarray) -> dict[str, Any]:
+        stamp = int(ticks[self.tick]) if self.tick < len(ticks) else None
+        return {'values': dict(self.values), 'log_time_s': self.log_time * 1e-9,
+                'tick': self.tick, 'time_s': None if stamp is None else stamp * 1e-9,
+                'confirmed': self.confirmed, 'how': self.how}
+
+
+def _shown(name: str, joints: Sequence[str]) -> tuple[str, str] | None:
+    """(joint, state field) of a parameter the controller state shows; None for others."""
+    if len(joints) == 1:
+        return (joints[0], STATE_FIELDS[name]) if name in STATE_FIELDS else None
+    joint, _, plain = name.partition('.')
+    if joint in joints and plain in STATE_FIELDS:
+        return joint, STATE_FIELDS[plain]
+    return None
+
+
+def _shown_at(stamps: np.ndarray, values: np.ndarray, value, around: int) -> int | None:
+    """Index (into ``stamps``) of the switch to ``value`` nearest ``around``, within
+    SEARCH_TICKS; None when there is none."""
+    low = max(around - SEARCH_TICKS, 1)
+    high = min(around + SEARCH_TICKS, len(values))
+    if high <= low:
+        return None
+    window = values[low - 1:high]
+    target = np.float64(float(value))
+    hits = np.flatnonzero((window[1:] == target) & (window[:-1] != target)) + low
+    if not hits.size:
+        return None
+    return int(hits[np.argmin(np.abs(hits - around))])
+
+
+def schedule_changes(ticks: np.ndarray, changes: Sequence[tuple[int, Mapping[str, Any]]],
+                     state: Mapping[str, Mapping[str, np.ndarray]],
+                     joints: Sequence[str]) -> list[ScheduledChange]:
+    """The tick of each recorded parameter change (see the module docstring).
+
+    Parameters
+    ----------
+    ticks : ndarray of int64, shape (samples,)
+        The samples' stamps [ns], increasing.
+    changes : sequence of (int, mapping)
+        The controller's ``/parameter_events`` changes: log time [ns] and the new values,
+        in time order.
+    state : mapping
+        Per joint, the recorded controller_state: ``time`` (stamps [ns], increasing) and
+        ``kpi``, ``kdi``, ``dob_enabled`` (as floats), one entry per tick.
+    joints : sequence of str
+        The controller's joints (the parameter names' prefixes when several).
+
+    Returns
+    -------
+    list of ScheduledChange
+        In the order of ``changes``; ticks never decrease along it.
+    """
+    scheduled: list[ScheduledChange] = []
+    offsets = []
+    for log_time, values in changes:
+        estimate = int(np.searchsorted(ticks, log_time))
+        found, how = [], []
+        for name, value in values.items():
+            shown = _shown(name, joints)
+            if shown is None or shown[0] not in state:
+                continue
+            joint, state_field = shown
+            series = state[joint]
+            at = int(np.searchsorted(series['time'], log_time))
+            index = _shown_at(series['time'], np.asarray(series[state_field], dtype=float),
+                              value, at)
+            if index is None:
+                how.append(f'{name} = {value!r} not seen switching in controller_state')
+                continue
+            found.append(int(np.searchsorted(ticks, int(series['time'][index]))))
+        if found and len(set(found)) == 1 and not how:
+            tick, confirmed = found[0], True
+            offsets.append(tick - estimate)
+            text = 'controller_state shows it at this tick'
+        else:
+            shift = int(np.median(offsets)) if offsets else 0
+            tick, confirmed = estimate + shift, False
+            text = ('not shown by controller_state: at the log time' +
+                    (f', shifted {shift:+d} tick(s) as the confirmed changes were' if shift
+                     else ''))
+            if how:
+                text += ' (' + '; '.join(how) + ')'
+            elif len(set(found)) > 1:
+                text += ' (controller_state shows its values at different ticks)'
+        if scheduled and tick < scheduled[-1].tick:
+            tick = scheduled[-1].tick
+        scheduled.append(ScheduledChange(dict(values), int(log_time), min(tick, len(ticks)),
+                                         confirmed, text))
+    return scheduled
+
+
+def _value(value: float) -> str:
+    return f'{value:.6g}'
+
+
+def verdict(diffs: Sequence[SignalDiff], ticks: int, reasons: Sequence[str] = (),
+            answered: int | None = None) -> str:
+    """The one line of the report.
+
+    Parameters
+    ----------
+    diffs : sequence of SignalDiff
+    ticks : int
+        Samples fed.
+    reasons : sequence of str
+        Why the commands may differ (overrides given, unconfirmed change ticks, ...), in
+        order of weight; the first goes into the line.
+    answered : int, optional
+        Samples the controller answered (default: all).
+    """
+    answered = ticks if answered is None else answered
+    differing = [d for d in diffs if d.differing]
+    if not differing and all(d.identical for d in diffs) and answered == ticks:
+        return f'bit for bit identical over {ticks} ticks'
+    if not differing:
+        missing = max((d.missing for d in diffs), default=0)
+        return (f'the values compared are identical, but {ticks - answered} of {ticks} samples '
+                f'got no command and {missing} tick(s) are in one run only')
+    first = min(differing, key=lambda d: (d.first_tick, SIGNALS.index(d.signal)
+                                          if d.signal in SIGNALS else len(SIGNALS)))
+    several = len({d.joint for d in diffs}) > 1
+    where = f' of joint {first.joint}' if several else ''
+    command = [d for d in differing if d.signal == 'current_command']
+    largest = max(command or differing, key=lambda d: d.max_abs)
+    line = (f'differs from tick {first.first_tick} (t = {first.first_stamp * 1e-9:.4f} s) on '
+            f'{first.signal}{where} by '
+            f'{_value(abs(first.first_replayed - first.first_recorded))} '
+            f'(recorded {_value(first.first_recorded)}, replayed {_value(first.first_replayed)})'
+            f'; largest {largest.signal} difference {_value(largest.max_abs)} at tick '
+            f'{largest.max_tick} (t = {largest.max_stamp * 1e-9:.4f} s)')
+    if reasons:
+        line += f'; why: {reasons[0]}'
+    return f'{line}; {OPEN_LOOP}'
+
+
+_UNITS = {'current_command': 'A', 'torque_command': 'N*m', 'disturbance_estimate': 'N*m'}
+
+
+def report_dict(bag: str, output: str, diffs: Sequence[SignalDiff], ticks: np.ndarray,
+                answered: int, schedule: Sequence[ScheduledChange], overrides: Sequence[str],
+                reasons: Sequence[str], seconds: float, extra: Mapping[str, Any] | None = None
+                ) -> dict[str, Any]:
+    """What ``report.json`` holds (the verdict, each signal's difference, the schedule)."""
+    return {
+        'bag': bag, 'output': output,
+        'verdict': verdict(diffs, len(ticks), reasons, answered),
+        'identical': all(d.identical for d in diffs) and answered == len(ticks),
+        'ticks': int(len(ticks)), 'answered': int(answered),
+        'first_time_s': float(ticks[0] * 1e-9) if len(ticks) else None,
+        'last_time_s': float(ticks[-1] * 1e-9) if len(ticks) else None,
+        'overrides': list(overrides), 'reasons': list(reasons),
+        'open_loop': OPEN_LOOP,
+        'signals': [d.as_dict() for d in diffs],
+        'parameter_changes': [change.as_dict(ticks) for change in schedule],
+        'seconds': seconds,
+        **dict(extra or {}),
+    }
+
+
+def report_markdown(report: Mapping[str, Any]) -> str:
+    """``report.md``: the verdict, a table of the signals, the parameter changes applied."""
+    lines = ['# Replay of a recorded run through a fresh sea_control_node', '',
+             f'Bag: `{report["bag"]}`; replay: `{report["output"]}`.', '',
+             f'**{report["verdict"]}**', '',
+             f'{report["ticks"]} samples fed one at a time (t = '
+             f'{report["first_time_s"] or 0.0:.4f} to {report["last_time_s"] or 0.0:.4f} s), '
+             f'{report["answered"]} answered, in {report["seconds"]:.1f} s.',
+             'Each sample is the recorded joint_states and spring_torque, as recorded; the '
+             'controller\'s commands go nowhere: the recorded plant answered the recorded '
+             'commands, so after a first difference every later tick is ' + OPEN_LOOP + '.', '']
+    if report['overrides']:
+        lines += ['Overrides on the recorded parameters: '
+                  + ', '.join(f'`{text}`' for text in report['overrides']) + '.', '']
+    if report['reasons']:
+        lines += ['Why the commands may differ:', ''] + \
+            [f'- {reason}' for reason in report['reasons']] + ['']
+    lines += ['| joint | signal | ticks | differing | first tick | first t [s] | '
+              'max abs difference | at t [s] |',
+              '|---|---|---|---|---|---|---|---|']
+    for row in report['signals']:
+        unit = _UNITS.get(row['signal'], '')
+        first = '-' if row['first_tick'] is None else str(row['first_tick'])
+        first_t = '-' if row['first_time_s'] is None else f'{row["first_time_s"]:.4f}'
+        max_abs = row['max_abs_difference']
+        size = (f'{max_abs:.6g} {unit}' if isinstance(max_abs, float) else
+                f'{max_abs} {unit}' if max_abs else '0')
+        at = '-' if row['max_time_s'] is None else f'{row["max_time_s"]:.4f}'
+        lines.append(f'| {row["joint"]} | {row["signal"]} | {row["ticks"]} | '
+                     f'{row["differing_ticks"]} | {first} | {first_t} | {size} | {at} |')
+    lines.append('')
+    if report['parameter_changes']:
+        lines += ['Recorded parameter changes, applied before the tick:', '',
+                  '| values | log time [s] | tick | t [s] | confirmed | how |',
+                  '|---|---|---|---|---|---|']
+        for change in report['parameter_changes']:
+            values = ', '.join(f'{k} = {v!r}' for k, v in change['values'].items())
+            at = '-' if change['time_s'] is None else f'{change["time_s"]:.4f}'
+            lines.append(f'| {values} | {change["log_time_s"]:.4f} | {change["tick"]} | {at} | '
+                         f'{"yes" if change["confirmed"] else "no"} | {change["how"]} |')
+        lines.append('')
+    return '\n'.join(lines)
