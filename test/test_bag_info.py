@@ -173,6 +173,23 @@ def test_a_synthetic_bag(tmp_path, capsys):
     assert f'End:               {_when(stats.message_end_time)}\n' in out
 
 
+
+@pytest.mark.parametrize('size, text', [
+    (0, '0 B'), (1023, '1023 B'), (1024, '1.0 KiB'), (1536, '1.5 KiB'),
+    (1024 ** 2 - 1, '1024.0 KiB'),          # the unit is chosen before rounding
+    (1024 ** 2, '1.0 MiB'), (3 * 1024 ** 3 // 2, '1.5 GiB'), (5 * 1024 ** 5, '5120.0 TiB')])
+def test_sizes_as_format_file_size(size, text):
+    from sea_bag.info import format_file_size
+    assert format_file_size(size) == text
+
+
+def test_seconds_as_time_in_sec():
+    from sea_bag.info import format_seconds
+    assert format_seconds(0) == '0.000000000'
+    assert format_seconds(13_999_800_000) == '13.999800000'
+    assert format_seconds(7) == '0.000000007'
+
+
 # -- a bag with a start in 2023, two files and a service's events ------------------------------
 
 START = 1_700_000_000_123_456_789          # 2023-11-14 22:13:20.123456789 UTC
@@ -328,6 +345,22 @@ def test_a_closed_file_without_metadata_yaml(tmp_path, capsys):
     assert out == bare.replace(str(HEAD_FILE), 'half_0.mcap')
     assert err.count('\n') == 1 and 'no metadata.yaml' in err
 
+
+
+def test_split_files_without_metadata_yaml_are_read_in_their_order(tmp_path, capsys):
+    """``run_2.mcap`` before ``run_10.mcap``; topics merged by name, counts added."""
+    folder = tmp_path / 'run'
+    folder.mkdir()
+    for name in ('run_10.mcap', 'run_2.mcap'):
+        shutil.copy(HEAD_FILE, folder / name)
+    code, out, err = _run(capsys, folder)
+    assert code == 0 and err.count('\n') == 1
+    stats = _summary(HEAD_FILE).statistics
+    lines = out.splitlines()
+    assert lines[1:3] == ['Files:             run_2.mcap', PAD + 'run_10.mcap']
+    assert f'Messages:          {2 * stats.message_count}' in lines
+    assert 'Topic: /rosout | Type: rcl_interfaces/msg/Log | Count: 40 | ' \
+        'Serialization Format: cdr' in out
 
 def test_a_listed_file_cut_short_is_noted(tmp_path, capsys):
     folder = tmp_path / 'bag'

@@ -301,6 +301,11 @@ def _load_yaml(path: str) -> BagMetadata:
             document = yaml.safe_load(stream)
     except OSError as error:
         raise BagInfoError(f'{path!r} cannot be read: {error.strerror}') from None
+    except yaml.MarkedYAMLError as error:
+        mark = error.problem_mark
+        where = f' (line {mark.line + 1}, column {mark.column + 1})' if mark else ''
+        raise BagInfoError(f'{path!r} does not parse: {error.problem or error.context}'
+                           f'{where}') from None
     except (yaml.YAMLError, UnicodeDecodeError) as error:
         lines = str(error).strip().splitlines()
         raise BagInfoError(f'{path!r} does not parse: '
@@ -322,7 +327,8 @@ class _FileContents:
     last: int | None           # latest log time [ns]
     topics: list[TopicInformation]
     ros_distro: str
-    cut: bool
+    cut: bool                  # it ends before its footer, or inside a record
+    summary: bool              # read through its summary
 
 
 def _distro_of(records) -> str:
@@ -381,7 +387,7 @@ def _read_mcap(path: str) -> _FileContents:
                         None if empty else stats.message_end_time,
                         _topics(summary.channels, summary.schemas,
                                 stats.channel_message_counts),
-                        _distro_of(records), False)
+                        _distro_of(records), False, True)
                 handle.seek(0)
             channels, schemas, counts, metadata = {}, {}, {}, []
             count, first, last = 0, None, None
@@ -402,7 +408,7 @@ def _read_mcap(path: str) -> _FileContents:
     except OSError as error:
         raise BagInfoError(f'{path!r} cannot be read: {error.strerror}') from None
     return _FileContents(size, count, first, last, _topics(channels, schemas, counts),
-                         _distro_of(metadata), True)
+                         _distro_of(metadata), walk.cut or not complete, False)
 
 
 def _from_files(shown: list[str], paths: list[str]) -> tuple[BagMetadata, list[_FileContents]]:
@@ -429,11 +435,23 @@ def _from_files(shown: list[str], paths: list[str]) -> tuple[BagMetadata, list[_
 
 
 def _cut_clause(names: list[str], contents: list[_FileContents]) -> str | None:
-    cut = [(name, one) for name, one in zip(names, contents) if one.cut]
-    if not cut:
-        return None
-    return ', '.join(f'{name} is cut short (no summary): shown as far as it reads, '
-                     f'{one.message_count} messages in its complete chunks' for name, one in cut)
+    """What was read without a summary, or None: ``x.mcap is cut short: ...``."""
+    clauses = []
+    for name, one in zip(names, contents):
+        if one.cut:
+            clauses.append(f'{name} is cut short (no summary): shown as far as it reads, '
+                           f'{one.message_count} messages in its complete chunks')
+        elif not one.summary:
+            clauses.append(f'{name} has no readable summary: read record by record, '
+                           f'{one.message_count} messages')
+    return '; '.join(clauses) or None
+
+
+def _file_order(name: str) -> tuple:
+    """Sort key of storage files: ``bag_2.mcap`` before ``bag_10.mcap`` (rosbag2's split
+    files are ``<bag>_<n>.mcap``)."""
+    stem, _, number = name[:-len('.mcap')].rpartition('_')
+    return (stem, int(number), name) if number.isdigit() else (name, -1, name)
 
 
 def read_metadata(path: str, storage: str = '') -> BagMetadata:
@@ -490,8 +508,8 @@ def read_metadata(path: str, storage: str = '') -> BagMetadata:
                                   ' (shown: what metadata.yaml says)')
         return metadata
     try:
-        names = sorted(name for name in os.listdir(path) if name.endswith('.mcap')
-                       and os.path.isfile(os.path.join(path, name)))
+        names = sorted((name for name in os.listdir(path) if name.endswith('.mcap')
+                        and os.path.isfile(os.path.join(path, name))), key=_file_order)
     except OSError as error:
         raise BagInfoError(f'bag folder {path!r} cannot be listed: {error.strerror}') from None
     if not names:
