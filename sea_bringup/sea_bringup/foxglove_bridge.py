@@ -428,6 +428,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument('--rate-hz', type=_rate, default=DEFAULT_RATE_HZ,
                         help='display rate: samples per second relayed per loop topic '
                              '(default: %(default)s Hz; the rest are not relayed)')
+    parser.add_argument('--bag', metavar='BAG',
+                        help='serve this recorded bag (folder or .mcap) with playback control '
+                             'instead of the live topics (sea_bringup.foxglove_playback)')
     return parser
 
 
@@ -847,6 +850,9 @@ def main(args=None) -> int:
         print(f'{PROGRAM}: warning: ' + PROTOCOL_WARNING.format(host=options.host,
                                                                 port=options.port),
               file=sys.stderr, flush=True)
+    if options.bag is not None:
+        from .foxglove_playback import run as serve_recorded
+        return serve_recorded(options, prog=PROGRAM)
     factory = _BridgeNode(options)
 
     def build():
