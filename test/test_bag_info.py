@@ -410,9 +410,13 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, make, argv, match):
     assert 'Traceback' not in err
 
 
-def test_the_command_line(capsys):
+def test_the_command_line(capsys, monkeypatch):
     assert cli.main([]) == 2
     assert 'info' in capsys.readouterr().err
+    monkeypatch.setitem(cli.VERBS, 'nosuch', 'a verb without its module')
+    assert cli.main(['nosuch', 'x']) == 2
+    assert capsys.readouterr().err == \
+        'sea_bag nosuch: error: this verb is not installed (no module sea_bag.nosuch)\n'
     with pytest.raises(SystemExit) as leave:
         cli.main(['info'])           # no bag: argparse's usage error
     assert leave.value.code == 2

@@ -25,7 +25,8 @@ VERBS = {
 
 
 def _parser() -> tuple[argparse.ArgumentParser, argparse._SubParsersAction]:
-    parser = argparse.ArgumentParser(prog='sea_bag', description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog='sea_bag',
+                                     description=__doc__.splitlines()[0].replace('``', ''))
     verbs = parser.add_subparsers(dest='verb', metavar='VERB', title='verbs')
     return parser, verbs
 
