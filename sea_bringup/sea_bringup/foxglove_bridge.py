@@ -320,8 +320,12 @@ class MessageJsonError(ValueError):
     """A JSON message that does not fit the message type."""
 
 
-_INTEGER_TYPES = ('byte', 'octet', 'char', 'int8', 'uint8', 'int16', 'uint16', 'int32',
-                  'uint32', 'int64', 'uint64')
+#: rosidl's integer types and their ranges (the message classes do not all check them).
+_INTEGER_RANGES = {'byte': (0, 2 ** 8), 'octet': (0, 2 ** 8), 'char': (-2 ** 7, 2 ** 7),
+                   'int8': (-2 ** 7, 2 ** 7), 'uint8': (0, 2 ** 8),
+                   'int16': (-2 ** 15, 2 ** 15), 'uint16': (0, 2 ** 16),
+                   'int32': (-2 ** 31, 2 ** 31), 'uint32': (0, 2 ** 32),
+                   'int64': (-2 ** 63, 2 ** 63), 'uint64': (0, 2 ** 64)}
 
 
 def _field_value(path: str, kind: str, value, current):
@@ -338,9 +342,13 @@ def _field_value(path: str, kind: str, value, current):
         if not _is_number(value):
             raise MessageJsonError(f'{path}: {value!r} is not a number')
         return float(value)
-    if kind in _INTEGER_TYPES:
+    if kind in _INTEGER_RANGES:
         if not isinstance(value, int) or isinstance(value, bool):
             raise MessageJsonError(f'{path}: {value!r} is not an integer')
+        low, high = _INTEGER_RANGES[kind]
+        if not low <= value < high:
+            raise MessageJsonError(f'{path}: {value} is outside the range of {kind} '
+                                   f'[{low}, {high - 1}]')
         return value
     if kind == 'boolean':
         if not isinstance(value, bool):
@@ -663,8 +671,14 @@ class SeaFoxgloveBridge:
         response = self._call(node_name, 'get_parameters', GetParameters.Request(names=names))
         if response is None:
             return []
+        values = list(response.values)
+        if len(values) != len(names):
+            # rclpy answers no values at all when one name is not declared: one at a time.
+            if len(names) == 1:
+                return []
+            return [p for name in names for p in self._get(node_name, [name])]
         out = []
-        for name, value in zip(names, response.values):
+        for name, value in zip(names, values):
             with self._lock:
                 self._types[(node_name, name)] = value.type
             converted = to_foxglove_parameter(parameter_name(node_name, name), value)
