@@ -10,10 +10,17 @@ from __future__ import annotations
 
 import json
 import os
+import tempfile
 import time
+import zlib
+from collections import defaultdict
 from dataclasses import dataclass
 
-from mcap.writer import CompressionType, Writer
+from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
+from mcap.records import (Channel, Chunk, ChunkIndex, DataEnd, Footer, Header, Message,
+                          MessageIndex, Metadata, MetadataIndex, Schema, Statistics,
+                          SummaryOffset)
 
 from . import __version__
 from .bagformat import TopicSummary, bag_metadata, metadata_yaml, qos_yaml_string, \
@@ -26,6 +33,8 @@ __all__ = ['BagWriter', 'BagFolderError', 'DEFAULT_CHUNK_SIZE', 'PARAMETER_SNAPS
 #: Smaller than Jazzy's 768 KiB, so that a crash loses little: about 70 lockstep steps of the
 #: stack's topics.
 DEFAULT_CHUNK_SIZE = 64 * 1024
+#: The 8 bytes an MCAP file starts and ends with (MCAP specification, "Magic").
+MCAP_MAGIC = b'\x89MCAP0\r\n'
 
 
 class BagFolderError(ValueError):
@@ -33,9 +42,9 @@ class BagFolderError(ValueError):
 
 
 class _FileSink:
-    """An unbuffered file for mcap's Writer: every write reaches the OS at once.
+    """An unbuffered file for :class:`_McapFile`: every write reaches the OS at once.
 
-    The Writer hands over whole records (a chunk, its message indexes, a metadata record),
+    The MCAP file hands over whole records (a chunk, its message indexes, a metadata record),
     so writing each at once costs a system call per chunk, and what was written survives the
     process.
     """
@@ -62,6 +71,196 @@ class _FileSink:
         if self._fd is not None:
             os.close(self._fd)
             self._fd = None
+
+
+class _McapFile:
+    """An MCAP file written chunk by chunk, keeping nothing per message once a chunk is out.
+
+    The records and the layout are those of mcap's ``Writer`` (mcap 1.6, foxglove/mcap,
+    python/mcap/mcap/writer.py; records serialized by ``mcap.records``): schemas and channels
+    in the chunk open when they are registered, each chunk (uncompressed, CRC of its data)
+    followed by its message indexes, metadata records between chunks, and on :meth:`finish`
+    the data end, the summary (schemas, channels, statistics, chunk indexes, metadata
+    indexes), its offsets and the footer. What differs is where the chunk indexes wait for
+    the summary: the Writer keeps a ChunkIndex object per chunk, some 1.2 KB (a dataclass
+    and a dict of message index offsets), about 2 bytes per message recorded, 60 MiB an
+    hour at 1 kHz; here each is serialized at once, as the summary will hold it (some 150
+    bytes), into a file without a name in the bag folder, and copied into the summary at
+    the end. The memory stays flat however long it records.
+
+    Parameters
+    ----------
+    sink : _FileSink
+        Where the records go (``write`` and ``tell``).
+    chunk_size : int > 0
+        [bytes] of records at which a chunk is written out.
+    folder : str
+        Folder of the unnamed file holding the chunk indexes (the bag's: its disk).
+    """
+
+    def __init__(self, sink: '_FileSink', chunk_size: int, folder: str):
+        self._sink = sink
+        self._chunk_size = chunk_size
+        self._records = RecordBuilder()      # records outside chunks, written at once
+        self._chunk = RecordBuilder()        # the open chunk's records
+        self._chunk_messages = 0
+        self._chunk_start = self._chunk_end = 0
+        self._message_indexes: dict[int, MessageIndex] = {}
+        self._schemas: list[Schema] = []
+        self._channels: list[Channel] = []
+        self._metadata_indexes: list[MetadataIndex] = []    # one per metadata record
+        self._statistics = Statistics(
+            attachment_count=0, channel_count=0, channel_message_counts=defaultdict(int),
+            chunk_count=0, message_count=0, metadata_count=0, message_start_time=0,
+            message_end_time=0, schema_count=0)
+        # O_TMPFILE on Linux: no entry in the folder, gone with the process after a crash.
+        self._chunk_indexes = tempfile.TemporaryFile(dir=folder)
+        self._index_records = RecordBuilder()
+
+    def _write_records(self) -> None:
+        self._sink.write(self._records.end())
+
+    def start(self, profile: str, library: str) -> None:
+        self._sink.write(MCAP_MAGIC)
+        Header(profile=profile, library=library).write(self._records)
+        self._write_records()
+
+    def register_schema(self, name: str, encoding: str, data: bytes) -> int:
+        schema = Schema(id=len(self._schemas) + 1, data=data, encoding=encoding, name=name)
+        self._schemas.append(schema)
+        self._statistics.schema_count += 1
+        schema.write(self._chunk)
+        self._chunk_if_full()
+        return schema.id
+
+    def register_channel(self, topic: str, message_encoding: str, schema_id: int,
+                         metadata: dict) -> int:
+        channel = Channel(id=len(self._channels) + 1, topic=topic,
+                          message_encoding=message_encoding, schema_id=schema_id,
+                          metadata=metadata)
+        self._channels.append(channel)
+        self._statistics.channel_count += 1
+        channel.write(self._chunk)
+        self._chunk_if_full()
+        return channel.id
+
+    def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
+                    sequence: int) -> None:
+        statistics = self._statistics
+        if statistics.message_count == 0 or log_time < statistics.message_start_time:
+            statistics.message_start_time = log_time
+        if log_time > statistics.message_end_time:
+            statistics.message_end_time = log_time
+        statistics.channel_message_counts[channel_id] += 1
+        statistics.message_count += 1
+        if self._chunk_messages == 0 or log_time < self._chunk_start:
+            self._chunk_start = log_time
+        if self._chunk_messages == 0 or log_time > self._chunk_end:
+            self._chunk_end = log_time
+        index = self._message_indexes.get(channel_id)
+        if index is None:
+            index = self._message_indexes[channel_id] = MessageIndex(channel_id, [])
+        index.records.append((log_time, self._chunk.count))
+        self._chunk_messages += 1
+        Message(channel_id=channel_id, log_time=log_time, data=data,
+                publish_time=publish_time, sequence=sequence).write(self._chunk)
+        self._chunk_if_full()
+
+    def add_metadata(self, name: str, data: dict) -> None:
+        """A Metadata record now, between chunks (the open one goes on filling)."""
+        offset = self._sink.tell()
+        self._statistics.metadata_count += 1
+        Metadata(name=name, metadata=data).write(self._records)
+        self._metadata_indexes.append(MetadataIndex(offset=offset, length=self._records.count,
+                                                    name=name))
+        self._write_records()
+
+    def _chunk_if_full(self) -> None:
+        if self._chunk.count > self._chunk_size:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write out the open chunk, if it holds a message, and its message indexes."""
+        if self._chunk_messages == 0:
+            return
+        self._statistics.chunk_count += 1
+        data = self._chunk.end()
+        chunk = Chunk(compression='', data=data, message_start_time=self._chunk_start,
+                      message_end_time=self._chunk_end, uncompressed_crc=zlib.crc32(data),
+                      uncompressed_size=len(data))
+        chunk_start = self._sink.tell()
+        chunk.write(self._records)
+        chunk_length = self._records.count
+        self._write_records()
+        # The message indexes, by channel in the order their first message came.
+        indexes_start = self._sink.tell()
+        offsets = {}
+        for channel_id, index in self._message_indexes.items():
+            offsets[channel_id] = indexes_start + self._records.count
+            index.write(self._records)
+        indexes_length = self._records.count
+        self._write_records()
+        ChunkIndex(chunk_length=chunk_length, chunk_start_offset=chunk_start, compression='',
+                   compressed_size=len(data), message_end_time=self._chunk_end,
+                   message_index_length=indexes_length, message_index_offsets=offsets,
+                   message_start_time=self._chunk_start,
+                   uncompressed_size=len(data)).write(self._index_records)
+        self._chunk_indexes.write(self._index_records.end())
+        self._message_indexes = {}
+        self._chunk_messages = 0
+
+    def finish(self) -> None:
+        """The open chunk, the data end, the summary and the footer."""
+        self.flush()
+        DataEnd(data_section_crc=0).write(self._records)
+        self._write_records()
+        summary_start = self._sink.tell()
+        summary = RecordBuilder()
+        offsets = []
+
+        def group(opcode, write):
+            begin = summary.count
+            write()
+            offsets.append(SummaryOffset(group_opcode=opcode, group_start=summary_start + begin,
+                                         group_length=summary.count - begin))
+
+        def each(records):
+            for record in records:
+                record.write(summary)
+
+        group(Opcode.SCHEMA, lambda: each(self._schemas))
+        group(Opcode.CHANNEL, lambda: each(self._channels))
+        group(Opcode.STATISTICS, lambda: self._statistics.write(summary))
+        group(Opcode.CHUNK_INDEX, lambda: self._copy_chunk_indexes(summary))
+        group(Opcode.ATTACHMENT_INDEX, lambda: None)
+        group(Opcode.METADATA_INDEX, lambda: each(self._metadata_indexes))
+        summary_offset_start = summary_start + summary.count
+        each(offsets)
+        data = summary.end()
+        # The footer's CRC covers the summary and the footer's fields before the CRC.
+        footer_fields = (0 if not data else summary_start, summary_offset_start)
+        head = RecordBuilder()
+        head.write1(Opcode.FOOTER)
+        head.write8(8 + 8 + 4)
+        head.write8(footer_fields[0])
+        head.write8(footer_fields[1])
+        crc = zlib.crc32(head.end(), zlib.crc32(data))
+        self._sink.write(data)
+        Footer(summary_start=footer_fields[0], summary_offset_start=footer_fields[1],
+               summary_crc=crc).write(self._records)
+        self._write_records()
+        self._sink.write(MCAP_MAGIC)
+
+    def _copy_chunk_indexes(self, summary: RecordBuilder) -> None:
+        handle = self._chunk_indexes
+        handle.flush()
+        handle.seek(0)
+        while block := handle.read(1 << 20):
+            summary.write(block)
+
+    def close(self) -> None:
+        """Let the chunk indexes' file go (the MCAP file is the sink's)."""
+        self._chunk_indexes.close()
 
 
 @dataclass
@@ -96,6 +295,11 @@ class BagWriter:
     :meth:`close_chunk_if_older` closes one that has held data for too long, so a slow topic
     does not sit in memory for minutes.
 
+    Memory: what the writer keeps per message is counts and first/last times (per topic and
+    in total); the chunk indexes the summary needs go to a file without a name in the bag
+    folder as each chunk is written (:class:`_McapFile`), so a long recording does not grow
+    the writer.
+
     Parameters
     ----------
     folder : str
@@ -124,7 +328,7 @@ class BagWriter:
         self.path = os.path.join(folder, self.file_name)
         self._sink = _FileSink(self.path)
         # Chunk CRCs on (Jazzy leaves them off): they let a reader check what a crash left.
-        self._mcap = Writer(self._sink, chunk_size=chunk_size, compression=CompressionType.NONE)
+        self._mcap = _McapFile(self._sink, chunk_size, folder)
         self._schemas: dict[str, int] = {}
         self._topics: dict[str, _Topic] = {}
         self._totals = _Totals()
@@ -179,8 +383,7 @@ class BagWriter:
         since = self._chunk_since
         if since is None or time.monotonic() - since < max_age:
             return False
-        # Writer.flush() writes out the open chunk and its message indexes (the sink's own
-        # flush is a no-op: every write already reached the OS).
+        # The open chunk and its message indexes go out (the sink has nothing buffered).
         self._mcap.flush()
         self._chunk_since = None
         return True
@@ -242,6 +445,7 @@ class BagWriter:
             self._mcap.finish()
         finally:
             self._sink.close()
+            self._mcap.close()
         metadata = self.metadata()
         path = os.path.join(self.folder, 'metadata.yaml')
         temporary = path + '.part'
