@@ -20,6 +20,7 @@ from .analysis import analysis_speed
 from .campaigns import fault_campaign, fuzz_campaign
 from .compute import compute_times
 from .cpu import _cpu_line
+from .foxglove import foxglove_cost
 from .loops import lockstep_line, lockstep_run, realtime_line, realtime_run
 from .many_joints import PER_JOINT, many_joints, many_joints_loops
 from .map_speed import map_speed
@@ -31,7 +32,7 @@ __all__ = ['main', 'SECTIONS', 'SECTIONS_HELP', 'REALTIME_RATES', 'run_section']
 
 
 SECTIONS = ('pingpong', 'compute', 'many_joints', 'lockstep', 'realtime', 'analysis',
-            'recorder', 'soak', 'fuzz', 'faults', 'map')
+            'recorder', 'soak', 'fuzz', 'faults', 'map', 'foxglove')
 #: What each section measures (the epilog of ``sea_bench --help``).
 SECTIONS_HELP = '''\
 sections:
@@ -86,6 +87,10 @@ sections:
   and off, and apart from it the continuous poles (batch eigenvalues), the discrete verdict
   at the control rate and the passivity minimum over the default band; beside them the
   per-point check (ClosedLoopModel) the batch replaces.
+
+- the live Foxglove bridge's cost (foxglove): the realtime 1 kHz late fraction and the
+  lockstep rate without sea_foxglove, then with it and one client subscribed to every
+  channel (goal: less than half a percentage point more late commands).
 
 --sections picks some of them; the durations and counts are options; --json writes
 the numbers of the sections run (see its help for the keys).
@@ -151,6 +156,12 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument('--map-gain-sets', type=int, default=200000,
                         help='random gain sets of the map section\'s continuous verdict '
                              '(default: %(default)s)')
+    parser.add_argument('--foxglove-realtime-seconds', type=float, default=30.0,
+                        help='length of each realtime 1 kHz run of the foxglove section, '
+                             'without and with the bridge (default: %(default)s s)')
+    parser.add_argument('--foxglove-lockstep-seconds', type=float, default=4.0,
+                        help='simulated time of each lockstep run of the foxglove section '
+                             '(default: %(default)s s)')
     parser.add_argument('--json', metavar='PATH',
                         help='also write the numbers as JSON, those of the sections run: '
                              'pingpong_round_trips_per_s (pingpong); lockstep_steps_per_s, '
@@ -168,6 +179,11 @@ def _parser() -> argparse.ArgumentParser:
                              'sim_step_us_friction_noise_hand); soak; fuzz; faults; '
                              'map_gain_sets_per_s (the continuous verdict, the slower DOB '
                              'case) and map (each part\'s rate per DOB case) (map); '
+                             'foxglove_realtime_late_fraction, '
+                             'foxglove_baseline_realtime_late_fraction, '
+                             'foxglove_lockstep_steps_per_s, '
+                             'foxglove_baseline_lockstep_steps_per_s, foxglove_messages_per_s, '
+                             'foxglove_bridge_cpu_fraction (foxglove); '
                              'failed_sections, only when a section failed (see below)')
     parser.add_argument('--sections', default=','.join(SECTIONS),
                         help='comma-separated sections to run, of ' + ', '.join(SECTIONS) +
@@ -188,7 +204,8 @@ def _check(args) -> str | None:
     for name in ('pingpong_seconds', 'realtime_seconds', 'lockstep_seconds', 'analysis_seconds',
                  'many_joints_lockstep_seconds', 'many_joints_realtime_seconds',
                  'recorder_lockstep_seconds', 'recorder_realtime_seconds', 'soak_seconds',
-                 'fuzz_parameter_sets', 'fuzz_messages', 'fault_rounds', 'map_gain_sets'):
+                 'fuzz_parameter_sets', 'fuzz_messages', 'fault_rounds', 'map_gain_sets',
+                 'foxglove_realtime_seconds', 'foxglove_lockstep_seconds'):
         if not getattr(args, name) > 0:
             return f'--{name.replace("_", "-")} must be > 0'
     if args.analysis_bag is not None and not os.path.exists(args.analysis_bag):
@@ -357,10 +374,19 @@ def _map(run: _Run) -> None:
     print('\n'.join(lines), flush=True)
 
 
+def _foxglove(run: _Run) -> None:
+    lines, numbers = foxglove_cost(run.args.params_file, run.log_dir,
+                                   run.args.foxglove_realtime_seconds,
+                                   run.args.foxglove_lockstep_seconds)
+    print('\n'.join(lines), flush=True)
+    run.numbers.update(numbers)
+
+
 #: Each section's function, in the order they run.
 RUNNERS = {'pingpong': _pingpong, 'compute': _compute, 'many_joints': _many_joints,
            'lockstep': _lockstep, 'realtime': _realtime, 'analysis': _analysis,
-           'recorder': _recorder, 'soak': _soak, 'fuzz': _fuzz, 'faults': _faults, 'map': _map}
+           'recorder': _recorder, 'soak': _soak, 'fuzz': _fuzz, 'faults': _faults, 'map': _map,
+           'foxglove': _foxglove}
 
 
 def one_line(error: BaseException) -> str:

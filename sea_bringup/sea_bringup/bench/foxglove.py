@@ -1,0 +1,137 @@
+"""The live Foxglove bridge's cost on the loop: the same runs without and with ``sea_foxglove``
+beside the nodes and one client subscribed to every channel it serves."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import struct
+import threading
+import time
+
+from ..processes import NodeProcess
+from .loops import lockstep_run, realtime_run
+
+__all__ = ['foxglove_cost', 'bridge_with_client']
+
+#: [Hz] The realtime runs' rate.
+RATE_HZ = 1000.0
+
+
+class _Client:
+    """A WebSocket client of the bridge (``websockets``, subprotocol ``foxglove.sdk.v1``) that
+    subscribes to every advertised channel and counts the messages, read in a thread."""
+
+    def __init__(self, port: int):
+        from websockets.sync.client import connect
+        self._stack = contextlib.ExitStack()
+        self.ws = self._stack.enter_context(connect(
+            f'ws://127.0.0.1:{port}', subprotocols=['foxglove.sdk.v1'], open_timeout=30,
+            max_size=None))
+        self.messages = 0
+        self.channels = {}
+        self.subscribed = threading.Event()
+        self.thread = threading.Thread(target=self._read, daemon=True)
+        self.thread.start()
+
+    def _read(self):
+        try:
+            for frame in self.ws:
+                if isinstance(frame, str):
+                    op = json.loads(frame)
+                    if op.get('op') == 'advertise':
+                        self.channels.update({c['topic']: c['id'] for c in op['channels']})
+                        self.ws.send(json.dumps({'op': 'subscribe', 'subscriptions': [
+                            {'id': i, 'channelId': i} for i in self.channels.values()]}))
+                        self.subscribed.set()
+                elif frame and frame[0] == 1:
+                    struct.unpack_from('<IQ', frame, 1)
+                    self.messages += 1
+        except Exception:   # noqa: BLE001 - the connection closed: counting ends
+            pass
+
+    def close(self):
+        self._stack.close()
+        self.thread.join(5.0)
+
+
+@contextlib.contextmanager
+def bridge_with_client(log_dir: str, tag: str):
+    """``sea_foxglove`` (any free port) and one client subscribed to every channel; yields a
+    dict filled at the end with ``messages`` (received by the client), ``seconds`` (wall
+    time) and ``bridge_cpu_s`` (the bridge's CPU time over it)."""
+    bridge = NodeProcess('sea_bringup', 'sea_foxglove', [], log_dir, tag=tag,
+                         arguments=['--port', '0']).start()
+    figures = {}
+    client = None
+    try:
+        deadline = time.monotonic() + 60.0
+        port = None
+        while port is None:
+            with open(bridge.stdout_path, encoding='utf-8') as handle:
+                for line in handle:
+                    if 'serving ws://' in line:
+                        port = int(line.split('ws://', 1)[1].split()[0].rsplit(':', 1)[1])
+            if port is None:
+                if not bridge.is_running() or time.monotonic() > deadline:
+                    raise RuntimeError(f'sea_foxglove did not serve: {bridge.output()}')
+                time.sleep(0.05)
+        client = _Client(port)
+        if not client.subscribed.wait(30.0):
+            raise RuntimeError('sea_foxglove advertised no channels within 30 s')
+        cpu, start = bridge.cpu_seconds(), time.monotonic()
+        yield figures
+        figures.update(messages=client.messages, seconds=time.monotonic() - start,
+                       bridge_cpu_s=bridge.cpu_seconds() - cpu, channels=len(client.channels))
+    finally:
+        if client is not None:
+            client.close()
+        code = bridge.stop()
+        if code != 0 and 'messages' in figures:
+            raise RuntimeError(f'sea_foxglove exited {code}: {bridge.output()[-400:]}')
+
+
+def foxglove_cost(params_file: str, log_dir: str, realtime_seconds: float,
+                  lockstep_seconds: float) -> tuple[list[str], dict]:
+    """The realtime 1 kHz late fraction and the lockstep rate, each without the bridge and
+    then with it and one client subscribed to everything.
+
+    Returns
+    -------
+    lines : list of str
+        The printout.
+    numbers : dict
+        ``foxglove_baseline_realtime_late_fraction``, ``foxglove_realtime_late_fraction``,
+        ``foxglove_baseline_lockstep_steps_per_s``, ``foxglove_lockstep_steps_per_s``,
+        ``foxglove_messages_per_s`` and ``foxglove_bridge_cpu_fraction`` (of one core) over
+        the realtime run with the bridge.
+    """
+    lines, numbers = [], {}
+    base = realtime_run(params_file, log_dir, RATE_HZ, realtime_seconds,
+                        tag='foxglove_baseline_realtime')
+    with bridge_with_client(log_dir, 'foxglove_realtime_bridge') as relay:
+        live = realtime_run(params_file, log_dir, RATE_HZ, realtime_seconds,
+                            tag='foxglove_realtime')
+    numbers['foxglove_baseline_realtime_late_fraction'] = base['late_fraction']
+    numbers['foxglove_realtime_late_fraction'] = live['late_fraction']
+    numbers['foxglove_messages_per_s'] = relay['messages'] / relay['seconds']
+    numbers['foxglove_bridge_cpu_fraction'] = relay['bridge_cpu_s'] / relay['seconds']
+    lines.append(
+        f'foxglove, realtime {RATE_HZ:g} Hz over {realtime_seconds:g} s: late commands '
+        f'{100 * base["late_fraction"]:.3f} % without the bridge, '
+        f'{100 * live["late_fraction"]:.3f} % with it and a client subscribed to its '
+        f'{relay["channels"]} channels ({numbers["foxglove_messages_per_s"]:.0f} messages/s '
+        f'relayed, the bridge {100 * numbers["foxglove_bridge_cpu_fraction"]:.1f} % of a core)')
+    base = lockstep_run(params_file, log_dir, lockstep_seconds, tag='foxglove_baseline_lockstep')
+    with bridge_with_client(log_dir, 'foxglove_lockstep_bridge'):
+        live = lockstep_run(params_file, log_dir, lockstep_seconds, tag='foxglove_lockstep')
+    for run, name in ((base, 'baseline'), (live, 'bridge')):
+        if run['codes'] != {'sim': 0, 'controller': 0}:
+            raise RuntimeError(f'foxglove lockstep ({name}): exit codes {run["codes"]}')
+    numbers['foxglove_baseline_lockstep_steps_per_s'] = base['steps_per_s']
+    numbers['foxglove_lockstep_steps_per_s'] = live['steps_per_s']
+    lines.append(
+        f'foxglove, lockstep over {lockstep_seconds:g} s of sim time: {base["steps_per_s"]:.0f} '
+        f'steps/s without the bridge, {live["steps_per_s"]:.0f} with it '
+        f'({live["steps_per_s"] / base["steps_per_s"]:.2f})')
+    return lines, numbers
