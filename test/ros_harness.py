@@ -16,6 +16,9 @@ def controller_process(tmp_path, tag, *args):
 
 
 def sim_process(tmp_path, tag, *args):
-    """``sea_plant_sim_node --ros-args --params-file CONFIG *args`` (not started yet)."""
+    """``sea_plant_sim_node --ros-args --params-file CONFIG -p real_time_factor:=0.0 *args``
+    (not started yet): lockstep as fast as the controller answers, as the tests expect (the
+    node's default paces at real time; a later ``-p real_time_factor`` overrides it)."""
     return NodeProcess('sea_plant_sim_node', 'sea_plant_sim_node',
-                       ['--params-file', CONFIG, *args], tmp_path, tag=tag)
+                       ['--params-file', CONFIG, '-p', 'real_time_factor:=0.0', *args],
+                       tmp_path, tag=tag)

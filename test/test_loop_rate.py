@@ -10,7 +10,8 @@ import pytest
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from ros_harness import controller_process, sim_process
+from ros_harness import CONFIG, controller_process, sim_process
+from sea_bringup.processes import NodeProcess
 from sea_bringup.client import client_node, wait_for
 from sea_msgs.msg import ControllerState, JointTorque, PlantGroundTruth
 from sea_ros_common import interfaces as io, realtime
@@ -66,6 +67,61 @@ def test_real_time_factor_keeps_sim_time_behind_wall_time(tmp_path):
     assert _steps(received[JointState]) == list(range(steps))
     # Step k is published no earlier than k * PERIOD / factor after step 0's answer.
     assert wall >= (steps - 2) * PERIOD / factor, wall
+
+
+def test_experiments_ask_for_free_running_lockstep(tmp_path):
+    """The simulator's default paces at real time; the LockstepSession every experiment, the
+    study and the bench run through passes real_time_factor 0, which a caller's later -p
+    (an experiment's simulator section, a paced test) still overrides."""
+    from sea_bringup.session import LockstepSession
+    from sea_plant_sim_node.node import NODE_TABLE
+
+    def factor(command):
+        return [arg.split(':=', 1)[1] for arg in command
+                if arg.startswith('real_time_factor:=')][-1]
+    assert {spec.name: spec.default for spec in NODE_TABLE}['real_time_factor'] == 1.0
+    assert factor(LockstepSession(CONFIG, 1.0, str(tmp_path)).sim.command) == '0.0'
+    assert factor(LockstepSession(CONFIG, 1.0, str(tmp_path), sim_args=PACED).sim.command) \
+        == '0.25'
+
+
+@pytest.mark.process
+def test_simulator_run_by_hand_paces_at_real_time(tmp_path):
+    """Started without real_time_factor, as the README's first example does: it reports 1 in
+    /diagnostics, and 1.5 s of wall time take at most twice that of sim time (bounds for a
+    loaded machine: at 5 kHz the pair here is slower than real time anyway)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    with client_node() as tn:
+        stamps = []
+
+        def on_state(msg):
+            with tn.lock:
+                stamps.append((time.monotonic(), msg.header.stamp.sec
+                               + msg.header.stamp.nanosec * 1e-9))
+        tn.node.create_subscription(JointState, io.JOINT_STATES, on_state, 10)
+        reports = tn.collect(DiagnosticArray, io.DIAGNOSTICS)
+        with controller_process(tmp_path, 'by_hand_controller') as controller, \
+                NodeProcess('sea_plant_sim_node', 'sea_plant_sim_node',
+                            ['--params-file', CONFIG, '-p', 'wait_for_subscribers:=2',
+                             '-p', 'diagnostics_period:=0.2'], tmp_path,
+                            tag='by_hand_sim') as sim:
+            wait_for(lambda: len(stamps) > 10, 120.0, 'the pair to step')
+            time.sleep(1.5)
+            with tn.lock:
+                window = [s for s in stamps if s[0] >= stamps[-1][0] - 1.5]
+
+            def factors():
+                with tn.lock:
+                    return [kv.value for msg in reports for status in msg.status
+                            if 'sea_plant_sim_node' in status.name for kv in status.values
+                            if kv.key == 'real_time_factor']
+            wait_for(lambda: factors(), 30.0, 'the simulator\'s diagnostics')
+            assert set(factors()) == {'1'}, factors()
+            assert sim.stop() == 0, sim.output()
+            assert controller.stop() == 0, controller.output()
+    wall = window[-1][0] - window[0][0]
+    sim_time = window[-1][1] - window[0][1]
+    assert wall > 1.0 and 0.0 < sim_time <= 2.0 * wall + 0.05, (wall, sim_time)
 
 
 @pytest.mark.process

@@ -96,7 +96,8 @@ def _lockstep(tmp_path, tag, params_file, command, steps, reported=0):
         tn.node.create_subscription(JointState, io.JOINT_STATES, answer, KEEP_ALL)
         sim = NodeProcess('sea_plant_sim_node', 'sea_plant_sim_node',
                           ['--params-file', params_file, '-p', f'duration:={steps * PERIOD}',
-                           '-p', 'wait_for_subscribers:=2', '-p', 'diagnostics_period:=0.05'],
+                           '-p', 'wait_for_subscribers:=2', '-p', 'diagnostics_period:=0.05',
+                           '-p', 'real_time_factor:=0.0'],
                           tmp_path, tag=tag)
         with sim:
             code = sim.wait(timeout=60.0)
@@ -401,7 +402,8 @@ def _in_process_lockstep(general, steps, raw=False):
     node = SeaPlantSimNode(context=context, parameter_overrides=[
         Parameter(key, value=value) for key, value in {
             **physics, 'seed': 5, 'monitor_decimation': 3, 'command_watchdog': 0.001,
-            'command_timeout': 60.0, 'nonideal.amplifier_current_limit': 5.0}.items()])
+            'command_timeout': 60.0, 'nonideal.amplifier_current_limit': 5.0,
+            'real_time_factor': 0.0}.items()])
     published, kinds = {}, []
     plain_float = actuator_bank._plain_float
     layout = FixedLayout(MotorCurrentCommand(name=['sea_joint'], current=[0.0]), ('current',))
@@ -590,7 +592,7 @@ def test_command_bytes_that_are_no_message_are_dropped_and_counted():
     context = rclpy.Context()
     rclpy.init(context=context)
     node = SeaPlantSimNode(context=context, parameter_overrides=[
-        Parameter('command_timeout', value=60.0)])
+        Parameter('command_timeout', value=60.0), Parameter('real_time_factor', value=0.0)])
     layout = FixedLayout(MotorCurrentCommand(name=['sea_joint'], current=[0.0]), ('current',))
     try:
         node.stop()                     # this test takes the stepping thread's place
@@ -629,7 +631,8 @@ def test_the_node_applies_what_an_offline_actuator_does_beyond_the_limit_and_for
     rclpy.init(context=context)
     node = SeaPlantSimNode(context=context, parameter_overrides=[
         Parameter(key, value=value) for key, value in {
-            **physics, 'seed': 4, 'command_timeout': 60.0, 'command_watchdog': 0.0}.items()])
+            **physics, 'seed': 4, 'command_timeout': 60.0, 'command_watchdog': 0.0,
+            'real_time_factor': 0.0}.items()])
     truths = []
     try:
         node.stop()                     # this test takes the stepping thread's place

@@ -83,7 +83,10 @@ class LockstepSession:
         # that step 0 is seen by everyone.
         self.sim = NodeProcess('sea_plant_sim_node', 'sea_plant_sim_node',
                                [*file_args, '-p', f'duration:={duration}',
-                                '-p', 'wait_for_subscribers:=2', *sim_args], log_dir,
+                                '-p', 'wait_for_subscribers:=2',
+                                # Free-running lockstep (the simulator's default paces at
+                                # real time, for a pair run by hand).
+                                '-p', 'real_time_factor:=0.0', *sim_args], log_dir,
                                tag=f'{tag}_sim')
         self.client = None
         self.states = []

@@ -81,9 +81,11 @@ _PLUMBING = (
                   description='amplifier watchdog: no valid command for a joint for this long '
                   '(wall clock) and its amplifier applies zero current until the next one, in '
                   'both time modes (0: off)'),
-    ParameterSpec('real_time_factor', float, default=0.0, unit='-', low=0.0, high=1000.0,
-                  description='lockstep: 0 steps as fast as the controller answers; r > 0 never '
-                  'lets sim time run ahead of r times the wall time (1: as Gazebo does)'),
+    ParameterSpec('real_time_factor', float, default=1.0, unit='-', low=0.0, high=1000.0,
+                  description='lockstep: r > 0 never lets sim time run ahead of r times the '
+                  'wall time (1, the default: real time, as Gazebo does, so that a pair run by '
+                  'hand leaves the CPU to ros2 param and ros2 topic); 0 steps as fast as the '
+                  'controller answers (experiments, the study and the bench ask for it)'),
     ParameterSpec('monitor_decimation', int, default=1, unit='-', low=1, high=100000,
                   description='publish external_torque, ground_truth and /clock every this many '
                   'steps (1: every step, as experiments record; joint_states and spring_torque '
