@@ -18,11 +18,14 @@ import pytest
 
 from ros_harness import ROOT
 from sea_bag.replay import ReplayError, load_recording
-from sea_bag.replay_report import (OPEN_LOOP, Series, compare, report_dict, report_markdown,
-                                   schedule_changes, series_from_columns, verdict)
+from sea_bag.replay_report import (OPEN_LOOP, OfflineController, ScheduledChange, Series,
+                                   TickInputs, compare, report_dict, report_markdown,
+                                   resolve_unconfirmed, schedule_changes, series_from_columns,
+                                   verdict)
 from sea_bagfile.reader import BagError
 
 FIG5 = os.path.join(ROOT, 'config', 'experiments', 'fig5.yaml')
+CONFIG = os.path.join(ROOT, 'config', 'valkyrie_hip.yaml')
 TICKS = np.arange(10, dtype=np.int64) * 200_000       # 5 kHz stamps [ns]
 
 
@@ -129,6 +132,49 @@ def test_per_joint_names_with_several_joints():
     assert (change.tick, change.confirmed) == (7, True)
 
 
+def _offline_run(change_at=None, ticks=400):
+    """(controller at start, stamps, inputs, commands) of an offline run with Kpt := 2.0
+    before tick ``change_at``: a 0.05 rad reference at once, a slow swing measured."""
+    from sea_core.params import load_parameter_file
+    values = load_parameter_file(CONFIG, 'sea_control_node')
+    stamps = np.arange(ticks, dtype=np.int64) * 200_000
+    t = stamps * 1e-9
+    position, torque = 0.02 * np.sin(20.0 * t), 3.0 * np.cos(15.0 * t)
+    inputs = [TickInputs([], (('sea_joint',), [p], [0.4 * np.cos(20.0 * s)], [q]),
+                         (('sea_joint',), [q])) for p, q, s in zip(position, torque, t)]
+    inputs[0].references.append((0, ('sea_joint',), [0.05], [0.0], [0.0]))
+    start = OfflineController(['sea_joint'], values)
+    controller = OfflineController(['sea_joint'], values)
+    for tick, key in enumerate(stamps.tolist()):
+        if tick == change_at:
+            controller.apply({'Kpt': 2.0})
+        controller.tick(key, inputs[tick])
+    found = controller.sink.found
+    commands = series_from_columns(list(found), [found[k] for k in found], ['sea_joint'])
+    return start, stamps, inputs, commands
+
+
+def test_offline_controller_finds_the_tick_a_hidden_change_took_effect_at():
+    start, stamps, inputs, recorded = _offline_run(change_at=203)
+    assert recorded.stamps.size == 400
+    estimate = ScheduledChange({'Kpt': 2.0}, 0, 201, False, 'not shown by controller_state')
+    (change,) = resolve_unconfirmed(start, stamps, inputs, [estimate], recorded)
+    assert (change.tick, change.confirmed) == (203, True)
+    assert 'offline' in change.how and 'tick 201' in change.how
+
+
+def test_offline_controller_keeps_the_estimate_when_no_tick_reproduces_the_run():
+    start, stamps, inputs, recorded = _offline_run(change_at=210)
+    estimate = ScheduledChange({'Kpt': 2.0}, 0, 201, False, 'not shown by controller_state')
+    (change,) = resolve_unconfirmed(start, stamps, inputs, [estimate], recorded, window=3)
+    assert (change.tick, change.confirmed) == (201, False)
+    assert 'no tick within 3 of it reproduces the recorded commands' in change.how
+    # A change that never happened in the recording is not confirmed anywhere either.
+    start, stamps, inputs, recorded = _offline_run(change_at=None)
+    (change,) = resolve_unconfirmed(start, stamps, inputs, [estimate], recorded)
+    assert not change.confirmed
+
+
 def test_report_files_hold_the_verdict_and_the_table():
     replayed = np.zeros(10)
     replayed[3] = 1e-3
@@ -200,11 +246,13 @@ def test_fig5_replays_bit_for_bit(fig5_bag, tmp_path):
     assert {row['signal'] for row in report['signals']} == {
         'current_command', 'torque_command', 'disturbance_estimate'}
     # The experiment's three parameter sets: the DOB on, then off with Kpt and Kdt (each its
-    # own event); the DOB switches are confirmed by the recorded controller_state.
+    # own event): the DOB switches where the recorded controller_state shows them, Kpt and
+    # Kdt where the offline controller reproduces the recorded commands.
     changes = report['parameter_changes']
     assert [list(c['values']) for c in changes] == [['dob_enabled'], ['dob_enabled'], ['Kpt'],
                                                     ['Kdt']]
-    assert changes[0]['confirmed'] and changes[1]['confirmed']
+    assert all(c['confirmed'] for c in changes), changes
+    assert 'controller_state shows it' in changes[1]['how'] and 'offline' in changes[2]['how']
     assert report['verdict'] in done.stdout
     assert os.path.isfile(out / 'metadata.yaml') and os.path.isfile(out / 'report.md')
 

@@ -40,8 +40,9 @@ from sea_bagfile.reader import BagError, first_line, locate_bag, read_file
 from sea_bagfile.stamps import stamp_ns, stamps_ns
 from sea_bagfile.writer import BagFolderError, BagWriter
 
-from .replay_report import (SIGNALS, ScheduledChange, compare, report_dict, report_markdown,
-                            schedule_changes, series_from_columns)
+from .replay_report import (SIGNALS, OfflineController, ScheduledChange, TickInputs, compare,
+                            report_dict, report_markdown, resolve_unconfirmed, schedule_changes,
+                            series_from_columns)
 
 __all__ = ['ReplayError', 'Recording', 'load_recording', 'add_arguments', 'main']
 
@@ -297,6 +298,70 @@ def state_by_joint(state_cols: dict | None) -> dict:
     return result
 
 
+def reference_ticks(recording: Recording) -> list[int]:
+    """Before which tick each recorded reference goes, as the controller got it.
+
+    One due after it came (published ahead, stamped with the time it applies from) is queued
+    before the first tick: the controller keeps it pending until its stamp. One due on
+    arrival (stamp 0, or late) goes before the sample at its log time.
+    """
+    reference = recording.topics[REFERENCE]
+    return [0 if stamp > log_time else int(np.searchsorted(recording.ticks, log_time))
+            for stamp, log_time in zip(reference.stamp_array().tolist(),
+                                       reference.log_array().tolist())]
+
+
+def _rows(topic: _Topic) -> tuple[dict, dict[int, int]]:
+    """A topic's decoded columns and the row of each stamp's first message."""
+    cols = topic.columns()
+    rows: dict[int, int] = {}
+    for row, stamp in enumerate(topic.stamp_array().tolist()):
+        rows.setdefault(stamp, row)
+    return cols, rows
+
+
+def _row_names(cols: dict, row: int) -> tuple[str, ...]:
+    names, index = [], 0
+    while f'name[{index}]' in cols:
+        value = cols[f'name[{index}]'][row]
+        if value is not None:
+            names.append(bytes(value).decode('utf-8', 'replace'))
+        index += 1
+    return tuple(names)
+
+
+def tick_inputs(recording: Recording) -> list[TickInputs] | None:
+    """Each tick's recorded inputs as numbers (for the offline controller); None when a
+    topic's messages have no fixed layout (then only the node replays them)."""
+    topics = recording.topics
+    js, js_rows = _rows(topics[JOINT_STATES])
+    st, st_rows = _rows(topics[SPRING_TORQUE])
+    parts = [(js, ('position', 'velocity', 'effort')), (st, ('torque',))]
+    if topics[REFERENCE].count:
+        ref = topics[REFERENCE].columns()
+        parts.append((ref, ('position', 'velocity', 'feedforward_torque')))
+    if any(cols[name].dtype == object for cols, names in parts for name in names):
+        return None
+    matrices = [{name: _matrix(cols[name]) for name in names} for cols, names in parts]
+    inputs = [TickInputs([], None, None) for _ in recording.ticks]
+    if topics[REFERENCE].count:
+        stamps = _stamps(ref)
+        for row, tick in enumerate(reference_ticks(recording)):
+            if tick < len(inputs):
+                inputs[tick].references.append(
+                    (int(stamps[row]), _row_names(ref, row),
+                     *(matrices[2][name][row] for name in parts[2][1])))
+    for tick, stamp in enumerate(recording.ticks.tolist()):
+        row = js_rows.get(stamp)
+        if row is not None:
+            inputs[tick].joint_state = (_row_names(js, row),
+                                        *(matrices[0][name][row] for name in parts[0][1]))
+        row = st_rows.get(stamp)
+        if row is not None:
+            inputs[tick].spring_torque = (_row_names(st, row), matrices[1]['torque'][row])
+    return inputs
+
+
 # -- the controller process and the client ------------------------------------------------------
 
 def _executable() -> str:
@@ -459,15 +524,9 @@ def _drive(recording: Recording, schedule: list[ScheduledChange], namespace: str
             future = parameters.list_parameters()
             executor.spin_until_future_complete(future, timeout_sec=max(timeout, 30.0))
 
-        # References: as the controller got them. Those due after they came (published ahead,
-        # stamped with their time) are queued at once; one due on arrival (stamp 0, or late)
-        # goes before the sample at its log time.
         reference_at: dict[int, list[bytes]] = {}
-        reference = topics[REFERENCE]
-        for stamp, log_time, data in zip(reference.stamp_array().tolist(),
-                                         reference.log_array().tolist(), reference.data):
-            tick = 0 if stamp > log_time else int(np.searchsorted(recording.ticks, log_time))
-            reference_at.setdefault(tick, []).append(data)
+        for tick, row in zip(reference_ticks(recording), range(topics[REFERENCE].count)):
+            reference_at.setdefault(tick, []).append(topics[REFERENCE].data[row])
         changes_at: dict[int, list[ScheduledChange]] = {}
         for change in schedule:
             changes_at.setdefault(change.tick, []).append(change)
@@ -637,6 +696,17 @@ def main(args) -> int:
         return _error(f'{args.bag!r}: {error}')
     schedule = schedule_changes(recording.ticks, recording.changes,
                                 state_by_joint(recorded_state), recording.joints)
+    if not all(change.confirmed for change in schedule):
+        # A change controller_state cannot show: its tick from the recorded commands.
+        try:
+            inputs = tick_inputs(recording)
+            if inputs is not None:
+                schedule = resolve_unconfirmed(
+                    OfflineController(recording.joints, recording.start_parameters),
+                    recording.ticks, inputs, schedule, recorded['current_command'])
+        except (ValueError, KeyError, TypeError) as error:
+            print(f'{PROG}: warning: the ticks of the changes controller_state cannot show '
+                  f'stay at their log times ({first_line(error)})', file=sys.stderr)
     output = args.output or datetime.datetime.now().strftime('replay_%Y_%m_%d-%H_%M_%S')
     try:
         writer = BagWriter(output)

@@ -10,6 +10,11 @@
 - :class:`Series` and :func:`compare`: a signal of the recorded and of the replayed run,
   compared bit for bit tick by tick (the float64 bit patterns: ``-0.0`` differs from
   ``0.0``, a NaN equals the same NaN).
+- :class:`OfflineController` and :func:`resolve_unconfirmed`: the tick of a change the state
+  cannot show, found by feeding the recorded inputs through sea_core's
+  :class:`~sea_core.supervisor.ControlSupervisor` (the node's logic, without ROS) with the
+  change at each tick near its log time: the tick whose commands are the recorded ones, bit
+  for bit, is the one it took effect at.
 - :func:`verdict`, :func:`report_dict`, :func:`report_markdown`: the one-line verdict and
   the report files.
 
@@ -18,6 +23,8 @@ Ticks count the samples fed to the controller, from 0; stamps are the samples' [
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
@@ -26,7 +33,7 @@ import numpy as np
 
 __all__ = ['SIGNALS', 'STATE_FIELDS', 'OPEN_LOOP', 'Series', 'SignalDiff', 'ScheduledChange',
            'series_from_columns', 'schedule_changes', 'compare', 'verdict', 'report_dict',
-           'report_markdown']
+           'report_markdown', 'TickInputs', 'OfflineController', 'resolve_unconfirmed']
 
 #: The signals compared: the command, then two of the controller state's.
 SIGNALS = ('current_command', 'torque_command', 'disturbance_estimate')
@@ -295,6 +302,208 @@ def schedule_changes(ticks: np.ndarray, changes: Sequence[tuple[int, Mapping[str
         scheduled.append(ScheduledChange(dict(values), int(log_time), min(tick, len(ticks)),
                                          confirmed, text))
     return scheduled
+
+
+@dataclass
+class TickInputs:
+    """What the controller got before one tick: references, then the sample's two halves.
+
+    Attributes
+    ----------
+    references : list of tuple
+        ``(stamp [ns], names, position, velocity, feed-forward)`` of each reference that came
+        before this tick (stamp 0: at once).
+    joint_state : tuple or None
+        ``(names, position [rad], velocity [rad/s], effort)`` of the sample's joint state.
+    spring_torque : tuple or None
+        ``(names, torque [N*m])`` of its spring torque.
+    """
+
+    references: list
+    joint_state: tuple | None
+    spring_torque: tuple | None
+
+
+class _Commands:
+    """The supervisor's sink: the first command of each stamp [ns]."""
+
+    def __init__(self):
+        self.found: dict[int, np.ndarray] = {}
+
+    def command(self, current, key) -> None:
+        if key is not None and key not in self.found:
+            self.found[key] = np.array(current, dtype=np.float64, ndmin=1)
+
+    def state(self, *args) -> None:
+        pass
+
+
+class _Quiet:
+    """A log that keeps nothing (the offline controller's lines are the node's, seen there)."""
+
+    def info(self, text: str) -> None:
+        pass
+
+    warning = error = info
+
+
+class OfflineController:
+    """The controller node's logic on recorded inputs, without ROS (sea_core only).
+
+    What ``sea_control_node`` does with a sample and a parameter change, on the supervisor it
+    ticks: the configs and limits from the node's flat parameters (``joint_mappings``,
+    ``controller_from_mapping``), a joint state of every joint in order read in place, any
+    other through the message path, the spring torque after it. Time is the sample's stamp,
+    so the timers' checks (pair and sensor timeouts) never fire: a recorded run that needed
+    them is not reproduced here, and :func:`resolve_unconfirmed` then finds no tick.
+
+    Parameters
+    ----------
+    joints : sequence of str
+        The node's joints.
+    values : mapping
+        The node's parameters at start, flat as it has them (``Kpi``, ``knee.Kpi``).
+    """
+
+    def __init__(self, joints: Sequence[str], values: Mapping[str, Any]):
+        from sea_core.supervisor import ControlSupervisor, SUPERVISOR_TABLE
+        defaults = {spec.name: spec.default for spec in SUPERVISOR_TABLE}
+        self.joints = list(joints)
+        self.values = {**defaults, **dict(values)}
+        self.now = 0.0
+        self.sink = _Commands()
+        mappings, configs = self._configs()
+        v = self.values
+        self.loop = ControlSupervisor(self.joints, configs, mappings, v['sensor_timeout'],
+                                      v['pair_timeout'], v['state_decimation'], self.sink,
+                                      _Quiet(), clock=self._clock)
+
+    def _clock(self) -> float:
+        return self.now
+
+    def _configs(self):
+        from sea_core.params import controller_from_mapping, joint_mappings
+        from sea_core.supervisor import PER_JOINT_NAMES
+        mappings = joint_mappings(self.values, self.joints, PER_JOINT_NAMES)
+        return mappings, [controller_from_mapping(m, others='ignore') for m in mappings]
+
+    def apply(self, values: Mapping[str, Any]) -> None:
+        """A parameter change, between ticks (as the node's apply)."""
+        self.values.update(values)
+        mappings, configs = self._configs()
+        self.loop.reconfigure(configs, mappings)
+        self.loop.state_decimation = self.values['state_decimation']
+
+    def tick(self, key: int, inputs: TickInputs) -> None:
+        """Feed one tick's inputs; the command lands in ``sink.found[key]``."""
+        self.now = key * 1e-9
+        loop, n = self.loop, len(self.joints)
+        for stamp, names, position, velocity, torque in inputs.references:
+            loop.reference(stamp, list(names), position, velocity, torque)
+        if inputs.joint_state is not None:
+            names, position, velocity, effort = inputs.joint_state
+            if tuple(names) == tuple(self.joints) and \
+                    len(position) == len(velocity) == len(effort) == n:
+                loop.joint_state_in_order(key, np.asarray(position, dtype=np.float64),
+                                          np.asarray(velocity, dtype=np.float64))
+            else:
+                loop.joint_state(key, list(names), position, velocity)
+        if inputs.spring_torque is not None:
+            names, torque = inputs.spring_torque
+            if tuple(names) == tuple(self.joints) and len(torque) == n:
+                loop.spring_torque_in_order(key, np.asarray(torque, dtype=np.float64))
+            else:
+                loop.spring_torque(key, list(names), torque)
+
+
+def resolve_unconfirmed(controller: OfflineController, ticks: np.ndarray,
+                        inputs: Sequence[TickInputs], schedule: Sequence[ScheduledChange],
+                        recorded: Series, window: int = 3, span: int = 200
+                        ) -> list[ScheduledChange]:
+    """The schedule with each unconfirmed change at the tick that reproduces the recording.
+
+    The recorded inputs go through ``controller`` (consumed) in order, every change applied
+    before its tick; for an unconfirmed one, a copy of the controller is tried with the change
+    at each tick within ``window`` of its estimate (nearest first), and the first whose
+    commands equal the recorded ones bit for bit over the next ``span`` ticks (or up to the
+    next change) is taken and marked confirmed. When none does (the offline controller does
+    not reproduce the run there), the estimate stays.
+
+    Parameters
+    ----------
+    controller : OfflineController
+        At the run's start.
+    ticks : ndarray of int64, shape (samples,)
+        The samples' stamps [ns].
+    inputs : sequence of TickInputs, one per tick
+    schedule : sequence of ScheduledChange
+        From :func:`schedule_changes`.
+    recorded : Series
+        The recorded current commands.
+    window, span : int > 0
+        Ticks either side of the estimate tried; ticks compared after the change.
+    """
+    recorded_at = {int(stamp): row for stamp, row in zip(recorded.stamps.tolist(),
+                                                         recorded.values)}
+    columns = [recorded.joints.index(joint) for joint in controller.joints
+               if joint in recorded.joints]
+    if len(columns) != len(controller.joints):
+        return list(schedule)
+    keys = ticks.tolist()
+    resolved: list[ScheduledChange] = []
+    fed = 0         # ticks the controller has had
+
+    def feed(until: int) -> None:
+        nonlocal fed
+        for tick in range(fed, until):
+            controller.tick(keys[tick], inputs[tick])
+        fed = max(fed, until)
+
+    def matches(trial: OfflineController, low: int, high: int) -> bool:
+        for key in keys[low:high]:
+            want = recorded_at.get(key)
+            if want is None:
+                continue
+            got = trial.sink.found.get(key)
+            if got is None or want[columns].tobytes() != got.tobytes():
+                return False
+        return True
+
+    for index, change in enumerate(schedule):
+        following = schedule[index + 1].tick if index + 1 < len(schedule) else len(keys)
+        if change.confirmed:
+            feed(change.tick)
+            controller.apply(change.values)
+            resolved.append(change)
+            continue
+        start = max(fed, change.tick - window)
+        feed(start)
+        candidates = sorted(range(start, min(change.tick + window, following, len(keys)) + 1),
+                            key=lambda tick: (abs(tick - change.tick), tick))
+        chosen = None
+        for candidate in candidates:
+            trial = copy.deepcopy(controller)
+            end = min(len(keys), max(candidate + 1, min(following, candidate + span)))
+            for tick in range(start, end):
+                if tick == candidate:
+                    trial.apply(change.values)
+                trial.tick(keys[tick], inputs[tick])
+            if matches(trial, start, end):
+                chosen = candidate
+                break
+        if chosen is None:
+            resolved.append(dataclasses.replace(
+                change, how=change.how + f'; no tick within {window} of it reproduces the '
+                'recorded commands offline'))
+            chosen = change.tick
+        else:
+            resolved.append(dataclasses.replace(
+                change, tick=chosen, confirmed=True,
+                how=f'the recorded inputs through sea_core\'s supervisor offline give the '
+                f'recorded commands with it at this tick (log time: tick {change.tick})'))
+        feed(chosen)
+        controller.apply(change.values)
+    return resolved
 
 
 def _value(value: float) -> str:
