@@ -319,7 +319,17 @@ def test_a_client_sees_the_loop_sets_gains_and_sends_a_reference(tmp_path):
                     '/clock', '/diagnostics', '/parameter_events',
                     '/impedance_reference'} <= set(channels)
             assert channels['/controller_state']['schemaName'] == 'sea_msgs/msg/ControllerState'
-            subs = subscribe_all(client)
+            assert 'not relayed' in channels['/joint_states']['metadata']['sampling']
+            # No DDS reader of a loop topic while no client subscribes to its channel.
+            with client_node() as tn:
+                graph = tn.node
+                assert graph.count_subscribers('/controller_state') == 0
+                subs = subscribe_all(client)
+                wait(lambda: graph.count_subscribers('/controller_state') == 1, 20.0,
+                     'the bridge subscribing to controller_state')
+                client.send(op='unsubscribe', subscriptionIds=[subs['/external_torque']])
+                wait(lambda: graph.count_subscribers('/external_torque') == 0, 20.0,
+                     'the bridge unsubscribing from external_torque')
             state_sub = subs['/controller_state']
             decode_state = decoder(channels['/controller_state'])
 

@@ -6,9 +6,10 @@
   ``cdr`` and the ``ros2msg`` schema a rosbag2 MCAP bag stores for the type (every nested
   definition: :func:`sea_bagfile.definitions.message_definition`), relayed as the serialized
   bytes. The loop's topics run at up to 5 kHz, more than a browser draws and more than a Python
-  process should take one message at a time: each is read by a keep-last depth-1, best-effort
-  subscription that is never spun (no callback per message); a timer takes the newest sample
-  of each at ``--rate-hz`` (default 100 Hz), and the samples in between are not relayed. The
+  process should take one message at a time: while a client subscribes to its channel, each
+  is read by a keep-last depth-1, best-effort subscription that is never spun (no callback
+  per message); a timer takes the newest sample of each at ``--rate-hz`` (default 100 Hz),
+  and the samples in between are not relayed. The
   event topics (/parameter_events, /diagnostics, /rosout, impedance_reference) keep every
   message up to :data:`EVENT_DEPTH` between two takes. Each channel's metadata says which
   (``sampling``). With /clock running the server time (the Time capability) is the latest sim
@@ -523,21 +524,22 @@ class SeaFoxgloveBridge:
                            reliability=ReliabilityPolicy.RELIABLE,
                            durability=DurabilityPolicy.VOLATILE)
         self._context = foxglove.Context()
-        self._readers = []
-        resolved = []
-        for spec in topics:
-            msg_class = _import_type(spec.type_name)
-            sub = self.reader_node.create_subscription(
-                msg_class, spec.topic, lambda _: None, every if spec.every else latest,
-                raw=True)
-            full = sub.topic_name
-            resolved.append(TopicSpec(full, spec.type_name, spec.every))
-            self._readers.append((sub, spec.every))
-        self.channels = build_channels(resolved, rate_hz=rate_hz, context=self._context)
-        self._reader_channels = [(sub, every_, self.channels[spec.topic])
-                                 for (sub, every_), spec in zip(self._readers, resolved)]
         self._clock_topic = node.resolve_topic_name(io.CLOCK)
         self._events_topic = node.resolve_topic_name('/parameter_events')
+        resolved = [TopicSpec(node.resolve_topic_name(spec.topic), spec.type_name, spec.every)
+                    for spec in topics]
+        self.channels = build_channels(resolved, rate_hz=rate_hz, context=self._context)
+        # /clock (the server time) and /parameter_events (the parameter updates) are read
+        # always; the others while a client subscribes to their channel.
+        self._readers = [_Reader(spec, _import_type(spec.type_name),
+                                 every if spec.every else latest, self.channels[spec.topic],
+                                 always=spec.topic in (self._clock_topic, self._events_topic))
+                         for spec in resolved]
+        self._by_channel = {reader.channel.id(): reader for reader in self._readers}
+        self._reader_lock = threading.Lock()
+        for reader in self._readers:
+            if reader.always:
+                reader.open(self.reader_node)
         self._clock_class = _import_type('rosgraph_msgs/msg/Clock')
         self._event_class = _import_type('rcl_interfaces/msg/ParameterEvent')
         self._publishers = {}
@@ -558,32 +560,11 @@ class SeaFoxgloveBridge:
     def take(self) -> None:
         """Take what the readers hold and log it on the channels (the timer's callback)."""
         import foxglove
-        from rclpy.serialization import deserialize_message
         now = time.time_ns()
-        for sub, every, channel in self._reader_channels:
-            while True:
-                try:
-                    with sub.handle:
-                        taken = sub.handle.take_message(sub.msg_type, True)
-                except Exception as error:   # noqa: BLE001 - one bad take must not stop the relay
-                    self._warn_once(('take', channel.topic()), f'{channel.topic()}: {error}')
-                    break
-                if taken is None:
-                    break
-                data = taken[0]
-                topic = channel.topic()
-                if topic == self._clock_topic:
-                    try:
-                        stamp = deserialize_message(data, self._clock_class).clock
-                        self.clock_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
-                    except Exception:   # noqa: BLE001 - an undecodable clock is skipped
-                        pass
-                elif topic == self._events_topic:
-                    self._parameter_event(data)
-                channel.log(data, log_time=self.clock_ns if self.clock_ns is not None else now)
-                self.relayed += 1
-                if not every:
-                    break
+        with self._reader_lock:
+            for reader in self._readers:
+                if reader.sub is not None:
+                    self._take(reader, now)
         if self.clock_ns is not None:
             self.server.broadcast_time(self.clock_ns)
         while True:
@@ -592,6 +573,33 @@ class SeaFoxgloveBridge:
             except queue.Empty:
                 break
             self.server.publish_status(message, getattr(foxglove.StatusLevel, level))
+
+    def _take(self, reader: '_Reader', now: int) -> None:
+        from rclpy.serialization import deserialize_message
+        sub, channel = reader.sub, reader.channel
+        topic = reader.spec.topic
+        while True:
+            try:
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, True)
+            except Exception as error:   # noqa: BLE001 - one bad take must not stop the relay
+                self._warn_once(('take', topic), f'{topic}: {error}')
+                return
+            if taken is None:
+                return
+            data = taken[0]
+            if topic == self._clock_topic:
+                try:
+                    stamp = deserialize_message(data, self._clock_class).clock
+                    self.clock_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+                except Exception:   # noqa: BLE001 - an undecodable clock is skipped
+                    pass
+            elif topic == self._events_topic:
+                self._parameter_event(data)
+            channel.log(data, log_time=self.clock_ns if self.clock_ns is not None else now)
+            self.relayed += 1
+            if not reader.spec.every:
+                return
 
     def _warn_once(self, key, text: str) -> None:
         if key not in self._warned:
@@ -816,14 +824,52 @@ class SeaFoxgloveBridge:
                          f'{msg_class.__name__}: dropped ({error})')
 
     def on_subscribe(self, client, channel) -> None:
-        return None
+        """The first client on a channel opens its reader (no DDS reader while none looks)."""
+        reader = self._by_channel.get(channel.id)
+        if reader is None:
+            return
+        with self._reader_lock:
+            reader.clients += 1
+            if reader.sub is None:
+                try:
+                    reader.open(self.reader_node)
+                except Exception as error:   # noqa: BLE001 - reported, the bridge goes on
+                    self._status(f'{reader.spec.topic}: cannot subscribe: {error}', 'Error')
 
     def on_unsubscribe(self, client, channel) -> None:
-        return None
+        """The last client gone closes the reader (unless it is always read)."""
+        reader = self._by_channel.get(channel.id)
+        if reader is None:
+            return
+        with self._reader_lock:
+            reader.clients = max(reader.clients - 1, 0)
+            if reader.clients == 0 and not reader.always and reader.sub is not None:
+                self.reader_node.destroy_subscription(reader.sub)
+                reader.sub = None
 
     def stop(self) -> None:
         self.server.stop()
-        self.reader_node.destroy_node()
+        with self._reader_lock:
+            self.reader_node.destroy_node()
+            for reader in self._readers:
+                reader.sub = None
+
+
+class _Reader:
+    """A relayed topic: its spec, message class, reader QoS, channel, and the subscription
+    (None while no client subscribes, unless ``always``)."""
+
+    def __init__(self, spec: TopicSpec, msg_class, qos, channel, always: bool):
+        self.spec, self.msg_class, self.qos, self.channel = spec, msg_class, qos, channel
+        self.always = always
+        self.sub = None
+        self.clients = 0
+
+    def open(self, node) -> None:
+        # raw=True: the serialized bytes; the callback is never called (the node is never
+        # spun): the bridge's timer takes the messages.
+        self.sub = node.create_subscription(self.msg_class, self.spec.topic, lambda _: None,
+                                            self.qos, raw=True)
 
 
 class _BridgeNode:
