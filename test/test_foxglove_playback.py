@@ -108,6 +108,22 @@ def test_load_bag_reads_every_topic_by_log_time(bag):
     assert b'MSG: std_msgs/Header' in state.schema_data
 
 
+def test_load_bag_merges_the_files_of_a_folder_by_log_time(tmp_path, bag):
+    """A folder of two .mcap files and no metadata.yaml (a recorder that did not close it):
+    both read, each topic's messages in one log-time order, with the warning."""
+    import shutil
+    folder = tmp_path / 'two'
+    folder.mkdir()
+    for name in ('a_0.mcap', 'a_1.mcap'):
+        shutil.copy(os.path.join(bag, 'bag_0.mcap'), folder / name)
+    one, two = load_bag(bag), load_bag(str(folder))
+    assert two.message_count == 2 * one.message_count
+    assert any('no metadata.yaml' in line for line in two.warnings), two.warnings
+    state = next(track for track in two.tracks if track.topic == '/controller_state')
+    assert np.all(np.diff(state.log_times) >= 0)
+    assert state.data(0) == state.data(1)          # the same message of either file
+
+
 def test_load_bag_refuses_missing_and_empty(tmp_path):
     with pytest.raises(PlaybackError, match='does not exist'):
         load_bag(str(tmp_path / 'nothing'))

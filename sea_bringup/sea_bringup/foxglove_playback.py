@@ -13,7 +13,8 @@ What is sent: a 5 kHz loop is more than a browser draws, so by default each topi
 a display rate (``--rate-hz``, 100 per topic of wall time): every tick the latest message of
 each topic at or before the playback time, if it was not sent yet. At speed 1 a plot then
 shows one sample in 50 of a 5 kHz topic; slowed down (speed 0.1) it shows 1 kHz of log time;
-``--rate-hz 0`` sends every message. Each channel says so in its metadata (``sea.sent``).
+``python -m sea_bringup.foxglove_playback --bag BAG --rate-hz 0`` sends every message (the
+bridge's ``--rate-hz`` takes rates > 0 only). Each channel says so in its metadata (``sea.sent``).
 
 After a seek (the app clears its panels) and when a client subscribes, the latest message of
 each topic at or before the playback time is sent again, so the panels show the state there
