@@ -10,6 +10,8 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>sea_msgs</exec_depend>
   <exec_depend>sea_core</exec_depend>
   <exec_depend>sea_ros_common</exec_depend>
   <exec_depend>sea_bagfile</exec_depend>
