@@ -13,6 +13,10 @@ and controller states go into a new bag beside ``report.md`` and ``report.json``
 they differ, and why when the bag says. The plant does not answer the new commands: past a
 first difference the replay is open-loop.
 
+Its supervision on the wall clock (``sensor_timeout``, ``pair_timeout``) is widened
+(:data:`WALL_CLOCK`, unless ``-p`` gives it): a stall of the replay is no sensor fault, and
+the recorded run's faults, of its own wall clock, are named from its ``/rosout``.
+
 The controller runs as ``ros2 run`` starts it, in a namespace of its own
 (``/sea_replay_<pid>``, its ``/diagnostics`` too) so that a stack running beside it is not
 disturbed, in its own process group, stopped by a signal to the group.
@@ -52,6 +56,13 @@ CONTROLLER = 'sea_control_node'
 JOINT_STATES, SPRING_TORQUE = 'joint_states', 'spring_torque'
 COMMAND, STATE, REFERENCE = 'motor_current_command', 'controller_state', 'impedance_reference'
 PARAMETER_EVENTS = '/parameter_events'
+ROSOUT = '/rosout'
+#: The supervision on the wall clock, widened in the replay unless ``-p`` gives it: the
+#: replay's own stalls (a loaded machine, a parameter set) are no sensor fault, and the
+#: recorded run's timeouts were of its wall clock, which no replay has (its faults are in
+#: the recorded /rosout, and the report names them).
+WALL_CLOCK = {'sensor_timeout': 10.0, 'pair_timeout': 1.0}
+_ERROR = 40     # rcl_interfaces/msg/Log level ERROR
 _TYPES = {COMMAND: 'sea_msgs/msg/MotorCurrentCommand', STATE: 'sea_msgs/msg/ControllerState'}
 #: Parameters no replay passes on: rclpy's own, set per process.
 _NOT_PASSED = ('qos_overrides.', 'start_type_description_service')
@@ -139,6 +150,9 @@ class Recording:
     joints : tuple of str
         The controller's joints, in the order of its arrays.
     warnings : list of str
+    errors : list of (int, str)
+        The controller's recorded ``/rosout`` lines of level ERROR or worse: log time [ns],
+        text (a fault that zeroed its current shows here).
     """
 
     path: str
@@ -152,6 +166,7 @@ class Recording:
     changes: list
     joints: tuple
     warnings: list
+    errors: list = field(default_factory=list)
 
 
 def _names(cols: dict) -> tuple[str, ...]:
@@ -208,7 +223,7 @@ def load_recording(path: str) -> Recording:
     topics = {name: _Topic(namespace + name)
               for name in (JOINT_STATES, SPRING_TORQUE, COMMAND, STATE, REFERENCE)}
     by_name = {topic.name: topic for topic in topics.values()}
-    snapshot, declared, events = None, {}, []
+    snapshot, declared, events, errors = None, {}, [], []
     for contents in contents_list:
         for payloads in contents.payloads.values():
             topic = by_name.get(payloads.channel.topic)
@@ -227,6 +242,14 @@ def load_recording(path: str) -> Recording:
                     changed = {p.name: _parameter_value(p.value) for p in msg.changed_parameters}
                     if changed:
                         events.append((int(log_time), changed))
+            elif payloads.channel.topic == ROSOUT:
+                try:
+                    messages = decode_each(payloads)
+                except (ColumnarError, *CUT_ERRORS):
+                    continue        # the log is an aid to the report, not needed
+                errors += [(int(log_time), str(msg.msg)) for msg, log_time in
+                           zip(messages, payloads.log_times.tolist())
+                           if msg.level >= _ERROR and str(msg.name).endswith(CONTROLLER)]
         for record in contents.metadata:
             if record.name == PARAMETER_SNAPSHOT and snapshot is None and \
                     str(record.metadata.get('node', '')).rstrip('/').endswith(CONTROLLER):
@@ -255,7 +278,7 @@ def load_recording(path: str) -> Recording:
     return Recording(path, namespace, topics, ticks,
                      [joint_first.get(stamp) for stamp in ticks.tolist()],
                      [torque_first.get(stamp) for stamp in ticks.tolist()],
-                     start, source, events, joints, warnings)
+                     start, source, events, joints, warnings, sorted(errors))
 
 
 # -- the comparison's inputs --------------------------------------------------------------------
@@ -612,10 +635,22 @@ def _read_back(folder: str, recording: Recording) -> tuple[dict, dict | None]:
     return back[wanted[0]].columns(), (state.columns() if state.count else None)
 
 
+def _replay_errors(folder: str) -> list[str]:
+    """The replay's controller's lines of level ERROR or worse (its stderr)."""
+    try:
+        with open(os.path.join(folder, 'controller.stderr'), 'rb') as stream:
+            text = stream.read().decode(errors='replace')
+    except OSError:
+        return []
+    return [line.strip() for line in text.splitlines() if line.startswith(('[ERROR]',
+                                                                           '[FATAL]'))]
+
+
 def _reasons(recording: Recording, diffs, schedule, overrides, refused, recorded_state,
-             replayed_state) -> list[str]:
+             replayed_state, replay_errors=()) -> list[str]:
     """Why the commands differ, most telling first (empty when nothing explains it)."""
     reasons = list(refused)
+    reasons += [f'the replay\'s controller reported: {line}' for line in replay_errors]
     if overrides:
         reasons.append('the replay ran with other parameters than the recorded ones: '
                        + ', '.join(f'-p {name}:={value}' for name, value in overrides))
@@ -639,6 +674,11 @@ def _reasons(recording: Recording, diffs, schedule, overrides, refused, recorded
                            else 'a pair miss (a half ticked alone) or a held invalid sample '
                                 'in the recorded run'))
                     break
+    for log_time, text in recording.errors:
+        if log_time <= stamp + 10_000_000:
+            reasons.append(f'the recorded controller reported at t = {log_time * 1e-9:.4f} s: '
+                           f'{text}')
+            break
     for change in schedule:
         if not change.confirmed and abs(change.tick - first) <= 3:
             reasons.append(f'the change {change.values} is not shown by controller_state: '
@@ -719,6 +759,10 @@ def main(args) -> int:
     _parameter_file(parameter_file, recording.start_parameters)
     command = [executable, '--ros-args', '-r', f'__ns:={namespace}',
                '-r', f'/diagnostics:={namespace}/diagnostics', '--params-file', parameter_file]
+    given = {name for name, _ in overrides}
+    for name, value in WALL_CLOCK.items():
+        if name not in given:
+            command += ['-p', f'{name}:={value}']
     for name, value in overrides:
         command += ['-p', f'{name}:={value}']
     print(f'{PROG}: {len(recording.ticks)} samples of {args.bag} through a fresh {CONTROLLER} '
@@ -743,8 +787,9 @@ def main(args) -> int:
             writer.close()
     if code:
         return code
-    values = dict(recording.start_parameters)
-    values.update({name: yaml.safe_load(value) for name, value in overrides})
+    values = {**recording.start_parameters,
+              **{name: value for name, value in WALL_CLOCK.items() if name not in given},
+              **{name: yaml.safe_load(value) for name, value in overrides}}
     _write_bag(writer, recording, answers, f'{namespace}/{CONTROLLER}', values)
     replay_commands, replay_state = _read_back(output, recording)
     replayed = signal_series(replay_commands, replay_state)
@@ -753,7 +798,7 @@ def main(args) -> int:
         if name in recorded and name in replayed:
             diffs += compare(recorded[name], replayed[name], name, recording.ticks)
     reasons = _reasons(recording, diffs, schedule, overrides, answers['refused'],
-                       recorded_state, replay_state)
+                       recorded_state, replay_state, _replay_errors(output))
     if exit_code not in (0, None):
         reasons.append(f'the replay\'s {CONTROLLER} exited with {exit_code} when stopped')
     report = report_dict(args.bag, output, diffs, recording.ticks, answers['answered'],
@@ -761,7 +806,9 @@ def main(args) -> int:
                          reasons if any(d.differing for d in diffs) or answers['refused']
                          or overrides else [],
                          time.monotonic() - started,
-                         {'parameters': recording.parameter_source})
+                         {'parameters': recording.parameter_source,
+                          'wall_clock_supervision': {name: value for name, value in
+                                                     WALL_CLOCK.items() if name not in given}})
     with open(os.path.join(output, 'report.json'), 'w', encoding='utf-8') as stream:
         json.dump(report, stream, indent=2)
     with open(os.path.join(output, 'report.md'), 'w', encoding='utf-8') as stream:

@@ -588,6 +588,12 @@ def report_markdown(report: Mapping[str, Any]) -> str:
     if report['overrides']:
         lines += ['Overrides on the recorded parameters: '
                   + ', '.join(f'`{text}`' for text in report['overrides']) + '.', '']
+    widened = report.get('wall_clock_supervision')
+    if widened:
+        lines += ['The supervision on the wall clock widened for the replay (its own stalls '
+                  'are no sensor fault; the recorded run\'s faults are in its /rosout): '
+                  + ', '.join(f'`{name}` = {value:g} s' for name, value in widened.items())
+                  + '.', '']
     if report['reasons']:
         lines += ['Why the commands may differ:', ''] + \
             [f'- {reason}' for reason in report['reasons']] + ['']
