@@ -19,8 +19,9 @@ import time
 import numpy as np
 import pytest
 
-from sea_bringup.foxglove_playback import (MAX_SPEED, MIN_SPEED, BagPlayer, BagTracks,
-                                           PlaybackClock, PlaybackError, TopicTrack, load_bag)
+from sea_bringup.foxglove_playback import (EVENT_TYPES, MAX_SPEED, MIN_SPEED, BagPlayer,
+                                           BagTracks, PlaybackClock, PlaybackError, TopicTrack,
+                                           load_bag)
 from synthetic_bags import PERIOD_NS, synthetic_bag
 
 S = 1_000_000_000
@@ -59,13 +60,14 @@ def test_clock_seek_clamps_to_the_span_and_speed_to_its_range():
         PlaybackClock(2, 1)
 
 
-def _tracks(*times_per_topic):
+def _tracks(*times_per_topic, types=()):
     tracks = []
     for number, times in enumerate(times_per_topic):
         times = np.asarray(times, dtype=np.int64)
         buffer = np.arange(times.size, dtype=np.uint8)
         tracks.append(TopicTrack(
-            topic=f'/t{number}', schema_name='x/msg/X', schema_encoding='ros2msg',
+            topic=f'/t{number}', schema_name=dict(enumerate(types)).get(number, 'x/msg/X'),
+            schema_encoding='ros2msg',
             schema_data=b'', message_encoding='cdr', log_times=times, buffers=[buffer],
             file_index=np.zeros(times.size, dtype=np.int64),
             starts=np.arange(times.size, dtype=np.int64),
@@ -87,6 +89,15 @@ def test_player_sends_the_latest_per_topic_or_every_message():
     latest.rewind(25, [1])                           # a new subscriber of topic 1 only
     assert latest.due(25) == [(1, 0)]
     assert bag.tracks[0].data(3) == b'\x03'
+
+
+def test_player_sends_every_event_message_as_the_live_bridge_relays_events():
+    from sea_bringup.foxglove_bridge import STACK_TOPICS
+    assert EVENT_TYPES == {spec.type_name for spec in STACK_TOPICS if spec.every}
+    bag = _tracks([0, 10, 20], [0, 0, 10], types=('x/msg/X', 'rcl_interfaces/msg/ParameterEvent'))
+    player = BagPlayer(bag)
+    assert player.due(0) == [(0, 0), (1, 0), (1, 1)]    # both declarations at time 0
+    assert player.due(20) == [(1, 2), (0, 2)]
 
 
 @pytest.fixture(scope='module')

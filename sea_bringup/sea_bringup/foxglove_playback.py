@@ -9,9 +9,11 @@ broadcast as the playback time, and the PlaybackControl capability of the Foxglo
 read with :mod:`sea_bagfile.reader` (also a file a crash cut short, up to its last complete
 chunk, with a warning).
 
-What is sent: a 5 kHz loop is more than a browser draws, so by default each topic is sent at
-a display rate (``--rate-hz``, 100 per topic of wall time): every tick the latest message of
-each topic at or before the playback time, if it was not sent yet. At speed 1 a plot then
+What is sent: a 5 kHz loop is more than a browser draws, so by default each topic of the loop
+is sent at a display rate (``--rate-hz``, 100 per topic of wall time): every tick the latest
+message of each topic at or before the playback time, if it was not sent yet. The event topics
+(:data:`EVENT_TYPES`: parameter events, diagnostics, logs, references) go message for message,
+as the live bridge relays them. At speed 1 a plot then
 shows one sample in 50 of a 5 kHz topic; slowed down (speed 0.1) it shows 1 kHz of log time;
 ``python -m sea_bringup.foxglove_playback --bag BAG --rate-hz 0`` sends every message (the
 bridge's ``--rate-hz`` takes rates > 0 only). Each channel says so in its metadata (``sea.sent``).
@@ -41,12 +43,19 @@ import numpy as np
 from sea_bagfile.reader import BagError, first_line, locate_bag, read_file
 
 __all__ = ['PlaybackError', 'TopicTrack', 'BagTracks', 'load_bag', 'PlaybackClock',
-           'BagPlayer', 'serve_bag', 'add_arguments', 'main', 'MIN_SPEED', 'MAX_SPEED']
+           'BagPlayer', 'serve_bag', 'add_arguments', 'main', 'MIN_SPEED', 'MAX_SPEED',
+           'EVENT_TYPES']
 
 #: Playback speeds the clock takes [-], as the SDK's example clamps them.
 MIN_SPEED = 0.01
 MAX_SPEED = 100.0
 DEFAULT_RATE_HZ = 100.0
+#: Message types sent message for message at any rate: few, and each matters (two nodes
+#: declare their parameters at the same sim time); the live bridge's event topics
+#: (sea_bringup.foxglove_bridge.STACK_TOPICS with ``every``).
+EVENT_TYPES = frozenset({'rcl_interfaces/msg/ParameterEvent', 'rcl_interfaces/msg/Log',
+                         'diagnostic_msgs/msg/DiagnosticArray',
+                         'sea_msgs/msg/ImpedanceReference'})
 #: Tick of the loop with ``rate_hz`` 0 (every message) [s].
 _EVERY_MESSAGE_TICK = 0.002
 
@@ -268,12 +277,14 @@ class BagPlayer:
     ----------
     bag : BagTracks
     every_message : bool
-        Send every message due (True) or only the latest of each topic per tick (False).
+        Send every message due (True) or only the latest of each topic per tick (False; the
+        topics of :data:`EVENT_TYPES` still every message).
     """
 
     def __init__(self, bag: BagTracks, every_message: bool = False):
         self.bag = bag
-        self.every_message = every_message
+        self.every = [every_message or track.schema_name in EVENT_TYPES
+                      for track in bag.tracks]
         self.sent = [0] * len(bag.tracks)      # messages of each track before this are done
 
     def rewind(self, log_time: int, tracks=None) -> None:
@@ -289,15 +300,15 @@ class BagPlayer:
         for index, track in enumerate(self.bag.tracks):
             until = track.count_until(log_time)
             if until > self.sent[index]:
-                first = self.sent[index] if self.every_message else until - 1
+                first = self.sent[index] if self.every[index] else until - 1
                 out.extend((int(track.log_times[k]), index, k) for k in range(first, until))
                 self.sent[index] = until
         out.sort()
         return [(index, k) for _, index, k in out]
 
 
-def _sent_note(rate_hz: float) -> str:
-    if rate_hz <= 0:
+def _sent_note(rate_hz: float, schema_name: str) -> str:
+    if rate_hz <= 0 or schema_name in EVENT_TYPES:
         return 'every message'
     return (f'at most {rate_hz:g} per s of wall time: the latest message at or before the '
             'playback time, the others dropped')
@@ -349,12 +360,13 @@ def serve_bag(path: str, host: str = '127.0.0.1', port: int = 8765,
     lock = threading.Lock()
     subscribed: list[int] = []                  # channel ids, appended by the server's thread
     context = foxglove.Context()
-    note = _sent_note(rate_hz)
-    channels = [foxglove.Channel(track.topic, schema=foxglove.Schema(
-        name=track.schema_name, encoding=track.schema_encoding, data=track.schema_data),
+    channels = [foxglove.Channel(
+        track.topic, schema=foxglove.Schema(name=track.schema_name,
+                                            encoding=track.schema_encoding,
+                                            data=track.schema_data),
         message_encoding=track.message_encoding, context=context,
-        metadata={'sea.source': 'recorded bag', 'sea.sent': note,
-                  'sea.messages': str(len(track))})
+        metadata={'sea.source': 'recorded bag', 'sea.messages': str(len(track)),
+                  'sea.sent': _sent_note(rate_hz, track.schema_name)})
         for track in bag.tracks]
     track_of = {channel.id(): index for index, channel in enumerate(channels)}
     statuses = {PlaybackClock.PAUSED: PlaybackStatus.Paused,
@@ -403,7 +415,7 @@ def serve_bag(path: str, host: str = '127.0.0.1', port: int = 8765,
             previous[signum] = signal.signal(signum, lambda *_: stop.set())
     announce(f'serving {bag.path} ({bag.message_count} messages on {len(bag.tracks)} topics, '
              f'{(bag.end - bag.start) / 1e9:.3f} s) on ws://{host}:{server.port} '
-             f'(paused at the start; messages: {note})')
+             f'(paused at the start; the loop\'s topics: {_sent_note(rate_hz, "")})')
     tick = 1.0 / rate_hz if rate_hz > 0 else _EVERY_MESSAGE_TICK
     last_time = None
     try:
