@@ -2,9 +2,12 @@
 
 The recorder runs as its own process, found as ``ros2 run sea_bag sea_record`` finds it,
 beside the controller and a lockstep simulator (sea_bringup.session.LockstepSession). The
-simulator must count the recorder among the joint_states readers that see step 0: the
-session's own ``wait_for_subscribers:=2`` (controller + its client) is overridden with a later
-``-p wait_for_subscribers:=3`` (rcl takes the last ``-p`` of a name).
+simulator must wait for the recorder's readers of every topic it publishes before step 0:
+``LockstepSession(recorders=1)`` sets ``wait_for_subscribers:=3`` (controller, the session's
+client, the recorder) and ``wait_for_recorders:=1``. A run recording some topics only counts
+the recorder on joint_states alone (``-p wait_for_subscribers:=3``, after the session's own:
+rcl takes the last ``-p`` of a name). A realtime run with ``wait_for_recorders:=1`` has every
+topic from its first step on.
 
 The bag is read back with ``mcap.reader.make_reader`` and ``mcap_ros2.decoder.DecoderFactory``
 (every message against the schema stored in the file), the schema texts against the installed
@@ -41,14 +44,15 @@ from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
 from ros_harness import CONFIG
-from sea_bringup.client import wait_for
+from sea_bringup.client import client_node, wait_for
 from sea_bringup.processes import NodeProcess
-from sea_bringup.session import LockstepSession
+from sea_bringup.session import LockstepSession, wait_subscribed
 
 PERIOD_NS = 200_000                  # 5 kHz
 DURATION = 0.6                       # [s] sim time of the recorded lockstep run
 STEPS = 3000
-# The simulator waits for controller + the session's client + the recorder.
+# The simulator waits for controller + the session's client + the recorder on joint_states
+# (a recorder of some topics only; one of them all: LockstepSession(recorders=1)).
 WAIT_FOR_THREE = ['-p', 'wait_for_subscribers:=3']
 
 # Published once a step, with a history of 100 (sea_ros_common.interfaces.LOOP_QOS).
@@ -326,8 +330,7 @@ def _record_lockstep(tmp) -> Recorded:
     the test. The recorder is what is tested; it runs as a user starts it."""
     folder = tmp / 'lockstep'
     hashes = {}
-    with LockstepSession(CONFIG, DURATION, str(tmp), tag='lockstep',
-                         sim_args=WAIT_FOR_THREE) as run, \
+    with LockstepSession(CONFIG, DURATION, str(tmp), tag='lockstep', recorders=1) as run, \
             _recorder(tmp, folder, '-p', 'use_sim_time:=true') as recorder:
         _yield_to_others(run.controller)
         _wait_subscribed(run.client.node, EARLY_TOPICS)
@@ -598,6 +601,56 @@ def test_metadata_yaml_is_rosbag2_jazzy_version_9(lockstep):
     assert list(opened) == METADATA_KEYS and opened['message_count'] == 0
 
 
+# -- a recorded realtime run --------------------------------------------------------------------
+
+REALTIME_RATE = 1000.0               # [Hz]
+REALTIME_SECONDS = 2.0               # [s]
+
+
+@pytest.mark.process
+def test_a_recorded_realtime_run_has_every_topic_from_its_first_step(tmp_path):
+    """Realtime at 1 kHz for 2 s with the recorder beside the nodes (wall time) and the
+    simulator waiting for its readers (``wait_for_recorders:=1``): each of the simulator's
+    topics and each of the controller's starts in the bag at the same stamp, the run's first
+    step, and has every step after it. (The recorder used to subscribe to joint_states 0.25
+    to 2 s after its other topics, for lockstep's start; in a recorded 1 kHz run 1,138 of
+    19,340 joint states were missing while every other topic was complete.)"""
+    folder = tmp_path / 'realtime'
+    steps = int(round(REALTIME_RATE * REALTIME_SECONDS))
+    args = ['--params-file', CONFIG]
+    controller = NodeProcess('sea_control_node', 'sea_control_node', args, str(tmp_path),
+                             tag='realtime_controller')
+    sim = NodeProcess('sea_plant_sim_node', 'sea_plant_sim_node', args + [
+        '-p', 'time_mode:=realtime', '-p', f'rate_hz:={REALTIME_RATE}',
+        '-p', f'duration:={REALTIME_SECONDS}', '-p', 'wait_for_subscribers:=2',
+        '-p', 'wait_for_recorders:=1'], str(tmp_path), tag='realtime_sim')
+    with client_node() as client, controller, _recorder(tmp_path, folder) as recorder:
+        wait_subscribed(client.node, ['/joint_states', '/spring_torque'], 'sea_control_node')
+        _wait_subscribed(client.node, ['/motor_current_command', '/controller_state'])
+        with sim:
+            assert sim.wait(timeout=120.0) == 0, sim.output()
+        assert controller.stop() == 0, controller.output()
+        code = recorder.stop(signal.SIGTERM)
+    assert code == 0, recorder.output()
+    assert 'Traceback' not in recorder.output() + sim.output()
+    bag = _read_bag(folder)
+    counts = _recorder_counts(recorder.output())
+    topics = [topic for topic in SIM_TOPICS if topic != '/clock'] + [
+        '/motor_current_command', '/controller_state']
+    stamps = {topic: [_leading_stamp(d) for _, d in bag.by_topic(topic)] for topic in topics}
+    first = {topic: values[0] if values else None for topic, values in stamps.items()}
+    assert len(set(first.values())) == 1, f'first stamps [ns] per topic: {first}'
+    # The simulator's topics: one message a step, every step (but what DDS reported lost).
+    for topic in SIM_TOPICS[1:]:
+        values = stamps[topic]
+        assert values == sorted(set(values)), topic
+        assert len(values) == steps or counts[topic][4] > 0, \
+            f'{topic}: {len(values)} of {steps} steps, DDS reported {counts[topic][4]} lost'
+    # The controller answers the steps it gets (it may miss one under load: not the recorder).
+    for topic in ('/motor_current_command', '/controller_state'):
+        assert len(set(stamps[topic])) >= 0.95 * steps, (topic, len(stamps[topic]))
+
+
 # -- stopping: SIGINT, kill -9 ----------------------------------------------------------------
 
 @pytest.mark.process
@@ -651,7 +704,7 @@ def test_a_stalled_recorder_reports_exactly_what_dds_lost(tmp_path):
     folder = tmp_path / 'stalled'
     steps = 5000
     with LockstepSession(CONFIG, steps * PERIOD_NS * 1e-9, str(tmp_path), tag='stall',
-                         sim_args=WAIT_FOR_THREE) as run, contextlib.ExitStack() as stack:
+                         recorders=1) as run, contextlib.ExitStack() as stack:
         with _udp_only(tmp_path):
             recorder = stack.enter_context(
                 _recorder(tmp_path, folder, '-p', 'use_sim_time:=true'))
@@ -685,8 +738,7 @@ def test_a_stalled_recorder_reports_exactly_what_dds_lost(tmp_path):
 @pytest.mark.process
 def test_kill_9_leaves_every_complete_chunk_readable(tmp_path):
     folder = tmp_path / 'killed'
-    with LockstepSession(CONFIG, 60.0, str(tmp_path), tag='kill',
-                         sim_args=WAIT_FOR_THREE) as run, \
+    with LockstepSession(CONFIG, 60.0, str(tmp_path), tag='kill', recorders=1) as run, \
             _recorder(tmp_path, folder, '-p', 'use_sim_time:=true') as recorder:
         _wait_subscribed(run.client.node, EARLY_TOPICS)
         run.start_simulator()

@@ -42,7 +42,7 @@ PROGRAM = 'sea_record'
 SIMULATOR_NODE = 'sea_plant_sim_node'
 CLOCK = io.CLOCK
 #: The stack's topics, in the order they are subscribed when found together (joint_states,
-#: of any list, after the rest: see SeaRecorder._on_discovery). Relative names resolve in the
+#: of any list, last: see SeaRecorder._on_discovery). Relative names resolve in the
 #: recorder's namespace.
 DEFAULT_TOPICS = (
     CLOCK, '/parameter_events', '/rosout', io.DIAGNOSTICS,
@@ -54,8 +54,6 @@ DEFAULT_TOPICS = (
 #: Messages held while waiting for the first /clock (sim time); further ones are not written.
 PENDING_LIMIT = 100_000
 _QUIET = 0.1        # [s] without a message that ends the drain
-JOINT_STATES_DELAY = 0.25   # [s] from the last other subscription to the joint_states one
-JOINT_STATES_WAIT = 2.0     # [s] at most, from its publisher's appearance, for the other topics
 PARAMETER_LOOK_PERIOD = 0.2  # [s] between looks for nodes whose parameters are not written
 
 
@@ -232,8 +230,6 @@ class SeaRecorder(Node):
         self._topics: dict[str, _Topic] = {}
         self._unrecordable: set[str] = set()
         self._last_ready: frozenset = frozenset()
-        self._subscribed_at = -JOINT_STATES_DELAY   # monotonic time of the last subscription
-        self._joint_states_seen: float | None = None  # monotonic time its publisher appeared
         self._clock_ns: int | None = None      # newest /clock [ns] (sim time)
         self._pending: list[tuple[_Topic, bytes, int]] = []
         self._received = 0
@@ -268,11 +264,11 @@ class SeaRecorder(Node):
 
         The timer looks at the ROS graph until each topic has a publisher, takes its type
         from there and subscribes; a topic that appears late is recorded from then on. New
-        topics are subscribed once the graph has stopped changing for one look, all together
-        but ``joint_states``, which comes 0.25 s after the rest, and once every other wanted
-        topic is subscribed (or 2 s after its publisher appeared): the lockstep simulator
-        starts when it sees enough ``joint_states`` readers, and by then it must know the
-        recorder's other readers too, or their step 0 is gone.
+        topics are subscribed once the graph has stopped changing for one look, all of them
+        at once, so that a run's topics are in the bag from the same step on. That the
+        simulator's first step is among them is the simulator's part: it waits until each
+        topic it publishes has its readers matched (``wait_for_recorders``,
+        :func:`sea_core.simulator.start_readers`), in lockstep and, when asked, in realtime.
         """
         missing = [name for name in self._discover
                    if name not in self._topics and name not in self._unrecordable]
@@ -286,30 +282,19 @@ class SeaRecorder(Node):
                 publishers = self.get_publishers_info_by_topic(name)
                 if publishers:
                     ready[name] = (types[name], publishers)
-        if self._joint_states in ready and self._joint_states_seen is None:
-            self._joint_states_seen = time.monotonic()
         key = frozenset(ready)
         if not ready or key != self._last_ready:
             self._last_ready = key      # subscribe once a look finds nothing new
             return
         self._last_ready = frozenset()
-        now = time.monotonic()
-        batch = [name for name in missing if name in ready]
-        # joint_states last, a while after the rest: the lockstep simulator starts once it
-        # counts enough joint_states readers, and by then the recorder's other readers must be
-        # known to the simulator too (each is announced on its own; a busy machine takes ms).
-        # And after the other wanted topics, while they may still come: the simulator's
-        # publishers reach the graph one by one (on a loaded machine its joint_states 0.3 s
-        # before the rest, and the recorder subscribed to it alone).
-        others_missing = any(name != self._joint_states for name in missing if name not in ready)
-        if self._joint_states in batch and (
-                len(batch) > 1 or now - self._subscribed_at < JOINT_STATES_DELAY
-                or (others_missing and now - self._joint_states_seen < JOINT_STATES_WAIT)):
-            batch.remove(self._joint_states)
+        # joint_states last of a batch: readers are announced in the order they are made, so
+        # a simulator that counts joint_states readers alone (wait_for_subscribers without
+        # wait_for_recorders) most likely has the others matched too when it starts; only
+        # wait_for_recorders makes sure.
+        batch = sorted((name for name in missing if name in ready),
+                       key=lambda name: name == self._joint_states)
         for name in batch:
             self._subscribe(name, *ready[name])
-            if name != self._joint_states:
-                self._subscribed_at = now
 
     # -- parameter snapshots ------------------------------------------------------------------
 

@@ -339,9 +339,6 @@ def run_experiment(experiment: Experiment, run_dir: str, record: bool = True,
     from .session import LockstepSession, wait_recorder_subscribed
 
     sim_args = ros_arguments({'seed': experiment.seed, **experiment.simulator})
-    if record:
-        # The recorder is a third joint_states reader that must see step 0.
-        sim_args += ['-p', 'wait_for_subscribers:=3']
     bag = os.path.join(run_dir, 'bag') if record else None
     recorder = NodeProcess('sea_bag', 'sea_record',
                            ['-p', f'output:={bag}', '-p', 'use_sim_time:=true'], run_dir,
@@ -350,7 +347,8 @@ def run_experiment(experiment: Experiment, run_dir: str, record: bool = True,
     _write_run_info(experiment, run_dir)
     with LockstepSession(experiment.params_files, experiment.duration, run_dir,
                          controller_args=ros_arguments(experiment.controller),
-                         sim_args=sim_args, tag=experiment.name) as run:
+                         sim_args=sim_args, tag=experiment.name,
+                         recorders=1 if record else 0) as run:
         try:
             for event in experiment.references:
                 # One joint's reference by name; else every joint's, in the controller's order.

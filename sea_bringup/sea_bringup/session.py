@@ -69,21 +69,27 @@ class LockstepSession:
         Extra ``--ros-args`` arguments (``-p name:=value``, ``-r ...``).
     tag : str
         Prefix of the log files.
+    recorders : int >= 0
+        Recorders that must have every step of every topic (``sea_record`` beside the
+        session): the simulator waits for them on each topic it publishes
+        (``wait_for_recorders``) and for them among the joint_states readers.
     """
 
     def __init__(self, params_file: str, duration: float, log_dir: str, controller_args=(),
-                 sim_args=(), tag: str = 'run'):
+                 sim_args=(), tag: str = 'run', recorders: int = 0):
         self.duration = duration
         files = [params_file] if isinstance(params_file, (str, os.PathLike)) else params_file
         file_args = [arg for path in files for arg in ('--params-file', os.fspath(path))]
         self.controller = NodeProcess('sea_control_node', 'sea_control_node',
                                       [*file_args, *controller_args], log_dir,
                                       tag=f'{tag}_controller')
-        # The client subscribes to joint_states too: the simulator waits for both readers so
-        # that step 0 is seen by everyone.
+        # The client subscribes to joint_states too: the simulator waits for both readers, and
+        # for each recorder's on every topic, so that step 0 is seen by everyone (sim_args
+        # come later: rcl takes the last -p of a name).
         self.sim = NodeProcess('sea_plant_sim_node', 'sea_plant_sim_node',
                                [*file_args, '-p', f'duration:={duration}',
-                                '-p', 'wait_for_subscribers:=2',
+                                '-p', f'wait_for_subscribers:={2 + recorders}',
+                                '-p', f'wait_for_recorders:={recorders}',
                                 # Free-running lockstep (the simulator's default paces at
                                 # real time, for a pair run by hand).
                                 '-p', 'real_time_factor:=0.0', *sim_args], log_dir,

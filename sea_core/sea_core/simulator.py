@@ -11,7 +11,8 @@ wires, as ``control_toolbox``'s ``PidROS`` does around ``Pid``):
 - :class:`AmplifierFailSafe`: what each joint's motor drive does with a command stream (a
   fault zeroes the joint, a lost stream trips its watchdog), and :class:`CommandMap`, where
   each joint's entry is in a command;
-- :class:`LockstepSchedule`: when a lockstep step is due (an answer, a pace, a timeout).
+- :class:`LockstepSchedule`: when a lockstep step is due (an answer, a pace, a timeout), and
+  :func:`start_readers`: the readers each published topic needs before the first step.
 
 Times passed in are monotonic wall-clock seconds (``time.monotonic()``): the amplifiers'
 watchdog and the lockstep deadlines run on the wall clock in both time modes.
@@ -42,6 +43,9 @@ __all__ = [
     'CommandMap',
     'AmplifierFailSafe',
     'LockstepSchedule',
+    'START_TOPICS',
+    'start_readers',
+    'readers_missing',
 ]
 
 #: The simulated joints: the first row the node reads (it names every per-joint parameter).
@@ -77,6 +81,12 @@ _PLUMBING = (
                   read_only=True, description='lockstep: start once this many subscribers are '
                   'matched on joint_states (the controller, plus a recorder or a test that must '
                   'see step 0)'),
+    ParameterSpec('wait_for_recorders', int, default=0, unit='-', low=0, high=100,
+                  read_only=True, description='start also once this many readers of every '
+                  'topic it publishes each step (recorders) are matched: spring_torque the '
+                  'controller and them, external_torque, ground_truth and /clock them, '
+                  'joint_states at least the controller and them; so that they have every '
+                  'step; > 0 holds a realtime run\'s first step for them too'),
     ParameterSpec('command_watchdog', float, default=0.05, unit='s', low=0.0, high=10.0,
                   description='amplifier watchdog: no valid command for a joint for this long '
                   '(wall clock) and its amplifier applies zero current until the next one, in '
@@ -436,6 +446,55 @@ class AmplifierFailSafe:
         if self.any_tripped:
             return np.where(self.tripped, 0.0, current)
         return current
+
+
+#: The topics the simulator publishes each step, as :func:`start_readers` names them.
+START_TOPICS = ('joint_states', 'spring_torque', 'external_torque', 'ground_truth', 'clock')
+
+
+def start_readers(wait_for_subscribers: int, wait_for_recorders: int,
+                  lockstep: bool) -> dict[str, int]:
+    """The matched subscribers each topic the simulator publishes needs before its first step.
+
+    A reliable, volatile publisher keeps nothing for a reader that matches later, so a reader
+    that must have every step (a recorder) has to be matched on each topic before step 0, not
+    on joint_states alone: a recorder's readers are announced one by one, and on a busy
+    machine a topic's reader matched after the start missed its first steps.
+
+    Parameters
+    ----------
+    wait_for_subscribers : int >= 1
+        Matched readers of joint_states (the controller, and whoever must see step 0).
+    wait_for_recorders : int >= 0
+        Readers of every topic (recorders), besides the controller's two topics.
+    lockstep : bool
+        Lockstep (the simulator publishes /clock, and always waits for the controller);
+        realtime waits only when ``wait_for_recorders`` > 0.
+
+    Returns
+    -------
+    dict
+        ``{topic: count}`` over :data:`START_TOPICS` (``clock`` in lockstep only); empty when
+        the realtime simulator does not wait.
+    """
+    recorders = int(wait_for_recorders)
+    if recorders < 0 or wait_for_subscribers < 1:
+        raise SeaParameterError(f'wait_for_subscribers = {wait_for_subscribers} must be >= 1 '
+                                f'and wait_for_recorders = {wait_for_recorders} >= 0')
+    if not lockstep and recorders == 0:
+        return {}
+    needed = {'joint_states': max(int(wait_for_subscribers), 1 + recorders),
+              'spring_torque': 1 + recorders,      # the controller's other input
+              'external_torque': recorders, 'ground_truth': recorders}
+    if lockstep:
+        needed['clock'] = recorders
+    return needed
+
+
+def readers_missing(needed: Mapping[str, int], matched: Mapping[str, int]) -> dict[str, tuple]:
+    """``{topic: (matched, needed)}`` of the topics with fewer matched readers than needed."""
+    return {topic: (matched.get(topic, 0), count) for topic, count in needed.items()
+            if matched.get(topic, 0) < count}
 
 
 class LockstepSchedule:

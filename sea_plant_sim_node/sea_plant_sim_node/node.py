@@ -22,7 +22,8 @@ from sensor_msgs.msg import JointState
 
 from sea_core.params import SeaParameterError
 from sea_core.simulator import (JOINT_TABLES, JOINTS, AmplifierFailSafe, LockstepSchedule,
-                                actuator_bank_from_mapping, simulator_table)
+                                actuator_bank_from_mapping, readers_missing, simulator_table,
+                                start_readers)
 from sea_msgs.msg import JointTorque, MotorCurrentCommand, PlantGroundTruth
 from sea_ros_common import diagnostics, interfaces as io
 from sea_ros_common.parameters import (ParameterBinding, StartupParameterError,
@@ -49,17 +50,20 @@ class SeaPlantSimNode(HotPathOwner, Node):
     - ``lockstep``: the simulator owns time. It publishes ``/clock``, and each step waits
       for the command stamped with that step's time, so the same inputs and seed give the
       same run on a busy machine as on an idle one. Until a first command comes it re-sends
-      step 0 (waiting for a controller); afterwards a command that does not come within
+      step 0 (waiting for a controller, and for the matched readers each topic needs,
+      :func:`~sea_core.simulator.start_readers`: ``wait_for_subscribers`` on joint_states,
+      ``wait_for_recorders`` on every topic); afterwards a command that does not come within
       ``command_timeout`` lets the step proceed with the last command, counted, so a dead
       controller never hangs it. ``real_time_factor`` > 0 keeps sim time from running ahead
       of that multiple of wall time.
     - ``realtime``: steps on the wall clock at ``rate_hz``, on absolute deadlines in a thread
-      of its own (optionally pinned and SCHED_FIFO); from the first command on, a step not
-      answered when the next one is due is counted late and the last command is kept. The
-      step a command answers in time is computed when the command comes, and its
-      measurements go out at the deadline (as a sensor samples at it), so the time the
-      plant's step and the messages take is not on the loop's path; a second command before
-      the deadline (a re-sent or an older one) is kept for the step after.
+      of its own (optionally pinned and SCHED_FIFO; with ``wait_for_recorders`` > 0 the first
+      step waits for the same readers as in lockstep, so a recorder has every step); from the
+      first command on, a step not answered when the next one is due is counted late and the
+      last command is kept. The step a command answers in time is computed when the command
+      comes, and its measurements go out at the deadline (as a sensor samples at it), so the
+      time the plant's step and the messages take is not on the loop's path; a second
+      command before the deadline (a re-sent or an older one) is kept for the step after.
 
     Only joint_states and spring_torque close the loop; external_torque and the ground truth
     (and /clock) are monitoring and go every ``monitor_decimation`` steps (1: every step,
@@ -96,7 +100,9 @@ class SeaPlantSimNode(HotPathOwner, Node):
         self._period = 1.0 / values['rate_hz']
         self._steps_total = (round(values['duration'] / self._period)
                              if values['duration'] > 0.0 else None)
-        self._wait_for_subscribers = values['wait_for_subscribers']
+        # The matched readers each published topic needs before step 0 (a recorder's too).
+        self._start_readers = start_readers(values['wait_for_subscribers'],
+                                            values['wait_for_recorders'], self._lockstep)
         self._monitor_decimation = values['monitor_decimation']
         self._thread_settings = (values['realtime_priority'], values['cpu_core'])
         try:
@@ -143,8 +149,11 @@ class SeaPlantSimNode(HotPathOwner, Node):
         self._command_sub = self._hot.subscribe(
             MotorCurrentCommand, io.MOTOR_CURRENT_COMMAND, self._on_command_data, io.LOOP_QOS,
             raw=True)
+        self._readers = {'joint_states': self._joint_pub, 'spring_torque': self._torque_pub,
+                         'external_torque': self._external_pub, 'ground_truth': self._truth_pub}
         if self._lockstep:
             self._clock_pub = self.create_publisher(ClockMsg, io.CLOCK, io.CLOCK_QOS)
+            self._readers['clock'] = self._clock_pub
         self.create_timer(values['diagnostics_period'], self._hot.locked(self._publish_diagnostics),
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         # Every step is taken by this thread, on absolute deadlines (realtime) or on the
@@ -241,10 +250,15 @@ class SeaPlantSimNode(HotPathOwner, Node):
 
     # -- lockstep -----------------------------------------------------------------------------
 
+    def _readers_matched(self) -> bool:
+        """Each published topic has the matched readers it needs before step 0
+        (sea_core.simulator.start_readers: wait_for_subscribers, wait_for_recorders)."""
+        matched = {topic: self._readers[topic].get_subscription_count()
+                   for topic in self._start_readers}
+        return not readers_missing(self._start_readers, matched)
+
     def _controller_present(self) -> bool:
-        return (self._command_sub.get_publisher_count() > 0
-                and self._joint_pub.get_subscription_count() >= self._wait_for_subscribers
-                and self._torque_pub.get_subscription_count() > 0)
+        return self._command_sub.get_publisher_count() > 0 and self._readers_matched()
 
     def _on_command_data(self, data: bytes) -> None:
         """A serialized command (the hot path takes them raw): read in place when it has the
@@ -351,6 +365,8 @@ class SeaPlantSimNode(HotPathOwner, Node):
 
     def _realtime_step(self) -> None:
         if not self._started:
+            if self._start_readers and not self._readers_matched():
+                return      # wait_for_recorders: the first step once its readers are there
             self._started = True
             self._publish_step()
             return
@@ -379,6 +395,8 @@ class SeaPlantSimNode(HotPathOwner, Node):
             level, message = diagnostics.OK, 'running'
         if self._lockstep and not self._schedule.answered:
             message = 'waiting for a controller'
+        elif not self._lockstep and not self._started and self._start_readers:
+            message = 'waiting for the readers of its topics'
         joints = self._joints
         values = {'steps_per_second': f'{rate:.1f}', 'steps': self._steps,
                   'sim_time': f'{self._actuator.time:.4f}', 'late_commands': self._late,
