@@ -578,7 +578,9 @@ class SeaFoxgloveBridge:
         from rclpy.serialization import deserialize_message
         sub, channel = reader.sub, reader.channel
         topic = reader.spec.topic
-        while True:
+        # An event topic: what its reader holds, at most its depth (a flood that keeps
+        # arriving while this runs waits for the next take).
+        for _ in range(EVENT_DEPTH if reader.spec.every else 1):
             try:
                 with sub.handle:
                     taken = sub.handle.take_message(sub.msg_type, True)
@@ -598,8 +600,6 @@ class SeaFoxgloveBridge:
                 self._parameter_event(data)
             channel.log(data, log_time=self.clock_ns if self.clock_ns is not None else now)
             self.relayed += 1
-            if not reader.spec.every:
-                return
 
     def _warn_once(self, key, text: str) -> None:
         if key not in self._warned:
