@@ -167,6 +167,12 @@ def test_command_line_defaults_and_one_line_errors():
     assert not fb.is_loopback('0.0.0.0') and not fb.is_loopback('192.168.1.4')
 
 
+def test_the_bench_alternates_its_runs_abba():
+    from sea_bringup.bench.foxglove import _pairs
+    assert list(_pairs(2)) == [(0, False), (0, True), (1, True), (1, False)]
+    assert list(_pairs(1)) == [(0, False), (0, True)]
+
+
 # -- an independent client -----------------------------------------------------------------------
 
 class Client:

@@ -329,16 +329,19 @@ _INTEGER_RANGES = {'byte': (0, 2 ** 8), 'octet': (0, 2 ** 8), 'char': (-2 ** 7, 
                    'int64': (-2 ** 63, 2 ** 63), 'uint64': (0, 2 ** 64)}
 
 
-def _field_value(path: str, kind: str, value, current):
-    """``value`` converted for a field of rosidl type ``kind`` (``current``: its default)."""
-    if kind.startswith('sequence<') or kind.endswith(']'):
-        inner = kind[len('sequence<'):-1] if kind.startswith('sequence<') else kind[:kind.index('[')]
-        inner = inner.split(',')[0].strip()
+def _field_value(path: str, kind: str, value):
+    """``value`` converted for a field of rosidl type ``kind`` (``double``,
+    ``sequence<double>``, ``double[3]``, ``std_msgs/Header``, ...)."""
+    if kind.startswith('sequence<'):
+        inner = kind[len('sequence<'):-1].split(',')[0].strip()
+    elif kind.endswith(']'):
+        inner = kind[:kind.index('[')]
+    else:
+        inner = None
+    if inner is not None:
         if not isinstance(value, list):
             raise MessageJsonError(f'{path}: {value!r} is not a list')
-        if inner in ('double', 'float'):
-            return [_field_value(f'{path}[{i}]', inner, v, 0.0) for i, v in enumerate(value)]
-        return [_field_value(f'{path}[{i}]', inner, v, None) for i, v in enumerate(value)]
+        return [_field_value(f'{path}[{i}]', inner, v) for i, v in enumerate(value)]
     if kind in ('double', 'float'):
         if not _is_number(value):
             raise MessageJsonError(f'{path}: {value!r} is not a number')
@@ -376,7 +379,7 @@ def _fill(path: str, msg, data):
                                    f'{type(msg).__name__} (fields: {", ".join(fields)})')
         where = f'{path}.{key}' if path else key
         try:
-            setattr(msg, key, _field_value(where, fields[key], value, getattr(msg, key)))
+            setattr(msg, key, _field_value(where, fields[key], value))
         except (AssertionError, ValueError, TypeError) as error:
             if isinstance(error, MessageJsonError):
                 raise

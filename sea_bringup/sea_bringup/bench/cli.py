@@ -89,8 +89,9 @@ sections:
   per-point check (ClosedLoopModel) the batch replaces.
 
 - the live Foxglove bridge's cost (foxglove): the realtime 1 kHz late fraction and the
-  lockstep rate without sea_foxglove, then with it and one client subscribed to every
-  channel (goal: less than half a percentage point more late commands).
+  lockstep rate without sea_foxglove and with it and one client subscribed to every
+  channel, runs of each in ABBA order (goal: less than half a percentage point more late
+  commands).
 
 --sections picks some of them; the durations and counts are options; --json writes
 the numbers of the sections run (see its help for the keys).
@@ -162,6 +163,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument('--foxglove-lockstep-seconds', type=float, default=4.0,
                         help='simulated time of each lockstep run of the foxglove section '
                              '(default: %(default)s s)')
+    parser.add_argument('--foxglove-rounds', type=int, default=2,
+                        help='runs of each kind (without, with the bridge) of the foxglove '
+                             'section, in ABBA order (default: %(default)s)')
     parser.add_argument('--json', metavar='PATH',
                         help='also write the numbers as JSON, those of the sections run: '
                              'pingpong_round_trips_per_s (pingpong); lockstep_steps_per_s, '
@@ -183,7 +187,7 @@ def _parser() -> argparse.ArgumentParser:
                              'foxglove_baseline_realtime_late_fraction, '
                              'foxglove_lockstep_steps_per_s, '
                              'foxglove_baseline_lockstep_steps_per_s, foxglove_messages_per_s, '
-                             'foxglove_bridge_cpu_fraction (foxglove); '
+                             'foxglove_bridge_cpu_fraction, foxglove_runs (foxglove); '
                              'failed_sections, only when a section failed (see below)')
     parser.add_argument('--sections', default=','.join(SECTIONS),
                         help='comma-separated sections to run, of ' + ', '.join(SECTIONS) +
@@ -205,7 +209,7 @@ def _check(args) -> str | None:
                  'many_joints_lockstep_seconds', 'many_joints_realtime_seconds',
                  'recorder_lockstep_seconds', 'recorder_realtime_seconds', 'soak_seconds',
                  'fuzz_parameter_sets', 'fuzz_messages', 'fault_rounds', 'map_gain_sets',
-                 'foxglove_realtime_seconds', 'foxglove_lockstep_seconds'):
+                 'foxglove_realtime_seconds', 'foxglove_lockstep_seconds', 'foxglove_rounds'):
         if not getattr(args, name) > 0:
             return f'--{name.replace("_", "-")} must be > 0'
     if args.analysis_bag is not None and not os.path.exists(args.analysis_bag):
@@ -377,7 +381,8 @@ def _map(run: _Run) -> None:
 def _foxglove(run: _Run) -> None:
     lines, numbers = foxglove_cost(run.args.params_file, run.log_dir,
                                    run.args.foxglove_realtime_seconds,
-                                   run.args.foxglove_lockstep_seconds)
+                                   run.args.foxglove_lockstep_seconds,
+                                   run.args.foxglove_rounds)
     print('\n'.join(lines), flush=True)
     run.numbers.update(numbers)
 

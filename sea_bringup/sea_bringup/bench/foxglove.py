@@ -91,47 +91,87 @@ def bridge_with_client(log_dir: str, tag: str):
             raise RuntimeError(f'sea_foxglove exited {code}: {bridge.output()[-400:]}')
 
 
+def _pairs(rounds: int):
+    """``(round, with_bridge)`` in ABBA order: a load that drifts during the runs weighs on
+    both sides alike."""
+    for index in range(rounds):
+        order = (False, True) if index % 2 == 0 else (True, False)
+        for with_bridge in order:
+            yield index, with_bridge
+
+
+def _mean(values) -> float:
+    return sum(values) / len(values)
+
+
 def foxglove_cost(params_file: str, log_dir: str, realtime_seconds: float,
-                  lockstep_seconds: float) -> tuple[list[str], dict]:
-    """The realtime 1 kHz late fraction and the lockstep rate, each without the bridge and
-    then with it and one client subscribed to everything.
+                  lockstep_seconds: float, rounds: int = 2) -> tuple[list[str], dict]:
+    """The realtime 1 kHz late fraction and the lockstep rate without the bridge and with it
+    and one client subscribed to everything: ``rounds`` runs of each, in ABBA order.
 
     Returns
     -------
     lines : list of str
         The printout.
     numbers : dict
-        ``foxglove_baseline_realtime_late_fraction``, ``foxglove_realtime_late_fraction``,
-        ``foxglove_baseline_lockstep_steps_per_s``, ``foxglove_lockstep_steps_per_s``,
-        ``foxglove_messages_per_s`` and ``foxglove_bridge_cpu_fraction`` (of one core) over
-        the realtime run with the bridge.
+        The means over the rounds: ``foxglove_baseline_realtime_late_fraction``,
+        ``foxglove_realtime_late_fraction``, ``foxglove_baseline_lockstep_steps_per_s``,
+        ``foxglove_lockstep_steps_per_s``; over the realtime runs with the bridge,
+        ``foxglove_messages_per_s`` (received by the client) and
+        ``foxglove_bridge_cpu_fraction`` (of one core); ``foxglove_runs``: each run's figure.
     """
-    lines, numbers = [], {}
-    base = realtime_run(params_file, log_dir, RATE_HZ, realtime_seconds,
-                        tag='foxglove_baseline_realtime')
-    with bridge_with_client(log_dir, 'foxglove_realtime_bridge') as relay:
-        live = realtime_run(params_file, log_dir, RATE_HZ, realtime_seconds,
-                            tag='foxglove_realtime')
-    numbers['foxglove_baseline_realtime_late_fraction'] = base['late_fraction']
-    numbers['foxglove_realtime_late_fraction'] = live['late_fraction']
-    numbers['foxglove_messages_per_s'] = relay['messages'] / relay['seconds']
-    numbers['foxglove_bridge_cpu_fraction'] = relay['bridge_cpu_s'] / relay['seconds']
-    lines.append(
-        f'foxglove, realtime {RATE_HZ:g} Hz over {realtime_seconds:g} s: late commands '
-        f'{100 * base["late_fraction"]:.3f} % without the bridge, '
-        f'{100 * live["late_fraction"]:.3f} % with it and a client subscribed to its '
-        f'{relay["channels"]} channels ({numbers["foxglove_messages_per_s"]:.0f} messages/s '
-        f'relayed, the bridge {100 * numbers["foxglove_bridge_cpu_fraction"]:.1f} % of a core)')
-    base = lockstep_run(params_file, log_dir, lockstep_seconds, tag='foxglove_baseline_lockstep')
-    with bridge_with_client(log_dir, 'foxglove_lockstep_bridge'):
-        live = lockstep_run(params_file, log_dir, lockstep_seconds, tag='foxglove_lockstep')
-    for run, name in ((base, 'baseline'), (live, 'bridge')):
-        if run['codes'] != {'sim': 0, 'controller': 0}:
-            raise RuntimeError(f'foxglove lockstep ({name}): exit codes {run["codes"]}')
-    numbers['foxglove_baseline_lockstep_steps_per_s'] = base['steps_per_s']
-    numbers['foxglove_lockstep_steps_per_s'] = live['steps_per_s']
-    lines.append(
-        f'foxglove, lockstep over {lockstep_seconds:g} s of sim time: {base["steps_per_s"]:.0f} '
-        f'steps/s without the bridge, {live["steps_per_s"]:.0f} with it '
-        f'({live["steps_per_s"] / base["steps_per_s"]:.2f})')
+    late = {False: [], True: []}
+    relays = []
+    for index, with_bridge in _pairs(rounds):
+        tag = f'foxglove{"" if with_bridge else "_baseline"}_realtime_{index}'
+        if with_bridge:
+            with bridge_with_client(log_dir, f'{tag}_bridge') as relay:
+                result = realtime_run(params_file, log_dir, RATE_HZ, realtime_seconds, tag=tag)
+            relays.append(relay)
+        else:
+            result = realtime_run(params_file, log_dir, RATE_HZ, realtime_seconds, tag=tag)
+        late[with_bridge].append(result['late_fraction'])
+    rates = {False: [], True: []}
+    for index, with_bridge in _pairs(rounds):
+        tag = f'foxglove{"" if with_bridge else "_baseline"}_lockstep_{index}'
+        if with_bridge:
+            with bridge_with_client(log_dir, f'{tag}_bridge'):
+                result = lockstep_run(params_file, log_dir, lockstep_seconds, tag=tag)
+        else:
+            result = lockstep_run(params_file, log_dir, lockstep_seconds, tag=tag)
+        if result['codes'] != {'sim': 0, 'controller': 0}:
+            raise RuntimeError(f'{tag}: exit codes {result["codes"]}')
+        rates[with_bridge].append(result['steps_per_s'])
+    seconds = sum(r['seconds'] for r in relays)
+    numbers = {
+        'foxglove_baseline_realtime_late_fraction': _mean(late[False]),
+        'foxglove_realtime_late_fraction': _mean(late[True]),
+        'foxglove_baseline_lockstep_steps_per_s': _mean(rates[False]),
+        'foxglove_lockstep_steps_per_s': _mean(rates[True]),
+        'foxglove_messages_per_s': sum(r['messages'] for r in relays) / seconds,
+        'foxglove_bridge_cpu_fraction': sum(r['bridge_cpu_s'] for r in relays) / seconds,
+        'foxglove_runs': {'realtime_late_fraction': {'baseline': late[False],
+                                                     'bridge': late[True]},
+                          'lockstep_steps_per_s': {'baseline': rates[False],
+                                                   'bridge': rates[True]}},
+    }
+
+    ratio = (numbers['foxglove_lockstep_steps_per_s']
+             / numbers['foxglove_baseline_lockstep_steps_per_s'])
+
+    def runs(values, scale, digits):
+        return ', '.join(f'{scale * v:.{digits}f}' for v in values)
+    lines = [
+        f'foxglove, realtime {RATE_HZ:g} Hz, {rounds} x {realtime_seconds:g} s each way: late '
+        f'commands {100 * numbers["foxglove_baseline_realtime_late_fraction"]:.3f} % without '
+        f'the bridge ({runs(late[False], 100, 3)}), '
+        f'{100 * numbers["foxglove_realtime_late_fraction"]:.3f} % with it and a client '
+        f'subscribed to its {relays[0]["channels"]} channels ({runs(late[True], 100, 3)}); '
+        f'{numbers["foxglove_messages_per_s"]:.0f} messages/s relayed, the bridge '
+        f'{100 * numbers["foxglove_bridge_cpu_fraction"]:.1f} % of a core',
+        f'foxglove, lockstep, {rounds} x {lockstep_seconds:g} s of sim time each way: '
+        f'{numbers["foxglove_baseline_lockstep_steps_per_s"]:.0f} steps/s without the bridge '
+        f'({runs(rates[False], 1, 0)}), {numbers["foxglove_lockstep_steps_per_s"]:.0f} with it '
+        f'({runs(rates[True], 1, 0)}; {ratio:.2f})',
+    ]
     return lines, numbers
