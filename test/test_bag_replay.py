@@ -20,8 +20,8 @@ from ros_harness import ROOT
 from sea_bag.replay import ReplayError, load_recording
 from sea_bag.replay_report import (OPEN_LOOP, OfflineController, ScheduledChange, Series,
                                    TickInputs, compare, report_dict, report_markdown,
-                                   resolve_unconfirmed, schedule_changes, series_from_columns,
-                                   verdict)
+                                   resolve_unconfirmed, schedule_changes, schedule_references,
+                                   series_from_columns, verdict)
 from sea_bagfile.reader import BagError
 
 FIG5 = os.path.join(ROOT, 'config', 'experiments', 'fig5.yaml')
@@ -132,6 +132,18 @@ def test_per_joint_names_with_several_joints():
     assert (change.tick, change.confirmed) == (7, True)
 
 
+def test_references_go_where_the_recorded_state_shows_them():
+    position = np.where(np.arange(len(TICKS)) >= 5, 0.05, 0.0)
+    state = {'sea_joint': {'time': TICKS, 'reference_position': position}}
+    references = [(200_000, 0, (), [0.05]),                       # published ahead
+                  (0, 1_600_000, ('sea_joint',), [0.02]),          # at once, logged at tick 8
+                  (400_000, 1_600_000, (), [0.05])]                # late, the same burst
+    assert schedule_references(TICKS, references, state, ['sea_joint']) == [
+        (0, True), (5, True), (5, True)]
+    # No switch to what the burst leaves in force: at the log time, unconfirmed.
+    assert schedule_references(TICKS, references[1:2], state, ['sea_joint']) == [(8, False)]
+
+
 def _offline_run(change_at=None, ticks=400):
     """(controller at start, stamps, inputs, commands) of an offline run with Kpt := 2.0
     before tick ``change_at``: a 0.05 rad reference at once, a slow swing measured."""
@@ -168,11 +180,17 @@ def test_offline_controller_keeps_the_estimate_when_no_tick_reproduces_the_run()
     estimate = ScheduledChange({'Kpt': 2.0}, 0, 201, False, 'not shown by controller_state')
     (change,) = resolve_unconfirmed(start, stamps, inputs, [estimate], recorded, window=3)
     assert (change.tick, change.confirmed) == (201, False)
-    assert 'no tick within 3 of it reproduces the recorded commands' in change.how
+    assert 'the recorded commands show no effect of it up to tick 204' in change.how
     # A change that never happened in the recording is not confirmed anywhere either.
     start, stamps, inputs, recorded = _offline_run(change_at=None)
     (change,) = resolve_unconfirmed(start, stamps, inputs, [estimate], recorded)
     assert not change.confirmed
+    # The recording leaves the offline run at tick 203, but not for this change: it stays.
+    start, stamps, inputs, recorded = _offline_run(change_at=203)
+    other = ScheduledChange({'Kpt': 3.0}, 0, 201, False, 'not shown by controller_state')
+    (change,) = resolve_unconfirmed(start, stamps, inputs, [other], recorded)
+    assert (change.tick, change.confirmed) == (201, False)
+    assert 'leave the offline run at tick 203' in change.how
 
 
 def test_report_files_hold_the_verdict_and_the_table():

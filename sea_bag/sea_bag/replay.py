@@ -46,7 +46,7 @@ from sea_bagfile.writer import BagFolderError, BagWriter
 
 from .replay_report import (SIGNALS, OfflineController, ScheduledChange, TickInputs, compare,
                             report_dict, report_markdown, resolve_unconfirmed, schedule_changes,
-                            series_from_columns)
+                            schedule_references, series_from_columns)
 
 __all__ = ['ReplayError', 'Recording', 'load_recording', 'add_arguments', 'main']
 
@@ -316,22 +316,25 @@ def state_by_joint(state_cols: dict | None) -> dict:
     result = {}
     for column, joint in enumerate(_names(state_cols)):
         result[joint] = {'time': unique, **{
-            name: _matrix(state_cols[name])[first, column] for name in ('kpi', 'kdi',
-                                                                        'dob_enabled')}}
+            name: _matrix(state_cols[name])[first, column]
+            for name in ('kpi', 'kdi', 'dob_enabled', 'reference_position')}}
     return result
 
 
-def reference_ticks(recording: Recording) -> list[int]:
-    """Before which tick each recorded reference goes, as the controller got it.
-
-    One due after it came (published ahead, stamped with the time it applies from) is queued
-    before the first tick: the controller keeps it pending until its stamp. One due on
-    arrival (stamp 0, or late) goes before the sample at its log time.
-    """
+def reference_ticks(recording: Recording, state: dict) -> list[tuple[int, bool]]:
+    """Before which tick each recorded reference goes, as the controller got it, and
+    whether the recorded state confirms it
+    (:func:`sea_bag.replay_report.schedule_references`)."""
     reference = recording.topics[REFERENCE]
-    return [0 if stamp > log_time else int(np.searchsorted(recording.ticks, log_time))
-            for stamp, log_time in zip(reference.stamp_array().tolist(),
-                                       reference.log_array().tolist())]
+    if not reference.count:
+        return []
+    cols = reference.columns()
+    position = cols['position']
+    rows = [(int(stamp), int(log_time), _row_names(cols, row),
+             np.asarray(position[row], dtype=float))
+            for row, (stamp, log_time) in enumerate(zip(reference.stamp_array().tolist(),
+                                                        reference.log_array().tolist()))]
+    return schedule_references(recording.ticks, rows, state, recording.joints)
 
 
 def _rows(topic: _Topic) -> tuple[dict, dict[int, int]]:
@@ -353,7 +356,8 @@ def _row_names(cols: dict, row: int) -> tuple[str, ...]:
     return tuple(names)
 
 
-def tick_inputs(recording: Recording) -> list[TickInputs] | None:
+def tick_inputs(recording: Recording, references: list[tuple[int, bool]]
+                ) -> list[TickInputs] | None:
     """Each tick's recorded inputs as numbers (for the offline controller); None when a
     topic's messages have no fixed layout (then only the node replays them)."""
     topics = recording.topics
@@ -369,7 +373,7 @@ def tick_inputs(recording: Recording) -> list[TickInputs] | None:
     inputs = [TickInputs([], None, None) for _ in recording.ticks]
     if topics[REFERENCE].count:
         stamps = _stamps(ref)
-        for row, tick in enumerate(reference_ticks(recording)):
+        for row, (tick, _) in enumerate(references):
             if tick < len(inputs):
                 inputs[tick].references.append(
                     (int(stamps[row]), _row_names(ref, row),
@@ -477,8 +481,8 @@ class _Failed(RuntimeError):
         self.code = code
 
 
-def _drive(recording: Recording, schedule: list[ScheduledChange], namespace: str,
-           controller: _Controller, timeout: float, log) -> dict:
+def _drive(recording: Recording, schedule: list[ScheduledChange], references: list,
+           namespace: str, controller: _Controller, timeout: float, log) -> dict:
     """Feed every sample and collect the answers: ``commands`` and ``states`` by stamp,
     ``refused`` (one line each) and ``answered``."""
     import rclpy
@@ -548,8 +552,8 @@ def _drive(recording: Recording, schedule: list[ScheduledChange], namespace: str
             executor.spin_until_future_complete(future, timeout_sec=max(timeout, 30.0))
 
         reference_at: dict[int, list[bytes]] = {}
-        for tick, row in zip(reference_ticks(recording), range(topics[REFERENCE].count)):
-            reference_at.setdefault(tick, []).append(topics[REFERENCE].data[row])
+        for (tick, _), data in zip(references, topics[REFERENCE].data):
+            reference_at.setdefault(tick, []).append(data)
         changes_at: dict[int, list[ScheduledChange]] = {}
         for change in schedule:
             changes_at.setdefault(change.tick, []).append(change)
@@ -647,7 +651,7 @@ def _replay_errors(folder: str) -> list[str]:
 
 
 def _reasons(recording: Recording, diffs, schedule, overrides, refused, recorded_state,
-             replayed_state, replay_errors=()) -> list[str]:
+             replayed_state, replay_errors=(), references=()) -> list[str]:
     """Why the commands differ, most telling first (empty when nothing explains it)."""
     reasons = list(refused)
     reasons += [f'the replay\'s controller reported: {line}' for line in replay_errors]
@@ -679,6 +683,12 @@ def _reasons(recording: Recording, diffs, schedule, overrides, refused, recorded
             reasons.append(f'the recorded controller reported at t = {log_time * 1e-9:.4f} s: '
                            f'{text}')
             break
+    late = sorted({tick for tick, confirmed in references if not confirmed})
+    for tick in late:
+        if abs(tick - first) <= 3:
+            reasons.append(f'a reference due on arrival went before tick {tick} from its log '
+                           'time, and controller_state does not show when the recorded '
+                           'controller took it')
     for change in schedule:
         if not change.confirmed and abs(change.tick - first) <= 3:
             reasons.append(f'the change {change.values} is not shown by controller_state: '
@@ -734,12 +744,16 @@ def main(args) -> int:
         recorded = signal_series(recorded_commands, recorded_state)
     except (ReplayError, KeyError) as error:
         return _error(f'{args.bag!r}: {error}')
-    schedule = schedule_changes(recording.ticks, recording.changes,
-                                state_by_joint(recorded_state), recording.joints)
+    state = state_by_joint(recorded_state)
+    schedule = schedule_changes(recording.ticks, recording.changes, state, recording.joints)
+    try:
+        references = reference_ticks(recording, state)
+    except (ReplayError, KeyError, ValueError) as error:
+        return _error(f'{recording.topics[REFERENCE].name}: {error}')
     if not all(change.confirmed for change in schedule):
         # A change controller_state cannot show: its tick from the recorded commands.
         try:
-            inputs = tick_inputs(recording)
+            inputs = tick_inputs(recording, references)
             if inputs is not None:
                 schedule = resolve_unconfirmed(
                     OfflineController(recording.joints, recording.start_parameters),
@@ -774,7 +788,7 @@ def main(args) -> int:
     controller = _Controller(command, output)
     code = 0
     try:
-        answers = _drive(recording, schedule, namespace, controller, args.timeout,
+        answers = _drive(recording, schedule, references, namespace, controller, args.timeout,
                          lambda text: print(text, flush=True))
     except _Failed as failure:
         code = failure.code
@@ -798,7 +812,7 @@ def main(args) -> int:
         if name in recorded and name in replayed:
             diffs += compare(recorded[name], replayed[name], name, recording.ticks)
     reasons = _reasons(recording, diffs, schedule, overrides, answers['refused'],
-                       recorded_state, replay_state, _replay_errors(output))
+                       recorded_state, replay_state, _replay_errors(output), references)
     if exit_code not in (0, None):
         reasons.append(f'the replay\'s {CONTROLLER} exited with {exit_code} when stopped')
     report = report_dict(args.bag, output, diffs, recording.ticks, answers['answered'],
@@ -807,6 +821,8 @@ def main(args) -> int:
                          or overrides else [],
                          time.monotonic() - started,
                          {'parameters': recording.parameter_source,
+                          'references': [{'tick': tick, 'confirmed': confirmed}
+                                         for tick, confirmed in references],
                           'wall_clock_supervision': {name: value for name, value in
                                                      WALL_CLOCK.items() if name not in given}})
     with open(os.path.join(output, 'report.json'), 'w', encoding='utf-8') as stream:

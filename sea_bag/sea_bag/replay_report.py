@@ -7,6 +7,10 @@
   those is placed at the tick where the recorded state shows it. A change the state cannot
   show (``Kpt``, a filter cutoff) is placed at its log time, shifted as the confirmed ones
   were, and marked unconfirmed.
+- :func:`schedule_references`: the tick before which each recorded reference goes. One
+  published ahead (stamped with the time it applies from) before the first; one due on
+  arrival (stamp 0, or late) where the recorded ``controller_state`` shows its position in
+  force, near its log time (else at its log time).
 - :class:`Series` and :func:`compare`: a signal of the recorded and of the replayed run,
   compared bit for bit tick by tick (the float64 bit patterns: ``-0.0`` differs from
   ``0.0``, a NaN equals the same NaN).
@@ -33,16 +37,20 @@ import numpy as np
 
 __all__ = ['SIGNALS', 'STATE_FIELDS', 'OPEN_LOOP', 'Series', 'SignalDiff', 'ScheduledChange',
            'series_from_columns', 'schedule_changes', 'compare', 'verdict', 'report_dict',
-           'report_markdown', 'TickInputs', 'OfflineController', 'resolve_unconfirmed']
+           'report_markdown', 'TickInputs', 'OfflineController', 'resolve_unconfirmed',
+           'schedule_references']
 
 #: The signals compared: the command, then two of the controller state's.
 SIGNALS = ('current_command', 'torque_command', 'disturbance_estimate')
 #: Parameters every recorded controller_state shows, and its field for each.
 STATE_FIELDS = {'Kpi': 'kpi', 'Kdi': 'kdi', 'dob_enabled': 'dob_enabled'}
+#: Ticks before the first tick the offline run leaves the recording tried for a change.
+_BEFORE_DIVERGED = 8
 #: What the verdict says of any difference: the replay cannot close the loop.
 OPEN_LOOP = 'open-loop replay: the plant did not answer these commands'
-#: Ticks around a change's log time searched for the tick the recorded state shows it at.
-SEARCH_TICKS = 200
+#: Ticks around a log time searched for the tick a change took effect at (0.5 s at 5 kHz:
+#: a recorder on a loaded machine logged a reference 40 ms after the controller took it).
+SEARCH_TICKS = 2500
 
 
 @dataclass
@@ -418,16 +426,20 @@ class OfflineController:
 
 def resolve_unconfirmed(controller: OfflineController, ticks: np.ndarray,
                         inputs: Sequence[TickInputs], schedule: Sequence[ScheduledChange],
-                        recorded: Series, window: int = 3, span: int = 200
+                        recorded: Series, window: int = SEARCH_TICKS, span: int = 200
                         ) -> list[ScheduledChange]:
     """The schedule with each unconfirmed change at the tick that reproduces the recording.
 
     The recorded inputs go through ``controller`` (consumed) in order, every change applied
-    before its tick; for an unconfirmed one, a copy of the controller is tried with the change
-    at each tick within ``window`` of its estimate (nearest first), and the first whose
-    commands equal the recorded ones bit for bit over the next ``span`` ticks (or up to the
-    next change) is taken and marked confirmed. When none does (the offline controller does
-    not reproduce the run there), the estimate stays.
+    before its tick. For an unconfirmed one, from ``window`` ticks before its estimate on,
+    the controller runs without it until its command is not the recorded one: the change
+    came by that tick. The change is tried there, then up to a few ticks before (its first
+    ticks may give the same numbers), on a copy each; the latest whose commands equal the
+    recorded ones bit for bit over the next ``span`` ticks (or up to the next change) is
+    taken and marked confirmed. A change whose effect does not show within ``window`` ticks
+    after its estimate stays there (unconfirmed: up to then it makes no difference); when no
+    tick gives the recorded commands (the offline run leaves the recording for another
+    cause), it and the later ones stay as they are.
 
     Parameters
     ----------
@@ -441,7 +453,7 @@ def resolve_unconfirmed(controller: OfflineController, ticks: np.ndarray,
     recorded : Series
         The recorded current commands.
     window, span : int > 0
-        Ticks either side of the estimate tried; ticks compared after the change.
+        Ticks searched either side of the estimate; ticks compared after the change.
     """
     recorded_at = {int(stamp): row for stamp, row in zip(recorded.stamps.tolist(),
                                                          recorded.values)}
@@ -478,32 +490,113 @@ def resolve_unconfirmed(controller: OfflineController, ticks: np.ndarray,
             continue
         start = max(fed, change.tick - window)
         feed(start)
-        candidates = sorted(range(start, min(change.tick + window, following, len(keys)) + 1),
-                            key=lambda tick: (abs(tick - change.tick), tick))
+        origin = copy.deepcopy(controller)
+        # Without the change the offline run gives the recorded commands up to the tick the
+        # change took effect at: where it first does not, the change came (at most a few
+        # ticks before, if its first ticks happened to give the same numbers).
+        limit = min(change.tick + window, following, len(keys))
+        diverged = None
+        for tick in range(start, limit):
+            controller.tick(keys[tick], inputs[tick])
+            if not matches(controller, tick, tick + 1):
+                diverged = tick
+                break
+        fed = limit if diverged is None else diverged + 1
+        if diverged is None:
+            # No effect on the commands so far: where it goes makes no difference up to here.
+            resolved.append(dataclasses.replace(
+                change, how=change.how + f'; the recorded commands show no effect of it up to '
+                f'tick {limit}'))
+            controller.apply(change.values)
+            continue
+        low = max(start, diverged - _BEFORE_DIVERGED)
+        controller, fed = origin, start
+        feed(low)
+        states = {}
+        for tick in range(low, diverged + 1):
+            states[tick] = copy.deepcopy(controller)
+            controller.tick(keys[tick], inputs[tick])
         chosen = None
-        for candidate in candidates:
-            trial = copy.deepcopy(controller)
+        for candidate in range(diverged, low - 1, -1):
+            trial = copy.deepcopy(states[candidate])
+            trial.apply(change.values)
             end = min(len(keys), max(candidate + 1, min(following, candidate + span)))
-            for tick in range(start, end):
-                if tick == candidate:
-                    trial.apply(change.values)
+            for tick in range(candidate, end):
                 trial.tick(keys[tick], inputs[tick])
-            if matches(trial, start, end):
+                if not matches(trial, tick, tick + 1):
+                    break
+            else:
                 chosen = candidate
                 break
         if chosen is None:
             resolved.append(dataclasses.replace(
-                change, how=change.how + f'; no tick within {window} of it reproduces the '
-                'recorded commands offline'))
-            chosen = change.tick
-        else:
-            resolved.append(dataclasses.replace(
-                change, tick=chosen, confirmed=True,
-                how=f'the recorded inputs through sea_core\'s supervisor offline give the '
-                f'recorded commands with it at this tick (log time: tick {change.tick})'))
+                change, how=change.how + f'; the recorded commands leave the offline run at '
+                f'tick {diverged}, and no tick up to it with the change gives them'))
+            # The offline run no longer follows the recording: the later ones stay as they
+            # are (their search would start from a controller that has left the run).
+            return resolved + list(schedule[index + 1:])
+        resolved.append(dataclasses.replace(
+            change, tick=chosen, confirmed=True,
+            how=f'the recorded inputs through sea_core\'s supervisor offline give the '
+            f'recorded commands with it at this tick (log time: tick {change.tick})'))
+        controller, fed = states[chosen], chosen
         feed(chosen)
         controller.apply(change.values)
     return resolved
+
+
+def schedule_references(ticks: np.ndarray, references: Sequence[tuple],
+                        state: Mapping[str, Mapping[str, np.ndarray]],
+                        joints: Sequence[str]) -> list[tuple[int, bool]]:
+    """Before which tick each recorded reference goes, and whether the state confirms it.
+
+    Parameters
+    ----------
+    ticks : ndarray of int64, shape (samples,)
+        The samples' stamps [ns], increasing.
+    references : sequence of (int, int, tuple of str, array_like)
+        Each recorded reference in arrival order: stamp [ns] (0: at once), log time [ns],
+        its names (empty: the controller's joints in order) and positions [rad].
+    state : mapping
+        Per joint, the recorded controller_state's ``time`` [ns] and ``reference_position``.
+    joints : sequence of str
+        The controller's joints.
+
+    Returns
+    -------
+    list of (int, bool)
+        Per reference: the tick, and True when the recorded state shows it there (or it
+        was published ahead, when the tick does not matter: it waits for its stamp).
+
+    Notes
+    -----
+    References that come together (the same log-time tick) are placed together, at the
+    switch of the recorded reference position to what the last due of them sets.
+    """
+    result: list[tuple[int, bool]] = [(0, True)] * len(references)
+    groups: dict[int, list[int]] = {}
+    for index, (stamp, log_time, _, _) in enumerate(references):
+        if stamp <= log_time:
+            groups.setdefault(int(np.searchsorted(ticks, log_time)), []).append(index)
+    for estimate, members in groups.items():
+        # What the group leaves in force: applied in stamp order (arrival order for ties),
+        # as the controller's queue does.
+        final: dict[str, float] = {}
+        for index in sorted(members, key=lambda i: (references[i][0], i)):
+            names = references[index][2] or tuple(joints)
+            final.update(zip(names, np.ravel(np.asarray(references[index][3], dtype=float))))
+        tick, confirmed = estimate, False
+        joint = next((name for name in final if name in state), None)
+        if joint is not None:
+            series = state[joint]
+            at = int(np.searchsorted(series['time'], int(ticks[min(estimate, len(ticks) - 1)])))
+            found = _shown_at(series['time'], np.asarray(series['reference_position'], float),
+                              final[joint], at)
+            if found is not None:
+                tick, confirmed = int(np.searchsorted(ticks, int(series['time'][found]))), True
+        for index in members:
+            result[index] = (min(tick, len(ticks)), confirmed)
+    return result
 
 
 def _value(value: float) -> str:
