@@ -48,14 +48,13 @@ def lockstep_run(params_file: str, log_dir: str, duration: float, record: bool =
     recorder = NodeProcess('sea_bag', 'sea_record',
                            ['-p', f'output:={bag}', '-p', 'use_sim_time:=true'], log_dir,
                            tag=f'{tag}_recorder') if record else None
-    # The recorder is a third joint_states reader that must see step 0 (sea_experiment's
-    # setting; rcl takes the last -p of a name).
-    sim_args = ((['-p', 'wait_for_subscribers:=3'] if record else [])
-                + ['-p', f'monitor_decimation:={decimation}'])
+    # The recorder reads every topic from step 0 on (sea_experiment's setting: the
+    # simulator waits for its readers on each topic).
+    sim_args = ['-p', f'monitor_decimation:={decimation}']
     codes, after = {}, {}
     with LockstepSession(params_file, duration, log_dir, tag=tag, controller_args=[
                              '-p', f'state_decimation:={decimation}'],
-                         sim_args=sim_args) as run:
+                         sim_args=sim_args, recorders=1 if record else 0) as run:
         processes = {'sim': run.sim, 'controller': run.controller}
         try:
             run.publish_reference(0.1, 0.05)
@@ -141,7 +140,12 @@ def realtime_run(params_file: str, log_dir: str, rate_hz: float, duration: float
                              tag=f'{tag}_controller')
     sim = NodeProcess('sea_plant_sim_node', 'sea_plant_sim_node',
                       args + ['-p', 'time_mode:=realtime', '-p', f'rate_hz:={rate_hz}',
-                              '-p', f'duration:={duration}'], log_dir, tag=f'{tag}_sim')
+                              '-p', f'duration:={duration}']
+                      # With the recorder, the first step waits for its readers on every
+                      # topic (the controller's two and the recorder's), so the bag has
+                      # every step from the first.
+                      + (['-p', 'wait_for_subscribers:=2', '-p', 'wait_for_recorders:=1']
+                         if record else []), log_dir, tag=f'{tag}_sim')
     recorder = NodeProcess('sea_bag', 'sea_record', ['-p', f'output:={bag}'], log_dir,
                            tag=f'{tag}_recorder') if record else None
     with client_node() as client:

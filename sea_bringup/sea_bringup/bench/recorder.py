@@ -137,9 +137,9 @@ def recorder_realtime(run: dict) -> tuple[list[str], bool]:
         '  simulator topics: the distinct stamps in the bag between the first and the last of '
         'the simulator\'s /diagnostics in the bag, against the steps it published between '
         f'them by its own counts (steps {x_first}..{x_last}, {len(reports)} reports: '
-        f'{window} messages per topic); realtime does not wait for readers, and the recorder '
-        'subscribes once it sees a publisher, so the first steps before its first report are '
-        'shown apart (startup), not as lost',
+        f'{window} messages per topic); the first step waits for the recorder\'s readers '
+        '(wait_for_recorders), and the steps before the first report are shown apart '
+        '(startup), not as lost',
         f'  {"topic":34s} {"compared":>8s} {"in bag":>7s} {"lost":>5s} {"startup":>15s}   '
         f'{_RECORDER_HEADER}']
     total = 0
