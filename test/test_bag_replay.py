@@ -176,15 +176,19 @@ def test_offline_controller_finds_the_tick_a_hidden_change_took_effect_at():
 
 
 def test_offline_controller_keeps_the_estimate_when_no_tick_reproduces_the_run():
-    start, stamps, inputs, recorded = _offline_run(change_at=210)
-    estimate = ScheduledChange({'Kpt': 2.0}, 0, 201, False, 'not shown by controller_state')
-    (change,) = resolve_unconfirmed(start, stamps, inputs, [estimate], recorded, window=3)
-    assert (change.tick, change.confirmed) == (201, False)
+    # A change to the value in force changes nothing: it stays at its estimate.
+    start, stamps, inputs, recorded = _offline_run(change_at=None)
+    same = ScheduledChange({'Kpt': start.values['Kpt']}, 0, 201, False, 'not shown')
+    (change,) = resolve_unconfirmed(start, stamps, inputs, [same], recorded, window=3)
+    assert (change.tick, change.confirmed, change.applied) == (201, False, True)
     assert 'the recorded commands show no effect of it up to tick 204' in change.how
-    # A change that never happened in the recording is not confirmed anywhere either.
+    estimate = ScheduledChange({'Kpt': 2.0}, 0, 201, False, 'not shown by controller_state')
+    # A change that never reached the recorded controller (its commands are those without
+    # it, and with it they would not be): left out of the replay.
     start, stamps, inputs, recorded = _offline_run(change_at=None)
     (change,) = resolve_unconfirmed(start, stamps, inputs, [estimate], recorded)
-    assert not change.confirmed
+    assert not change.confirmed and not change.applied
+    assert change.how.startswith('left out: the recorded commands are those without it')
     # The recording leaves the offline run at tick 203, but not for this change: it stays.
     start, stamps, inputs, recorded = _offline_run(change_at=203)
     other = ScheduledChange({'Kpt': 3.0}, 0, 201, False, 'not shown by controller_state')

@@ -17,19 +17,23 @@ Its supervision on the wall clock (``sensor_timeout``, ``pair_timeout``) is wide
 (:data:`WALL_CLOCK`, unless ``-p`` gives it): a stall of the replay is no sensor fault, and
 the recorded run's faults, of its own wall clock, are named from its ``/rosout``.
 
-The controller runs as ``ros2 run`` starts it, in a namespace of its own
-(``/sea_replay_<pid>``, its ``/diagnostics`` too) so that a stack running beside it is not
-disturbed, in its own process group, stopped by a signal to the group.
+The controller runs as ``ros2 run`` starts it, in its own process group (stopped by a
+signal to the group), on a ROS domain of its own (:func:`free_domain`) and in a namespace of
+its own (``/sea_replay_<pid>``, its ``/diagnostics`` too): a stack running beside it neither
+hears it (its ``/parameter_events`` and ``/rosout`` in another run's bag, its namesake's
+parameter services) nor talks to it.
 """
 
 from __future__ import annotations
 
 import datetime
+import fcntl
 import json
 import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -439,15 +443,46 @@ def _qos(profiles, default):
                       durability=durability)
 
 
+#: The ROS domain ids a replay takes from (those the ROS 2 docs advise on Linux, but 0).
+DOMAIN_IDS = range(1, 102)
+
+
+def free_domain():
+    """A ROS domain id no other replay or test run holds, and the held lock (keep it open).
+
+    The lock files are the test runs' (``<tmp>/sea_test_domain_<id>.lock``, ``flock``; see
+    test/conftest.py), so that a replay and a test run never share a domain either.
+
+    Raises
+    ------
+    ReplayError
+        If every id is held.
+    """
+    first = os.getpid() % len(DOMAIN_IDS)
+    for offset in range(len(DOMAIN_IDS)):
+        domain = DOMAIN_IDS[(first + offset) % len(DOMAIN_IDS)]
+        path = os.path.join(tempfile.gettempdir(), f'sea_test_domain_{domain}.lock')
+        handle = open(path, 'a+', encoding='utf-8')
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        return domain, handle
+    raise ReplayError(f'every ROS domain id {DOMAIN_IDS[0]}..{DOMAIN_IDS[-1]} is held '
+                      '(--domain-id picks one)')
+
+
 class _Controller:
     """The fresh ``sea_control_node``, a process leading its own group."""
 
-    def __init__(self, command: list[str], folder: str):
+    def __init__(self, command: list[str], folder: str, domain: int):
         self.stdout = open(os.path.join(folder, 'controller.stdout'), 'wb')
         self.stderr_path = os.path.join(folder, 'controller.stderr')
         self.stderr = open(self.stderr_path, 'wb')
         self.process = subprocess.Popen(command, stdout=self.stdout, stderr=self.stderr,
-                                        stdin=subprocess.DEVNULL, process_group=0)
+                                        stdin=subprocess.DEVNULL, process_group=0,
+                                        env={**os.environ, 'ROS_DOMAIN_ID': str(domain)})
 
     def running(self) -> bool:
         return self.process.poll() is None
@@ -482,7 +517,7 @@ class _Failed(RuntimeError):
 
 
 def _drive(recording: Recording, schedule: list[ScheduledChange], references: list,
-           namespace: str, controller: _Controller, timeout: float, log) -> dict:
+           namespace: str, domain: int, controller: _Controller, timeout: float, log) -> dict:
     """Feed every sample and collect the answers: ``commands`` and ``states`` by stamp,
     ``refused`` (one line each) and ``answered``."""
     import rclpy
@@ -500,7 +535,7 @@ def _drive(recording: Recording, schedule: list[ScheduledChange], references: li
 
     topics = recording.topics
     context = rclpy.Context()
-    rclpy.init(args=[], context=context)
+    rclpy.init(args=[], context=context, domain_id=domain)
     node = Node('sea_bag_replay', namespace=namespace, context=context,
                 start_parameter_services=False)
     executor = SingleThreadedExecutor(context=context)
@@ -556,7 +591,8 @@ def _drive(recording: Recording, schedule: list[ScheduledChange], references: li
             reference_at.setdefault(tick, []).append(data)
         changes_at: dict[int, list[ScheduledChange]] = {}
         for change in schedule:
-            changes_at.setdefault(change.tick, []).append(change)
+            if change.applied:
+                changes_at.setdefault(change.tick, []).append(change)
         refused = []
         total = len(recording.ticks)
         started = time.monotonic()
@@ -713,6 +749,9 @@ def add_arguments(parser) -> None:
                         metavar='NAME:=VALUE',
                         help='a controller parameter over the recorded ones, as ros2 run '
                         'takes it (-p Kpi:=300.0); may repeat')
+    parser.add_argument('--domain-id', type=int, default=None,
+                        help='ROS domain of the replay (default: a free one, held while it '
+                        'runs, so that no other run hears it)')
     parser.add_argument('--timeout', type=float, default=10.0,
                         help='seconds to wait for each command (default: %(default)s)')
 
@@ -729,6 +768,8 @@ def main(args) -> int:
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     if not args.timeout > 0.0:
         return _error(f'--timeout {args.timeout} must be > 0 s')
+    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
+        return _error(f'--domain-id {args.domain_id} must be in [0, 232]')
     try:
         overrides = _overrides(args.parameters)
         recording = load_recording(args.bag)
@@ -769,6 +810,13 @@ def main(args) -> int:
     except OSError as error:
         return _error(f'-o {output!r}: {error.strerror}')
     namespace = f'/sea_replay_{os.getpid()}'
+    domain, held = args.domain_id, None
+    if domain is None:
+        try:
+            domain, held = free_domain()
+        except ReplayError as error:
+            writer.close()
+            return _error(str(error))
     parameter_file = os.path.join(output, 'parameters.yaml')
     _parameter_file(parameter_file, recording.start_parameters)
     command = [executable, '--ros-args', '-r', f'__ns:={namespace}',
@@ -782,13 +830,14 @@ def main(args) -> int:
     print(f'{PROG}: {len(recording.ticks)} samples of {args.bag} through a fresh {CONTROLLER} '
           f'({recording.parameter_source}'
           + (', ' + ' '.join(f'-p {n}:={v}' for n, v in overrides) if overrides else '')
-          + f'; {len(schedule)} recorded parameter change(s))', flush=True)
+          + f'; {len(schedule)} recorded parameter change(s); ROS domain {domain})', flush=True)
     for warning in recording.warnings:
         print(f'{PROG}: warning: {warning}', file=sys.stderr)
-    controller = _Controller(command, output)
+    controller = _Controller(command, output, domain)
     code = 0
     try:
-        answers = _drive(recording, schedule, references, namespace, controller, args.timeout,
+        answers = _drive(recording, schedule, references, namespace, domain, controller,
+                         args.timeout,
                          lambda text: print(text, flush=True))
     except _Failed as failure:
         code = failure.code
@@ -797,6 +846,8 @@ def main(args) -> int:
         code = 130
     finally:
         exit_code = controller.stop()
+        if held is not None:
+            held.close()
         if code:
             writer.close()
     if code:

@@ -210,6 +210,10 @@ class ScheduledChange:
         The recorded controller_state shows the change at ``tick``.
     how : str
         One line on how the tick was found.
+    applied : bool
+        False for a change the recorded commands show never took effect (an event of
+        another node of the same name: another run on the same ROS domain); the replay
+        leaves it out.
     """
 
     values: dict[str, Any]
@@ -217,12 +221,13 @@ class ScheduledChange:
     tick: int
     confirmed: bool
     how: str
+    applied: bool = True
 
     def as_dict(self, ticks: np.ndarray) -> dict[str, Any]:
         stamp = int(ticks[self.tick]) if self.tick < len(ticks) else None
         return {'values': dict(self.values), 'log_time_s': self.log_time * 1e-9,
                 'tick': self.tick, 'time_s': None if stamp is None else stamp * 1e-9,
-                'confirmed': self.confirmed, 'how': self.how}
+                'confirmed': self.confirmed, 'applied': self.applied, 'how': self.how}
 
 
 def _shown(name: str, joints: Sequence[str]) -> tuple[str, str] | None:
@@ -483,6 +488,9 @@ def resolve_unconfirmed(controller: OfflineController, ticks: np.ndarray,
 
     for index, change in enumerate(schedule):
         following = schedule[index + 1].tick if index + 1 < len(schedule) else len(keys)
+        if not change.applied:
+            resolved.append(change)
+            continue
         if change.confirmed:
             feed(change.tick)
             controller.apply(change.values)
@@ -503,11 +511,24 @@ def resolve_unconfirmed(controller: OfflineController, ticks: np.ndarray,
                 break
         fed = limit if diverged is None else diverged + 1
         if diverged is None:
-            # No effect on the commands so far: where it goes makes no difference up to here.
-            resolved.append(dataclasses.replace(
-                change, how=change.how + f'; the recorded commands show no effect of it up to '
-                f'tick {limit}'))
-            controller.apply(change.values)
+            trial = copy.deepcopy(origin)
+            trial.apply(change.values)
+            for tick in range(start, limit):
+                trial.tick(keys[tick], inputs[tick])
+                if not matches(trial, tick, tick + 1):
+                    # It would have shown: it never reached this controller.
+                    resolved.append(dataclasses.replace(
+                        change, applied=False, how=f'left out: the recorded commands are '
+                        f'those without it from tick {start} to {limit}, and with it they '
+                        f'are not (from tick {tick}): the event of another node of that name '
+                        '(another run on the same ROS domain?)'))
+                    break
+            else:
+                # No effect on the commands so far: where it goes makes no difference here.
+                resolved.append(dataclasses.replace(
+                    change, how=change.how + '; the recorded commands show no effect of it '
+                    f'up to tick {limit}'))
+                controller.apply(change.values)
             continue
         low = max(start, diverged - _BEFORE_DIVERGED)
         controller, fed = origin, start
@@ -705,13 +726,16 @@ def report_markdown(report: Mapping[str, Any]) -> str:
                      f'{row["differing_ticks"]} | {first} | {first_t} | {size} | {at} |')
     lines.append('')
     if report['parameter_changes']:
-        lines += ['Recorded parameter changes, applied before the tick:', '',
+        lines += ['Recorded parameter changes, applied before the tick (confirmed: the '
+                  'recorded controller_state or commands show it there):', '',
                   '| values | log time [s] | tick | t [s] | confirmed | how |',
                   '|---|---|---|---|---|---|']
         for change in report['parameter_changes']:
             values = ', '.join(f'{k} = {v!r}' for k, v in change['values'].items())
             at = '-' if change['time_s'] is None else f'{change["time_s"]:.4f}'
+            status = ('left out' if not change.get('applied', True)
+                      else 'yes' if change['confirmed'] else 'no')
             lines.append(f'| {values} | {change["log_time_s"]:.4f} | {change["tick"]} | {at} | '
-                         f'{"yes" if change["confirmed"] else "no"} | {change["how"]} |')
+                         f'{status} | {change["how"]} |')
         lines.append('')
     return '\n'.join(lines)
