@@ -171,6 +171,7 @@ def test_the_bench_alternates_its_runs_abba():
     from sea_bringup.bench.foxglove import _pairs
     assert list(_pairs(2)) == [(0, False), (0, True), (1, True), (1, False)]
     assert list(_pairs(1)) == [(0, False), (0, True)]
+    assert [kind for _, kind in _pairs(2, 'abc')] == list('abccba')
 
 
 # -- an independent client -----------------------------------------------------------------------

@@ -91,7 +91,7 @@ sections:
 - the live Foxglove bridge's cost (foxglove): the realtime 1 kHz late fraction and the
   lockstep rate without sea_foxglove and with it and one client subscribed to every
   channel, runs of each in ABBA order (goal: less than half a percentage point more late
-  commands).
+  commands); and the late fraction with a client on the shipped layout's topics only.
 
 --sections picks some of them; the durations and counts are options; --json writes
 the numbers of the sections run (see its help for the keys).
@@ -185,6 +185,7 @@ def _parser() -> argparse.ArgumentParser:
                              'case) and map (each part\'s rate per DOB case) (map); '
                              'foxglove_realtime_late_fraction, '
                              'foxglove_baseline_realtime_late_fraction, '
+                             'foxglove_layout_realtime_late_fraction, '
                              'foxglove_lockstep_steps_per_s, '
                              'foxglove_baseline_lockstep_steps_per_s, foxglove_messages_per_s, '
                              'foxglove_bridge_cpu_fraction, foxglove_runs (foxglove); '

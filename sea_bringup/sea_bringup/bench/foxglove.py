@@ -16,14 +16,18 @@ __all__ = ['foxglove_cost', 'bridge_with_client']
 
 #: [Hz] The realtime runs' rate.
 RATE_HZ = 1000.0
+#: What the shipped layout (config/foxglove/sea_tuning.json) subscribes to: its plots read
+#: controller_state; the parameters and the diagnostics come beside it.
+LAYOUT_TOPICS = ('/controller_state', '/diagnostics', '/parameter_events')
 
 
 class _Client:
     """A WebSocket client of the bridge (``websockets``, subprotocol ``foxglove.sdk.v1``) that
     subscribes to every advertised channel and counts the messages, read in a thread."""
 
-    def __init__(self, port: int):
+    def __init__(self, port: int, topics=None):
         from websockets.sync.client import connect
+        self.topics = None if topics is None else set(topics)
         self._stack = contextlib.ExitStack()
         self.ws = self._stack.enter_context(connect(
             f'ws://127.0.0.1:{port}', subprotocols=['foxglove.sdk.v1'], open_timeout=30,
@@ -40,7 +44,8 @@ class _Client:
                 if isinstance(frame, str):
                     op = json.loads(frame)
                     if op.get('op') == 'advertise':
-                        self.channels.update({c['topic']: c['id'] for c in op['channels']})
+                        self.channels.update({c['topic']: c['id'] for c in op['channels']
+                                              if self.topics is None or c['topic'] in self.topics})
                         self.ws.send(json.dumps({'op': 'subscribe', 'subscriptions': [
                             {'id': i, 'channelId': i} for i in self.channels.values()]}))
                         self.subscribed.set()
@@ -56,10 +61,11 @@ class _Client:
 
 
 @contextlib.contextmanager
-def bridge_with_client(log_dir: str, tag: str):
-    """``sea_foxglove`` (any free port) and one client subscribed to every channel; yields a
-    dict filled at the end with ``messages`` (received by the client), ``seconds`` (wall
-    time) and ``bridge_cpu_s`` (the bridge's CPU time over it)."""
+def bridge_with_client(log_dir: str, tag: str, topics=None):
+    """``sea_foxglove`` (any free port) and one client subscribed to every channel (or to
+    those of ``topics``); yields a dict filled at the end with ``messages`` (received by the
+    client), ``seconds`` (wall time), ``bridge_cpu_s`` (the bridge's CPU time over it) and
+    ``channels`` (subscribed)."""
     bridge = NodeProcess('sea_bringup', 'sea_foxglove', [], log_dir, tag=tag,
                          arguments=['--port', '0']).start()
     figures = {}
@@ -76,7 +82,7 @@ def bridge_with_client(log_dir: str, tag: str):
                 if not bridge.is_running() or time.monotonic() > deadline:
                     raise RuntimeError(f'sea_foxglove did not serve: {bridge.output()}')
                 time.sleep(0.05)
-        client = _Client(port)
+        client = _Client(port, topics)
         if not client.subscribed.wait(30.0):
             raise RuntimeError('sea_foxglove advertised no channels within 30 s')
         cpu, start = bridge.cpu_seconds(), time.monotonic()
@@ -91,13 +97,12 @@ def bridge_with_client(log_dir: str, tag: str):
             raise RuntimeError(f'sea_foxglove exited {code}: {bridge.output()[-400:]}')
 
 
-def _pairs(rounds: int):
-    """``(round, with_bridge)`` in ABBA order: a load that drifts during the runs weighs on
-    both sides alike."""
+def _pairs(rounds: int, kinds=(False, True)):
+    """``(round, kind)`` in ABBA order (ABCCBA for three kinds): a load that drifts during
+    the runs weighs on every kind alike."""
     for index in range(rounds):
-        order = (False, True) if index % 2 == 0 else (True, False)
-        for with_bridge in order:
-            yield index, with_bridge
+        for kind in (kinds if index % 2 == 0 else tuple(reversed(kinds))):
+            yield index, kind
 
 
 def _mean(values) -> float:
@@ -115,22 +120,24 @@ def foxglove_cost(params_file: str, log_dir: str, realtime_seconds: float,
         The printout.
     numbers : dict
         The means over the rounds: ``foxglove_baseline_realtime_late_fraction``,
-        ``foxglove_realtime_late_fraction``, ``foxglove_baseline_lockstep_steps_per_s``,
+        ``foxglove_realtime_late_fraction``, ``foxglove_layout_realtime_late_fraction`` (a
+        client on :data:`LAYOUT_TOPICS` only), ``foxglove_baseline_lockstep_steps_per_s``,
         ``foxglove_lockstep_steps_per_s``; over the realtime runs with the bridge,
         ``foxglove_messages_per_s`` (received by the client) and
         ``foxglove_bridge_cpu_fraction`` (of one core); ``foxglove_runs``: each run's figure.
     """
-    late = {False: [], True: []}
-    relays = []
-    for index, with_bridge in _pairs(rounds):
-        tag = f'foxglove{"" if with_bridge else "_baseline"}_realtime_{index}'
-        if with_bridge:
-            with bridge_with_client(log_dir, f'{tag}_bridge') as relay:
-                result = realtime_run(params_file, log_dir, RATE_HZ, realtime_seconds, tag=tag)
-            relays.append(relay)
-        else:
+    late = {'baseline': [], 'all': [], 'layout': []}
+    relays = {'all': [], 'layout': []}
+    for index, kind in _pairs(rounds, ('baseline', 'all', 'layout')):
+        tag = f'foxglove_{kind}_realtime_{index}'
+        if kind == 'baseline':
             result = realtime_run(params_file, log_dir, RATE_HZ, realtime_seconds, tag=tag)
-        late[with_bridge].append(result['late_fraction'])
+        else:
+            topics = LAYOUT_TOPICS if kind == 'layout' else None
+            with bridge_with_client(log_dir, f'{tag}_bridge', topics) as relay:
+                result = realtime_run(params_file, log_dir, RATE_HZ, realtime_seconds, tag=tag)
+            relays[kind].append(relay)
+        late[kind].append(result['late_fraction'])
     rates = {False: [], True: []}
     for index, with_bridge in _pairs(rounds):
         tag = f'foxglove{"" if with_bridge else "_baseline"}_lockstep_{index}'
@@ -142,16 +149,16 @@ def foxglove_cost(params_file: str, log_dir: str, realtime_seconds: float,
         if result['codes'] != {'sim': 0, 'controller': 0}:
             raise RuntimeError(f'{tag}: exit codes {result["codes"]}')
         rates[with_bridge].append(result['steps_per_s'])
-    seconds = sum(r['seconds'] for r in relays)
+    seconds = sum(r['seconds'] for r in relays['all'])
     numbers = {
-        'foxglove_baseline_realtime_late_fraction': _mean(late[False]),
-        'foxglove_realtime_late_fraction': _mean(late[True]),
+        'foxglove_baseline_realtime_late_fraction': _mean(late['baseline']),
+        'foxglove_realtime_late_fraction': _mean(late['all']),
+        'foxglove_layout_realtime_late_fraction': _mean(late['layout']),
         'foxglove_baseline_lockstep_steps_per_s': _mean(rates[False]),
         'foxglove_lockstep_steps_per_s': _mean(rates[True]),
-        'foxglove_messages_per_s': sum(r['messages'] for r in relays) / seconds,
-        'foxglove_bridge_cpu_fraction': sum(r['bridge_cpu_s'] for r in relays) / seconds,
-        'foxglove_runs': {'realtime_late_fraction': {'baseline': late[False],
-                                                     'bridge': late[True]},
+        'foxglove_messages_per_s': sum(r['messages'] for r in relays['all']) / seconds,
+        'foxglove_bridge_cpu_fraction': sum(r['bridge_cpu_s'] for r in relays['all']) / seconds,
+        'foxglove_runs': {'realtime_late_fraction': late,
                           'lockstep_steps_per_s': {'baseline': rates[False],
                                                    'bridge': rates[True]}},
     }
@@ -162,13 +169,15 @@ def foxglove_cost(params_file: str, log_dir: str, realtime_seconds: float,
     def runs(values, scale, digits):
         return ', '.join(f'{scale * v:.{digits}f}' for v in values)
     lines = [
-        f'foxglove, realtime {RATE_HZ:g} Hz, {rounds} x {realtime_seconds:g} s each way: late '
+        f'foxglove, realtime {RATE_HZ:g} Hz, {rounds} x {realtime_seconds:g} s each: late '
         f'commands {100 * numbers["foxglove_baseline_realtime_late_fraction"]:.3f} % without '
-        f'the bridge ({runs(late[False], 100, 3)}), '
+        f'the bridge ({runs(late["baseline"], 100, 3)}), '
         f'{100 * numbers["foxglove_realtime_late_fraction"]:.3f} % with it and a client '
-        f'subscribed to its {relays[0]["channels"]} channels ({runs(late[True], 100, 3)}); '
-        f'{numbers["foxglove_messages_per_s"]:.0f} messages/s relayed, the bridge '
-        f'{100 * numbers["foxglove_bridge_cpu_fraction"]:.1f} % of a core',
+        f'subscribed to its {relays["all"][0]["channels"]} channels '
+        f'({runs(late["all"], 100, 3)}; {numbers["foxglove_messages_per_s"]:.0f} messages/s '
+        f'relayed, the bridge {100 * numbers["foxglove_bridge_cpu_fraction"]:.1f} % of a '
+        f'core), {100 * numbers["foxglove_layout_realtime_late_fraction"]:.3f} % with a client '
+        f'on the layout\'s {", ".join(LAYOUT_TOPICS)} ({runs(late["layout"], 100, 3)})',
         f'foxglove, lockstep, {rounds} x {lockstep_seconds:g} s of sim time each way: '
         f'{numbers["foxglove_baseline_lockstep_steps_per_s"]:.0f} steps/s without the bridge '
         f'({runs(rates[False], 1, 0)}), {numbers["foxglove_lockstep_steps_per_s"]:.0f} with it '
