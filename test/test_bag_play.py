@@ -325,7 +325,7 @@ class _Sink:
         self.got = []
 
     def __call__(self, data):
-        self.got.append((time.perf_counter_ns(), data))
+        self.got.append((time.monotonic_ns(), data))
 
 
 def _playback(count=20, step_ms=5, **kwargs):
@@ -344,7 +344,7 @@ def _in_thread(playback):
 def test_every_message_goes_in_order_and_never_before_it_is_due():
     for rate in (1.0, 4.0):
         playback, sink, times = _playback(rate=rate)
-        started = time.perf_counter_ns()
+        started = time.monotonic_ns()
         playback.run()
         assert [d for _, d in sink.got] == list(range(20))
         for (at, _), due in zip(sink.got, times):
@@ -398,7 +398,7 @@ def test_pause_holds_the_clock_and_resume_goes_on_from_there():
     count = len(sink.got)
     time.sleep(0.1)
     assert len(sink.got) == count and playback.now() == held
-    resumed = time.perf_counter_ns()
+    resumed = time.monotonic_ns()
     assert playback.command('resume')
     thread.join(5)
     assert [d for _, d in sink.got] == list(range(30))
@@ -474,7 +474,7 @@ class _Received:
             message_class(type_name), topic, self._on_message, qos or io.LOOP_QOS, raw=True)
 
     def _on_message(self, data):
-        self.at.append(time.perf_counter_ns())
+        self.at.append(time.monotonic_ns())
         self.data.append(data)
 
 
@@ -707,3 +707,16 @@ def test_round_trip_through_sea_record_is_lossless(bag, tmp_path, ros_node):
         return {t['topic_metadata']['name']: t['topic_metadata']['offered_qos_profiles']
                 for t in info['topics_with_message_count']}
     assert offers(copy) == offers(bag)
+
+
+def test_the_bench_reads_the_report_line():
+    from sea_bringup.bench.play import parse_report
+    playback, _, _ = _playback(count=5, step_ms=1)
+    playback.run()
+    numbers = parse_report('sea_bag play: ' + playback.stats.line() + '; ' +
+                           playback.anchor_text() + '\n')
+    assert numbers['messages'] == 5 and numbers['anchor_bag_ns'] == 0
+    assert numbers['anchor_wall_ns'] == playback.anchor[0]
+    assert numbers['p50'] == playback.stats.percentile_us(0.5)
+    with pytest.raises(RuntimeError, match='no report line'):
+        parse_report('[INFO] something else\n')

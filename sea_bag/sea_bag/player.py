@@ -123,12 +123,12 @@ class Playback:
     delay : float >= 0
         [s] before each pass.
     clock : callable
-        Monotonic clock [ns] (``time.perf_counter_ns``).
+        Monotonic clock [ns] (``time.monotonic_ns``: CLOCK_MONOTONIC).
     """
 
     def __init__(self, times, publish, data, start: int, end: int, rate: float = 1.0,
                  start_paused: bool = False, loop: bool = False, delay: float = 0.0,
-                 clock=time.perf_counter_ns):
+                 clock=time.monotonic_ns):
         if not rate > 0:
             raise ValueError(f'rate = {rate} must be > 0')
         self.times, self.publish, self.data = times, publish, data
@@ -164,6 +164,14 @@ class Playback:
         if paused:
             return paused_at
         return min(max(int(bag0 + (self._clock() - wall0) / scale), self.start), self.end)
+
+    def anchor_text(self) -> str:
+        """The clock's last anchor: the monotonic time (``CLOCK_MONOTONIC``, shared by the
+        processes of this machine) at which a bag time was due, for a reader that measures
+        lags from its receive times."""
+        wall0, bag0, scale, _, _ = self.anchor
+        return (f'clock anchor: monotonic {wall0} ns = bag time {bag0} ns at rate '
+                f'{1.0 / scale:g}')
 
     def is_paused(self) -> bool:
         return self.anchor[3]
@@ -542,7 +550,8 @@ def run(plan, options, program: str = 'sea_bag play', bag_path: str = '') -> int
             if node._progress:
                 sys.stdout.write('\r' + node.progress_text() + '\x1b[K\n')
             if options.report:
-                print(f'{program}: {playback.stats.line()}', flush=True)
+                print(f'{program}: {playback.stats.line()}; {playback.anchor_text()}',
+                      flush=True)
             return 0
         except KeyboardInterrupt:
             return 0

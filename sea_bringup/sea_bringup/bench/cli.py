@@ -25,13 +25,14 @@ from .loops import lockstep_line, lockstep_run, realtime_line, realtime_run
 from .many_joints import PER_JOINT, many_joints, many_joints_loops
 from .map_speed import map_speed
 from .pingpong import pingpong_rate
+from .play import play_speed
 from .recorder import recorder_lockstep, recorder_realtime
 from .soak import soak
 
 __all__ = ['main', 'SECTIONS', 'SECTIONS_HELP', 'REALTIME_RATES', 'run_section']
 
 
-SECTIONS = ('pingpong', 'compute', 'many_joints', 'lockstep', 'realtime', 'analysis',
+SECTIONS = ('pingpong', 'compute', 'many_joints', 'lockstep', 'realtime', 'analysis', 'play',
             'recorder', 'soak', 'fuzz', 'faults', 'map', 'foxglove')
 #: What each section measures (the epilog of ``sea_bench --help``).
 SECTIONS_HELP = '''\
@@ -64,6 +65,11 @@ sections:
   schemas, the channels' QoS metadata and the times sea_record gives them
   (--analysis-bag reads a given bag instead); beside it the independent readers' rates on
   the same bag (mcap-ros2-support; rosbags when it is installed);
+- play: sea_bag play of such a synthesized 5 kHz one-joint bag (--play-seconds; some 35,000
+  messages/s of bag time on 8 topics) at rate 1 and 10: how late each publish is behind its
+  due time (the player's own --report: p50, p99, max) and the messages per second it
+  sustains; independently, /joint_states at a subscriber in the bench process, its receive
+  times against the due times from the player's clock anchor;
 - the recorder's lost messages (goal: none), sea_record beside the nodes: in lockstep at
   5 kHz, the distinct per-step stamps of each topic in the bag against the steps the
   simulator took; in realtime at 1 kHz, the stamps in the bag against the simulator's own
@@ -134,6 +140,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument('--analysis-bag', metavar='PATH',
                         help='bag the analysis section reads instead of a synthesized one '
                              '(e.g. the Fig. 9 bag of make demo) (default: synthesize one)')
+    parser.add_argument('--play-seconds', type=float, default=10.0,
+                        help='bag time of the synthesized 5 kHz bag the play section plays '
+                             '(default: %(default)s s)')
     parser.add_argument('--recorder-lockstep-seconds', type=float, default=10.0,
                         help='simulated time of the recorded lockstep run of the recorder '
                              'section when the lockstep section does not run (it shows the '
@@ -174,7 +183,9 @@ def _parser() -> argparse.ArgumentParser:
                              'reaction_time_us (1 kHz, no recorder) (realtime); '
                              'analysis_messages_per_s, analysis_decoded_per_s, '
                              'analysis_whole_messages_per_s, analysis_peer_messages_per_s '
-                             '(analysis); '
+                             '(analysis); play_lag_us, play_messages_per_s, '
+                             'play_subscriber_lag_us (by rate, "1", "10"), play_messages '
+                             '(play); '
                              'cpu_per_step_us (by run: lockstep, lockstep_recorded, '
                              'realtime_1000, realtime_1000_recorded, ..., soak) (lockstep, '
                              'realtime, recorder, soak); many_joints (by joint count, "25": '
@@ -207,6 +218,7 @@ def _check(args) -> str | None:
         return (f'--sections {args.sections!r}: unknown section(s) '
                 f'{", ".join(unknown) or "none given"}; choose from {", ".join(SECTIONS)}')
     for name in ('pingpong_seconds', 'realtime_seconds', 'lockstep_seconds', 'analysis_seconds',
+                 'play_seconds',
                  'many_joints_lockstep_seconds', 'many_joints_realtime_seconds',
                  'recorder_lockstep_seconds', 'recorder_realtime_seconds', 'soak_seconds',
                  'fuzz_parameter_sets', 'fuzz_messages', 'fault_rounds', 'map_gain_sets',
@@ -323,6 +335,12 @@ def _analysis(run: _Run) -> None:
         run.numbers.update(analysis)
 
 
+def _play(run: _Run) -> None:
+    lines, numbers = play_speed(run.args.params_file, run.log_dir, run.args.play_seconds)
+    print('\n'.join(lines), flush=True)
+    run.numbers.update(numbers)
+
+
 def _recorder(run: _Run) -> None:
     """The recorded runs of the lockstep and realtime sections, or runs of its own when
     those did not run (or failed); the CPU per step of its own runs."""
@@ -390,7 +408,7 @@ def _foxglove(run: _Run) -> None:
 
 #: Each section's function, in the order they run.
 RUNNERS = {'pingpong': _pingpong, 'compute': _compute, 'many_joints': _many_joints,
-           'lockstep': _lockstep, 'realtime': _realtime, 'analysis': _analysis,
+           'lockstep': _lockstep, 'realtime': _realtime, 'analysis': _analysis, 'play': _play,
            'recorder': _recorder, 'soak': _soak, 'fuzz': _fuzz, 'faults': _faults, 'map': _map,
            'foxglove': _foxglove}
 
