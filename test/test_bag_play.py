@@ -720,3 +720,11 @@ def test_the_bench_reads_the_report_line():
     assert numbers['p50'] == playback.stats.percentile_us(0.5)
     with pytest.raises(RuntimeError, match='no report line'):
         parse_report('[INFO] something else\n')
+
+
+def test_lags_beyond_100_ms_land_in_millisecond_bins():
+    stats = LagStats()
+    stats.add([50_000_000, 250_400_000, 250_600_000, 500e9])
+    assert stats.percentile_us(0.25) == 50_001
+    assert stats.percentile_us(0.5) == stats.percentile_us(0.75) == 251_000
+    assert stats.max_ns == 500e9 and stats.percentile_us(1.0) == 500e6

@@ -42,7 +42,8 @@ _PROGRESS_HZ = 10.0
 
 
 class LagStats:
-    """How late publishes were behind their due times: a histogram in 1 us bins to 1 s.
+    """How late publishes were behind their due times: a histogram in 1 us bins to 100 ms,
+    1 ms bins to 100 s (and one bin beyond), the largest and smallest exactly.
 
     Attributes
     ----------
@@ -54,10 +55,11 @@ class LagStats:
         Wall time [s] of the paced stretches (pauses and delays left out).
     """
 
-    BINS = 1_000_000
+    FINE = 100_000          # 1 us bins: [0, 100 ms)
+    COARSE = 99_900         # 1 ms bins: [100 ms, 100 s), then one bin for the rest
 
     def __init__(self):
-        self.bins = np.zeros(self.BINS + 1, dtype=np.int64)
+        self.bins = np.zeros(self.FINE + self.COARSE + 1, dtype=np.int64)
         self.count = 0
         self.max_ns = None
         self.min_ns = None
@@ -68,19 +70,26 @@ class LagStats:
         lags = np.asarray(lags_ns, dtype=np.float64)
         if not lags.size:
             return
-        self.bins += np.bincount(np.clip(lags // 1000, 0, self.BINS).astype(np.int64),
-                                 minlength=self.BINS + 1)
+        us = np.maximum(lags // 1000, 0)
+        index = np.where(us < self.FINE, us,
+                         self.FINE + np.minimum((us - self.FINE) // 1000, self.COARSE))
+        self.bins += np.bincount(index.astype(np.int64), minlength=self.bins.size)
         self.count += int(lags.size)
         high, low = int(lags.max()), int(lags.min())
         self.max_ns = high if self.max_ns is None else max(self.max_ns, high)
         self.min_ns = low if self.min_ns is None else min(self.min_ns, low)
 
     def percentile_us(self, share: float) -> float:
-        """Upper edge [us] of the 1 us bin that holds the ``share`` quantile (0 < share <= 1)."""
+        """Upper edge [us] of the bin that holds the ``share`` quantile (0 < share <= 1):
+        to 1 us below 100 ms, to 1 ms below 100 s, the largest lag beyond."""
         if not self.count:
             return float('nan')
-        seen = np.cumsum(self.bins)
-        return float(np.searchsorted(seen, share * self.count) + 1)
+        index = int(np.searchsorted(np.cumsum(self.bins), share * self.count))
+        if index < self.FINE:
+            return float(index + 1)
+        if index < self.FINE + self.COARSE:
+            return float(self.FINE + (index - self.FINE + 1) * 1000)
+        return self.max_ns / 1000.0     # beyond 100 s: the largest
 
     def summary(self) -> dict:
         """``{'messages', 'messages_per_s', 'p50_us', 'p99_us', 'max_us', 'min_us'}``."""
