@@ -520,11 +520,13 @@ def test_services_pause_rate_play_next_seek_and_resume(bag, tmp_path, ros_node):
         _spin_until(executor, lambda: len(joints.data) >= 50, 30, '50 joint states')
         _call(ros_node, Empty, 'pause')
         assert _call(ros_node, IsPaused, 'is_paused').paused is True
+        # What was sent before the pause may still come in (a while); nothing after it.
+        settled = time.monotonic() + 0.5
+        _spin_until(executor, lambda: time.monotonic() > settled)
         held = len(joints.data)
-        deadline = time.monotonic() + 0.3
+        deadline = time.monotonic() + 0.5
         _spin_until(executor, lambda: time.monotonic() > deadline)
-        # What was sent before the pause may still come in; nothing after it.
-        assert len(joints.data) <= held + 10
+        assert len(joints.data) == held < 500
         assert _call(ros_node, PlayNext, 'play_next').success is True
         _call(ros_node, Empty, 'resume')
         assert _wait_exit(ros_node, player) == 0
