@@ -413,7 +413,7 @@ def test_lag_statistics_percentiles():
     stats.add([10_000] * 96)
     assert stats.count == 100 and stats.max_ns == 3_000_000 and stats.min_ns == 0
     assert stats.percentile_us(0.5) == 11 and stats.percentile_us(0.99) == 11
-    assert stats.percentile_us(1.0) == 3001
+    assert stats.percentile_us(1.0) == 3000      # never above the largest
 
 
 # -- the player as a process ----------------------------------------------------------------------

@@ -81,15 +81,17 @@ class LagStats:
 
     def percentile_us(self, share: float) -> float:
         """Upper edge [us] of the bin that holds the ``share`` quantile (0 < share <= 1):
-        to 1 us below 100 ms, to 1 ms below 100 s, the largest lag beyond."""
+        to 1 us below 100 ms, to 1 ms below 100 s; never above the largest lag."""
         if not self.count:
             return float('nan')
         index = int(np.searchsorted(np.cumsum(self.bins), share * self.count))
         if index < self.FINE:
-            return float(index + 1)
-        if index < self.FINE + self.COARSE:
-            return float(self.FINE + (index - self.FINE + 1) * 1000)
-        return self.max_ns / 1000.0     # beyond 100 s: the largest
+            edge = float(index + 1)
+        elif index < self.FINE + self.COARSE:
+            edge = float(self.FINE + (index - self.FINE + 1) * 1000)
+        else:
+            edge = float('inf')         # beyond 100 s
+        return min(edge, self.max_ns / 1000.0)
 
     def summary(self) -> dict:
         """``{'messages', 'messages_per_s', 'p50_us', 'p99_us', 'max_us', 'min_us'}``."""
