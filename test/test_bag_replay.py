@@ -197,6 +197,35 @@ def test_offline_controller_keeps_the_estimate_when_no_tick_reproduces_the_run()
     assert 'leave the offline run at tick 203' in change.how
 
 
+def test_faithful_copy_keeps_a_bank_of_several_joints_running_as_the_original():
+    """deepcopy copies the bank's views apart from its state matrix; the copy must not."""
+    import copy
+    from sea_bag.replay_report import faithful_copy
+    from sea_core.params import load_parameter_file
+    leg = os.path.join(ROOT, 'config', 'valkyrie_leg.yaml')
+    values = load_parameter_file(leg, 'sea_control_node')
+    joints = values['joints']
+    n = len(joints)
+    stamps = np.arange(300, dtype=np.int64) * 200_000
+    inputs = [TickInputs([], (tuple(joints), 0.01 * np.sin(np.arange(n) + 30.0 * s) * np.ones(n),
+                              np.zeros(n), np.zeros(n)),
+                         (tuple(joints), 2.0 * np.cos(20.0 * s) * np.ones(n)))
+              for s in stamps * 1e-9]
+    inputs[0].references.append((0, (), [0.05] * n, [0.0] * n, [0.0] * n))
+    original = OfflineController(joints, values)
+    for tick in range(100):
+        original.tick(int(stamps[tick]), inputs[tick])
+    copied, deep = faithful_copy(original), copy.deepcopy(original)
+    for tick in range(100, 300):
+        for controller in (original, copied, deep):
+            controller.tick(int(stamps[tick]), inputs[tick])
+    later = [int(stamp) for stamp in stamps[100:]]
+    assert all(copied.sink.found[k].tobytes() == original.sink.found[k].tobytes()
+               for k in later)
+    # What the copy is for: a plain deepcopy drifts from the original.
+    assert any(deep.sink.found[k].tobytes() != original.sink.found[k].tobytes() for k in later)
+
+
 def test_report_files_hold_the_verdict_and_the_table():
     replayed = np.zeros(10)
     replayed[3] = 1e-3

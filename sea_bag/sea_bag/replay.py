@@ -368,20 +368,21 @@ def tick_inputs(recording: Recording, references: list[tuple[int, bool]]
     js, js_rows = _rows(topics[JOINT_STATES])
     st, st_rows = _rows(topics[SPRING_TORQUE])
     parts = [(js, ('position', 'velocity', 'effort')), (st, ('torque',))]
-    if topics[REFERENCE].count:
-        ref = topics[REFERENCE].columns()
-        parts.append((ref, ('position', 'velocity', 'feedforward_torque')))
     if any(cols[name].dtype == object for cols, names in parts for name in names):
         return None
     matrices = [{name: _matrix(cols[name]) for name in names} for cols, names in parts]
     inputs = [TickInputs([], None, None) for _ in recording.ticks]
     if topics[REFERENCE].count:
+        # Few, and of any length (one joint's, every joint's): row by row.
+        ref = topics[REFERENCE].columns()
         stamps = _stamps(ref)
         for row, (tick, _) in enumerate(references):
             if tick < len(inputs):
                 inputs[tick].references.append(
                     (int(stamps[row]), _row_names(ref, row),
-                     *(matrices[2][name][row] for name in parts[2][1])))
+                     *(np.asarray(ref[name][row] if ref[name][row] is not None else [],
+                                  dtype=np.float64).ravel()
+                       for name in ('position', 'velocity', 'feedforward_torque'))))
     for tick, stamp in enumerate(recording.ticks.tolist()):
         row = js_rows.get(stamp)
         if row is not None:

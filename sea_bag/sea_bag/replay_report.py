@@ -429,6 +429,68 @@ class OfflineController:
                 loop.spring_torque(key, list(names), torque)
 
 
+def _arrays(obj, found: dict, seen: set) -> None:
+    """Every ndarray reachable from ``obj`` (attributes, slots, containers), by id."""
+    stack = [obj]
+    while stack:
+        item = stack.pop()
+        if id(item) in seen or isinstance(item, (str, bytes, int, float, bool, type(None))):
+            continue
+        seen.add(id(item))
+        if isinstance(item, np.ndarray):
+            found[id(item)] = item
+            continue
+        if isinstance(item, dict):
+            stack.extend(item.values())
+        elif isinstance(item, (list, tuple, set, frozenset)):
+            stack.extend(item)
+        else:
+            stack.extend(getattr(item, '__dict__', {}).values())
+            for name in getattr(type(item), '__slots__', ()):
+                if hasattr(item, name):
+                    stack.append(getattr(item, name))
+
+
+def faithful_copy(obj):
+    """``copy.deepcopy(obj)`` with each numpy view a view of its copied base.
+
+    ``deepcopy`` copies a view and its base apart: a controller bank that writes its state
+    matrix in place and reads it through views (sea_core.controller_bank) would then read
+    stale numbers. Here every base array reachable from ``obj`` is copied once, and each of
+    its views remade over the copy, before the rest is deep-copied.
+    """
+    found: dict[int, np.ndarray] = {}
+    _arrays(obj, found, set())
+    roots = {key: _root(array) for key, array in found.items()}
+    viewed = {id(root) for key, root in roots.items() if root is not found[key]}
+    memo: dict[int, Any] = {}
+    raws: dict[int, np.ndarray] = {}
+    for key, array in found.items():
+        root = roots[key]
+        if id(root) not in viewed or root.base is not None or \
+                not (root.flags.c_contiguous or root.flags.f_contiguous):
+            continue        # no view of it, or over foreign memory: deepcopy copies it
+        if id(root) not in raws:
+            raw = raws[id(root)] = root.reshape(-1, order='A').view(np.uint8).copy()
+            memo[id(root)] = np.ndarray(root.shape, root.dtype, buffer=raw,
+                                        strides=root.strides)
+            memo[id(root)].flags.writeable = root.flags.writeable
+        if array is not root:
+            offset = (array.__array_interface__['data'][0]
+                      - root.__array_interface__['data'][0])
+            view = np.ndarray(array.shape, array.dtype, buffer=raws[id(root)], offset=offset,
+                              strides=array.strides)
+            view.flags.writeable = array.flags.writeable
+            memo[id(array)] = view
+    return copy.deepcopy(obj, memo)
+
+
+def _root(array: np.ndarray) -> np.ndarray:
+    while isinstance(array.base, np.ndarray):
+        array = array.base
+    return array
+
+
 def resolve_unconfirmed(controller: OfflineController, ticks: np.ndarray,
                         inputs: Sequence[TickInputs], schedule: Sequence[ScheduledChange],
                         recorded: Series, window: int = SEARCH_TICKS, span: int = 200
@@ -475,6 +537,7 @@ def resolve_unconfirmed(controller: OfflineController, ticks: np.ndarray,
         for tick in range(fed, until):
             controller.tick(keys[tick], inputs[tick])
         fed = max(fed, until)
+        controller.sink.found.clear()       # compared from here on only: copies stay small
 
     def matches(trial: OfflineController, low: int, high: int) -> bool:
         for key in keys[low:high]:
@@ -498,7 +561,7 @@ def resolve_unconfirmed(controller: OfflineController, ticks: np.ndarray,
             continue
         start = max(fed, change.tick - window)
         feed(start)
-        origin = copy.deepcopy(controller)
+        origin = faithful_copy(controller)
         # Without the change the offline run gives the recorded commands up to the tick the
         # change took effect at: where it first does not, the change came (at most a few
         # ticks before, if its first ticks happened to give the same numbers).
@@ -511,7 +574,7 @@ def resolve_unconfirmed(controller: OfflineController, ticks: np.ndarray,
                 break
         fed = limit if diverged is None else diverged + 1
         if diverged is None:
-            trial = copy.deepcopy(origin)
+            trial = faithful_copy(origin)
             trial.apply(change.values)
             for tick in range(start, limit):
                 trial.tick(keys[tick], inputs[tick])
@@ -535,11 +598,11 @@ def resolve_unconfirmed(controller: OfflineController, ticks: np.ndarray,
         feed(low)
         states = {}
         for tick in range(low, diverged + 1):
-            states[tick] = copy.deepcopy(controller)
+            states[tick] = faithful_copy(controller)
             controller.tick(keys[tick], inputs[tick])
         chosen = None
         for candidate in range(diverged, low - 1, -1):
-            trial = copy.deepcopy(states[candidate])
+            trial = faithful_copy(states[candidate])
             trial.apply(change.values)
             end = min(len(keys), max(candidate + 1, min(following, candidate + span)))
             for tick in range(candidate, end):
