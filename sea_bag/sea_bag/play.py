@@ -15,7 +15,6 @@ a one-line error (exit 2) before anything is published. :mod:`sea_bag.player` ho
 from __future__ import annotations
 
 import argparse
-import bisect
 import importlib
 import math
 import os
@@ -611,10 +610,6 @@ class Plan:
     end: int
     skipped: list = field(default_factory=list)
     warnings: list = field(default_factory=list)
-
-    def first_at_or_after(self, time_ns: int) -> int:
-        """Index of the first message at or after ``time_ns`` [ns] (len when none)."""
-        return bisect.bisect_left(self.times, time_ns)
 
 
 def make_plan(bag_path: str, options: PlayOptions, storage: str = '',

@@ -23,6 +23,7 @@ the loop keeps all its state to itself.
 from __future__ import annotations
 
 import array
+import bisect
 import collections
 import ctypes
 import sys
@@ -30,8 +31,23 @@ import threading
 import time
 
 import numpy as np
+import rclpy
+from rclpy.clock import Clock as RosClock, ClockType
+from rclpy.duration import Duration
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
+                       ReliabilityPolicy)
+from rclpy.signals import SignalHandlerOptions
+from rosgraph_msgs.msg import Clock
+from std_srvs.srv import Empty
 
-__all__ = ['LagStats', 'Playback', 'qos_profile', 'run']
+from sea_msgs.srv import GetRate, IsPaused, PlayNext, Seek, SetRate
+from sea_ros_common.runner import StopSignals
+
+from .play import NODE_NAME, message_class
+
+__all__ = ['LagStats', 'Playback', 'PlayerNode', 'qos_profile', 'run']
 
 #: [s] Longest single wait: a signal or a command is seen at least this often.
 _MAX_WAIT = 0.05
@@ -276,7 +292,6 @@ class Playback:
         raise ValueError(f'unknown command {name!r}')
 
     def _first_at_or_after(self, time_ns: int) -> int:
-        import bisect
         return bisect.bisect_left(self.times, time_ns)
 
     def _take_commands(self, i: int, block: bool = True) -> int:
@@ -370,9 +385,6 @@ class Playback:
 
 def qos_profile(offer: dict):
     """The rclpy ``QoSProfile`` of an offer of :func:`sea_bag.play.offer_for_topic`."""
-    from rclpy.duration import Duration
-    from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
-                           ReliabilityPolicy)
     return QoSProfile(
         history=HistoryPolicy.get_from_short_key(offer['history']),
         depth=int(offer['depth']),
@@ -394,112 +406,97 @@ def _lower_timer_slack() -> None:
         pass
 
 
-def _make_node_class():
-    from rclpy.node import Node
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from rosgraph_msgs.msg import Clock
-    from std_srvs.srv import Empty
+class PlayerNode(Node):
+    """The ``rosbag2_player`` node: publishers, services, /clock, the progress line."""
 
-    from sea_msgs.srv import GetRate, IsPaused, PlayNext, Seek, SetRate
+    def __init__(self, plan, options, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
+        self.plan, self.options = plan, options
+        self.publishers_by_topic = {}
+        for topic in plan.topics:
+            self.publishers_by_topic[topic.name] = self.create_publisher(
+                message_class(topic.type_name), topic.publish_name, qos_profile(topic.qos))
+        per_topic = [self.publishers_by_topic[t.name].publish for t in plan.topics]
+        self.playback = Playback(
+            plan.times, [per_topic[k] for k in plan.topic_of], plan.data, plan.start,
+            plan.end, rate=options.rate, start_paused=options.start_paused,
+            loop=options.loop, delay=options.delay)
+        self.create_service(Empty, '~/pause', self._command('pause'))
+        self.create_service(Empty, '~/resume', self._command('resume'))
+        self.create_service(Empty, '~/toggle_paused', self._command('toggle_paused'))
+        self.create_service(IsPaused, '~/is_paused', self._on_is_paused)
+        self.create_service(GetRate, '~/get_rate', self._on_get_rate)
+        self.create_service(SetRate, '~/set_rate', self._on_set_rate)
+        self.create_service(PlayNext, '~/play_next', self._on_play_next)
+        self.create_service(Seek, '~/seek', self._on_seek)
+        self._clock_publisher = None
+        steady = RosClock(clock_type=ClockType.STEADY_TIME)
+        if options.clock_hz > 0:
+            # rclcpp::ClockQoS, as rosbag2's player: keep-last 1, best effort.
+            self._clock_publisher = self.create_publisher(
+                Clock, '/clock', QoSProfile(depth=1,
+                                            reliability=ReliabilityPolicy.BEST_EFFORT))
+            self._clock_message = Clock()
+            # Wall timers (steady), as rosbag2's: not the node's clock, which with
+            # use_sim_time would wait for the very /clock it is to publish.
+            self.create_timer(1.0 / options.clock_hz, self._on_clock_timer, clock=steady)
+        self._progress = sys.stdout.isatty()
+        if self._progress:
+            self.create_timer(1.0 / _PROGRESS_HZ, self._on_progress_timer, clock=steady)
 
-    from .play import NODE_NAME, message_class
-
-    class PlayerNode(Node):
-        """The ``rosbag2_player`` node: publishers, services, /clock, the progress line."""
-
-        def __init__(self, plan, options, **kwargs):
-            super().__init__(NODE_NAME, **kwargs)
-            self.plan, self.options = plan, options
-            self.publishers_by_topic = {}
-            for topic in plan.topics:
-                self.publishers_by_topic[topic.name] = self.create_publisher(
-                    message_class(topic.type_name), topic.publish_name, qos_profile(topic.qos))
-            per_topic = [self.publishers_by_topic[t.name].publish for t in plan.topics]
-            self.playback = Playback(
-                plan.times, [per_topic[k] for k in plan.topic_of], plan.data, plan.start,
-                plan.end, rate=options.rate, start_paused=options.start_paused,
-                loop=options.loop, delay=options.delay)
-            self.create_service(Empty, '~/pause', self._command('pause'))
-            self.create_service(Empty, '~/resume', self._command('resume'))
-            self.create_service(Empty, '~/toggle_paused', self._command('toggle_paused'))
-            self.create_service(IsPaused, '~/is_paused', self._on_is_paused)
-            self.create_service(GetRate, '~/get_rate', self._on_get_rate)
-            self.create_service(SetRate, '~/set_rate', self._on_set_rate)
-            self.create_service(PlayNext, '~/play_next', self._on_play_next)
-            self.create_service(Seek, '~/seek', self._on_seek)
-            self._clock_publisher = None
-            if options.clock_hz > 0:
-                # rclcpp::ClockQoS, as rosbag2's player: keep-last 1, best effort.
-                self._clock_publisher = self.create_publisher(
-                    Clock, '/clock', QoSProfile(depth=1,
-                                                reliability=ReliabilityPolicy.BEST_EFFORT))
-                self._clock_message = Clock()
-                self.create_timer(1.0 / options.clock_hz, self._on_clock_timer)
-            self._progress = sys.stdout.isatty()
-            if self._progress:
-                self.create_timer(1.0 / _PROGRESS_HZ, self._on_progress_timer)
-
-        def _command(self, name):
-            def on_request(request, response):
-                self.playback.command(name)
-                return response
-            return on_request
-
-        def _on_is_paused(self, request, response):
-            response.paused = self.playback.is_paused()
+    def _command(self, name):
+        def on_request(request, response):
+            self.playback.command(name)
             return response
+        return on_request
 
-        def _on_get_rate(self, request, response):
-            response.rate = self.playback.get_rate()
-            return response
+    def _on_is_paused(self, request, response):
+        response.paused = self.playback.is_paused()
+        return response
 
-        def _on_set_rate(self, request, response):
-            response.success = bool(self.playback.command('set_rate', request.rate))
-            return response
+    def _on_get_rate(self, request, response):
+        response.rate = self.playback.get_rate()
+        return response
 
-        def _on_play_next(self, request, response):
-            response.success = bool(self.playback.command('play_next'))
-            return response
+    def _on_set_rate(self, request, response):
+        response.success = bool(self.playback.command('set_rate', request.rate))
+        return response
 
-        def _on_seek(self, request, response):
-            time_ns = int(request.time.sec) * 1_000_000_000 + int(request.time.nanosec)
-            response.success = bool(self.playback.command('seek', time_ns))
-            return response
+    def _on_play_next(self, request, response):
+        response.success = bool(self.playback.command('play_next'))
+        return response
 
-        def _on_clock_timer(self):
-            now = self.playback.now()
-            stamp = self._clock_message.clock
-            stamp.sec, stamp.nanosec = divmod(now, 1_000_000_000)
-            self._clock_publisher.publish(self._clock_message)
+    def _on_seek(self, request, response):
+        time_ns = int(request.time.sec) * 1_000_000_000 + int(request.time.nanosec)
+        response.success = bool(self.playback.command('seek', time_ns))
+        return response
 
-        def progress_text(self) -> str:
-            playback, plan = self.playback, self.plan
-            now = playback.now()
-            state = 'PAUSED' if playback.is_paused() else 'RUNNING'
-            span = max(plan.end - plan.start, 1)
-            return (f'[{state}]  Bag Time {now / 1e9:17.6f}  Duration '
-                    f'{(now - plan.start) / 1e9:9.3f} / {span / 1e9:.3f} s  Rate '
-                    f'{playback.get_rate():g}  Message {playback.index} / {len(plan.times)}')
+    def _on_clock_timer(self):
+        now = self.playback.now()
+        stamp = self._clock_message.clock
+        stamp.sec, stamp.nanosec = divmod(now, 1_000_000_000)
+        self._clock_publisher.publish(self._clock_message)
 
-        def _on_progress_timer(self):
-            sys.stdout.write('\r' + self.progress_text() + '\x1b[K')
-            sys.stdout.flush()
+    def progress_text(self) -> str:
+        playback, plan = self.playback, self.plan
+        now = playback.now()
+        state = 'PAUSED' if playback.is_paused() else 'RUNNING'
+        span = max(plan.end - plan.start, 1)
+        return (f'[{state}]  Bag Time {now / 1e9:17.6f}  Duration '
+                f'{(now - plan.start) / 1e9:9.3f} / {span / 1e9:.3f} s  Rate '
+                f'{playback.get_rate():g}  Message {playback.index} / {len(plan.times)}')
 
-        def wait_for_all_acked(self, timeout_ms: int) -> list[str]:
-            """Topics whose reliable readers did not acknowledge everything in time."""
-            from rclpy.duration import Duration
-            timeout = Duration(nanoseconds=-1) if timeout_ms == 0 else \
-                Duration(nanoseconds=int(timeout_ms) * 1_000_000)
-            return [name for name, publisher in self.publishers_by_topic.items()
-                    if not publisher.wait_for_all_acked(timeout)]
+    def _on_progress_timer(self):
+        sys.stdout.write('\r' + self.progress_text() + '\x1b[K')
+        sys.stdout.flush()
 
-    return PlayerNode
+    def wait_for_all_acked(self, timeout_ms: int) -> list[str]:
+        """Topics whose reliable readers did not acknowledge everything in time."""
+        timeout = Duration(nanoseconds=-1) if timeout_ms == 0 else \
+            Duration(nanoseconds=int(timeout_ms) * 1_000_000)
+        return [name for name, publisher in self.publishers_by_topic.items()
+                if not publisher.wait_for_all_acked(timeout)]
 
-
-def __getattr__(name):
-    if name == 'PlayerNode':
-        return _make_node_class()
-    raise AttributeError(name)
 
 
 def run(plan, options, program: str = 'sea_bag play', bag_path: str = '') -> int:
@@ -508,12 +505,6 @@ def run(plan, options, program: str = 'sea_bag play', bag_path: str = '') -> int
     SIGINT and SIGTERM end playback (:class:`sea_ros_common.runner.StopSignals`: counted,
     not acted on from another thread), exit 0.
     """
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
-
-    from sea_ros_common.runner import StopSignals
-
     class _Signals(StopSignals):
         playback = None
 
@@ -530,7 +521,7 @@ def run(plan, options, program: str = 'sea_bag play', bag_path: str = '') -> int
     with _Signals() as signals:
         try:
             try:
-                node = _make_node_class()(plan, options)
+                node = PlayerNode(plan, options)
             except Exception as error:      # noqa: BLE001 - e.g. a publisher rcl refuses
                 text = ' '.join(str(error).split())
                 print(f'{program}: error: {type(error).__name__}: {text}', file=sys.stderr)
