@@ -3,13 +3,15 @@
 Speed targets live here, never in a timed pass/fail test: each section measures one part of
 the stack (the bare rclpy ping-pong as the yardstick, the controller's compute time, many
 joints, lockstep and realtime loops, the analyser, the recorder's losses, a soak, fuzz,
-faults, the stability map) and prints its numbers; ``--json`` writes them. What each section
-measures and how is in ``sea_bench --help`` (``SECTIONS_HELP`` in :mod:`.cli`).
+faults, the stability map, bag playback, the Foxglove bridge) and prints its numbers;
+``--json`` writes them. What each section measures and how is in ``sea_bench --help``
+(``SECTIONS_HELP`` in :mod:`.cli`).
 
 One module per section: :mod:`.pingpong`, :mod:`.compute`, :mod:`.many_joints`,
 :mod:`.loops` (the lockstep and realtime runs the other sections start), :mod:`.cpu`,
 :mod:`.analysis`, :mod:`.recorder`, :mod:`.soak`, :mod:`.campaigns` (fuzz and faults),
-:mod:`.map_speed`; :mod:`.cli` holds ``main`` (the ``sea_bench`` entry point) and
+:mod:`.map_speed`, :mod:`.play` (``sea_bag play``'s pacing), :mod:`.foxglove` (the
+bridge's cost on the loop); :mod:`.cli` holds ``main`` (the ``sea_bench`` entry point) and
 :mod:`.defaults` the node defaults the sections fall back on. The names other code used from
 the single ``sea_bringup.bench`` module are imported here.
 """
