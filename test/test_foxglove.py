@@ -153,12 +153,14 @@ def test_a_json_reference_becomes_the_message_and_bad_ones_name_the_field():
 def test_command_line_defaults_and_one_line_errors():
     options = fb.parse_args([])
     assert (options.host, options.port, options.rate_hz) == ('127.0.0.1', 8765, 100.0)
+    assert options.nice == 10 and fb.parse_args(['--nice', '0']).nice == 0
     options = fb.parse_args(['--host', '0.0.0.0', '--port', '0', '--rate-hz', '30'])
     assert (options.host, options.port, options.rate_hz) == ('0.0.0.0', 0, 30.0)
     for argv, what in [(['--rate-hz', '0'], '--rate-hz: 0 must be > 0'),
                        (['--rate-hz', 'nan'], 'must be > 0'),
                        (['--rate-hz', 'fast'], "invalid _rate value: 'fast'"),
                        (['--port', '70000'], '70000 must be in 0..65535'),
+                       (['--nice', '-5'], '-5 must be in 0..19'),
                        (['--bogus'], 'unrecognized arguments: --bogus')]:
         with pytest.raises(ValueError) as caught:
             fb.parse_args(argv)

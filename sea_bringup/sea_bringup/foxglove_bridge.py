@@ -38,6 +38,7 @@ import base64
 import ipaddress
 import json
 import math
+import os
 import queue
 import sys
 import threading
@@ -56,6 +57,10 @@ NODE_NAME = 'sea_foxglove'
 DEFAULT_PORT = 8765
 DEFAULT_HOST = '127.0.0.1'
 DEFAULT_RATE_HZ = 100.0
+#: The bridge's niceness: its DDS readers wake for every sample of the topics watched (a
+#: subscription cannot be told to deliver fewer), and at nice 0 those wake-ups compete with
+#: the loop's processes on equal terms.
+DEFAULT_NICE = 10
 MAX_RATE_HZ = 1000.0
 #: Messages an event topic keeps between two takes (at 100 Hz: 0.5 s of a 200/s burst).
 EVENT_DEPTH = 100
@@ -430,6 +435,13 @@ def _port(text: str) -> int:
     return value
 
 
+def _niceness(text: str) -> int:
+    value = int(text)
+    if not 0 <= value <= 19:
+        raise argparse.ArgumentTypeError(f'{text} must be in 0..19')
+    return value
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(prog=PROGRAM, description=__doc__.splitlines()[0])
     parser.add_argument('--host', default=DEFAULT_HOST,
@@ -440,6 +452,10 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument('--rate-hz', type=_rate, default=DEFAULT_RATE_HZ,
                         help='display rate: samples per second relayed per loop topic '
                              '(default: %(default)s Hz; the rest are not relayed)')
+    parser.add_argument('--nice', type=_niceness, default=DEFAULT_NICE,
+                        help='scheduling niceness of the bridge (default: %(default)s: the '
+                             'loop\'s processes go first on a busy machine; 0 keeps the '
+                             'caller\'s)')
     parser.add_argument('--bag', metavar='BAG',
                         help='serve this recorded bag (folder or .mcap) with playback control '
                              'instead of the live topics (sea_bringup.foxglove_playback)')
@@ -913,6 +929,9 @@ def main(args=None) -> int:
         print(f'{PROGRAM}: warning: ' + PROTOCOL_WARNING.format(host=options.host,
                                                                 port=options.port),
               file=sys.stderr, flush=True)
+    if options.nice:
+        # A display may lag; the loop may not. Every thread (DDS's, the SDK's) inherits it.
+        os.nice(options.nice)
     if options.bag is not None:
         from .foxglove_playback import run as serve_recorded
         return serve_recorded(options, prog=PROGRAM)

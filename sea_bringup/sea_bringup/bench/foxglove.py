@@ -25,9 +25,11 @@ class _Client:
     """A WebSocket client of the bridge (``websockets``, subprotocol ``foxglove.sdk.v1``) that
     subscribes to every advertised channel and counts the messages, read in a thread."""
 
-    def __init__(self, port: int, topics=None):
+    def __init__(self, port: int, topics=None, after_clock: bool = False):
         from websockets.sync.client import connect
         self.topics = None if topics is None else set(topics)
+        self.after_clock = after_clock
+        self._clock_sub = None
         self._stack = contextlib.ExitStack()
         self.ws = self._stack.enter_context(connect(
             f'ws://127.0.0.1:{port}', subprotocols=['foxglove.sdk.v1'], open_timeout=30,
@@ -46,14 +48,26 @@ class _Client:
                     if op.get('op') == 'advertise':
                         self.channels.update({c['topic']: c['id'] for c in op['channels']
                                               if self.topics is None or c['topic'] in self.topics})
-                        self.ws.send(json.dumps({'op': 'subscribe', 'subscriptions': [
-                            {'id': i, 'channelId': i} for i in self.channels.values()]}))
+                        if self.after_clock:
+                            # /clock first (the bridge reads it anyway): the rest once the
+                            # simulator steps (see bridge_with_client).
+                            self._clock_sub = self.channels['/clock']
+                            self._subscribe([self._clock_sub])
+                        else:
+                            self._subscribe(self.channels.values())
                         self.subscribed.set()
                 elif frame and frame[0] == 1:
-                    struct.unpack_from('<IQ', frame, 1)
+                    sub, _ = struct.unpack_from('<IQ', frame, 1)
                     self.messages += 1
+                    if sub == self._clock_sub and self.after_clock:
+                        self.after_clock = False
+                        self._subscribe(i for i in self.channels.values() if i != sub)
         except Exception:   # noqa: BLE001 - the connection closed: counting ends
             pass
+
+    def _subscribe(self, ids):
+        self.ws.send(json.dumps({'op': 'subscribe', 'subscriptions': [
+            {'id': i, 'channelId': i} for i in ids]}))
 
     def close(self):
         self._stack.close()
@@ -61,11 +75,16 @@ class _Client:
 
 
 @contextlib.contextmanager
-def bridge_with_client(log_dir: str, tag: str, topics=None):
+def bridge_with_client(log_dir: str, tag: str, topics=None, after_clock: bool = False):
     """``sea_foxglove`` (any free port) and one client subscribed to every channel (or to
     those of ``topics``); yields a dict filled at the end with ``messages`` (received by the
     client), ``seconds`` (wall time), ``bridge_cpu_s`` (the bridge's CPU time over it) and
-    ``channels`` (subscribed)."""
+    ``channels`` (subscribed).
+
+    ``after_clock``: subscribe to /clock, and to the rest on its first message. A lockstep
+    simulator starts once ``wait_for_subscribers`` readers of joint_states are matched, and
+    counts the bridge's among them: subscribed ahead, the bridge would let it start before
+    the session's own reader is matched (which then misses the first steps)."""
     bridge = NodeProcess('sea_bringup', 'sea_foxglove', [], log_dir, tag=tag,
                          arguments=['--port', '0']).start()
     figures = {}
@@ -82,7 +101,7 @@ def bridge_with_client(log_dir: str, tag: str, topics=None):
                 if not bridge.is_running() or time.monotonic() > deadline:
                     raise RuntimeError(f'sea_foxglove did not serve: {bridge.output()}')
                 time.sleep(0.05)
-        client = _Client(port, topics)
+        client = _Client(port, topics, after_clock)
         if not client.subscribed.wait(30.0):
             raise RuntimeError('sea_foxglove advertised no channels within 30 s')
         cpu, start = bridge.cpu_seconds(), time.monotonic()
@@ -142,7 +161,7 @@ def foxglove_cost(params_file: str, log_dir: str, realtime_seconds: float,
     for index, with_bridge in _pairs(rounds):
         tag = f'foxglove{"" if with_bridge else "_baseline"}_lockstep_{index}'
         if with_bridge:
-            with bridge_with_client(log_dir, f'{tag}_bridge'):
+            with bridge_with_client(log_dir, f'{tag}_bridge', after_clock=True):
                 result = lockstep_run(params_file, log_dir, lockstep_seconds, tag=tag)
         else:
             result = lockstep_run(params_file, log_dir, lockstep_seconds, tag=tag)
