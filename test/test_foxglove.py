@@ -350,6 +350,10 @@ def test_a_client_sees_the_loop_sets_gains_and_sends_a_reference(tmp_path):
             joints = decoder(channels['/joint_states'])(client.latest(subs['/joint_states'])[1])
             assert len(joints.position) == 1
             wait(lambda: len(client.times) > 0, 10.0, 'a time op')
+            # Sim time (the run's 600 s at most), not the wall clock's 1.7e18 ns: the server
+            # time and the messages' log times follow /clock.
+            assert 0 < client.times[-1] < 600 * 10 ** 9, client.times[-1]
+            assert client.latest(subs['/controller_state'])[0] < 600 * 10 ** 9
             # At most the display rate: 100 per second of the loop's 5,000 (1,000 paced).
             before, start = client.count(subs['/joint_states']), time.monotonic()
             time.sleep(2.0)
