@@ -1,6 +1,7 @@
 """sea_foxglove: the stack live in the Foxglove app, over the SDK's WebSocket server.
 
-``ros2 run sea_bringup sea_foxglove [--host HOST] [--port PORT] [--rate-hz HZ]`` serves
+``ros2 run sea_bringup sea_foxglove [--host HOST] [--port PORT] [--rate-hz HZ] [--nice N]``
+serves (``--bag BAG`` serves a recorded bag instead: :mod:`sea_bringup.foxglove_playback`)
 
 - **the stack's topics** (:data:`STACK_TOPICS`) as Foxglove channels with message encoding
   ``cdr`` and the ``ros2msg`` schema a rosbag2 MCAP bag stores for the type (every nested
@@ -9,9 +10,9 @@
   process should take one message at a time: while a client subscribes to its channel, each
   is read by a keep-last depth-1, best-effort subscription that is never spun (no callback
   per message); a timer takes the newest sample of each at ``--rate-hz`` (default 100 Hz),
-  and the samples in between are not relayed. The
-  event topics (/parameter_events, /diagnostics, /rosout, impedance_reference) keep every
-  message up to :data:`EVENT_DEPTH` between two takes. Each channel's metadata says which
+  and the samples in between are not relayed. The event topics (/parameter_events,
+  /diagnostics, /rosout, impedance_reference) keep every message up to :data:`EVENT_DEPTH`
+  between two takes. Each channel's metadata says which
   (``sampling``). With /clock running the server time (the Time capability) is the latest sim
   time, and the relayed messages carry it as their log time; without it, the wall clock.
 - **every node's parameters** (the Parameters capability), named as foxglove_bridge names them:
@@ -24,10 +25,12 @@
   published as they are once they deserialize) or ``json`` (converted to the message).
 
 It binds to 127.0.0.1; ``--host`` exposes it to a network, and the protocol has no
-authentication. The app: Open connection, Foxglove WebSocket, ``ws://127.0.0.1:8765``.
+authentication. The app: Open connection, Foxglove WebSocket, ``ws://127.0.0.1:8765``. A DDS
+reader wakes for every sample of its topic whatever the display rate, so the bridge runs at
+nice 10 (``--nice``): the loop's processes go first.
 
-The ROS-free parts (channel schemas, parameter conversion, JSON to message, the command line)
-are plain functions tested without ROS; :class:`SeaFoxgloveBridge` wires them to rclpy and the
+The parts that need no ROS graph (channel schemas, parameter conversion, JSON to message, the
+command line) are plain functions, tested without a node; :class:`SeaFoxgloveBridge` wires them to rclpy and the
 SDK. :func:`build_channels` is also what a bag's playback uses for its channels.
 """
 
