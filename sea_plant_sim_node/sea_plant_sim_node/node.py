@@ -17,6 +17,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.qos import ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
@@ -251,11 +252,19 @@ class SeaPlantSimNode(HotPathOwner, Node):
     # -- lockstep -----------------------------------------------------------------------------
 
     def _readers_matched(self) -> bool:
-        """Each published topic has the matched readers it needs before step 0
-        (sea_core.simulator.start_readers: wait_for_subscribers, wait_for_recorders)."""
-        matched = {topic: self._readers[topic].get_subscription_count()
+        """Each published topic has the reliable readers it needs before step 0
+        (sea_core.simulator.start_readers: wait_for_subscribers, wait_for_recorders).
+
+        Only reliable readers count: a best-effort one (a live view such as sea_foxglove's,
+        which takes samples at a display rate) may miss steps by its own contract, and
+        counting it would start a run before the readers that must see every step."""
+        matched = {topic: self._reliable_readers(self._readers[topic].topic_name)
                    for topic in self._start_readers}
         return not readers_missing(self._start_readers, matched)
+
+    def _reliable_readers(self, topic: str) -> int:
+        return sum(info.qos_profile.reliability == ReliabilityPolicy.RELIABLE
+                   for info in self.get_subscriptions_info_by_topic(topic))
 
     def _controller_present(self) -> bool:
         return self._command_sub.get_publisher_count() > 0 and self._readers_matched()
