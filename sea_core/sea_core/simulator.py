@@ -78,12 +78,12 @@ _PLUMBING = (
     ParameterSpec('start_retry', float, default=0.1, unit='s', low=1e-3, high=10.0, read_only=True,
                   description='lockstep: re-send step 0 this often until a controller answers'),
     ParameterSpec('wait_for_subscribers', int, default=1, unit='-', low=1, high=1000,
-                  read_only=True, description='lockstep: start once this many subscribers are '
-                  'matched on joint_states (the controller, plus a recorder or a test that must '
-                  'see step 0)'),
+                  read_only=True, description='lockstep: start once this many reliable '
+                  'subscribers are matched on joint_states (the controller, plus a recorder or a '
+                  'test that must see step 0; a best-effort live view does not count)'),
     ParameterSpec('wait_for_recorders', int, default=0, unit='-', low=0, high=100,
-                  read_only=True, description='start also once this many readers of every '
-                  'topic it publishes each step (recorders) are matched: spring_torque the '
+                  read_only=True, description='start also once this many reliable readers '
+                  'of every topic it publishes each step (recorders) are matched: spring_torque the '
                   'controller and them, external_torque, ground_truth and /clock them, '
                   'joint_states at least the controller and them; so that they have every '
                   'step; > 0 holds a realtime run\'s first step for them too'),
