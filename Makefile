@@ -5,6 +5,7 @@
 #   make test       venv + build, then pytest over test/ (both halves)
 #   make test-fast  venv + build, then the fast half only: tests not marked `process` (no
 #                   processes, no DDS; conftest fails a test that starts either unmarked)
+#                   nor `slow` (offline numerics of many seconds)
 #   make demo       venv + build, then sea_fig5 (the model) and sea_study (every experiment of
 #                   config/experiments recorded, analysed, compared with the paper) into bags/
 #   make bench      venv + build, then sea_bench (speed numbers; a benchmark, not a test)
@@ -89,7 +90,7 @@ test: $(BUILD_STAMP)
 	exit "$$rc"
 
 test-fast: $(BUILD_STAMP)
-	cd '$(ROOT)' && $(WS_ENV) && '$(VENV)/bin/pytest' -m 'not process' $(PYTEST_ARGS)
+	cd '$(ROOT)' && $(WS_ENV) && '$(VENV)/bin/pytest' -m 'not process and not slow' $(PYTEST_ARGS)
 
 demo: $(BUILD_STAMP)
 	cd '$(ROOT)' && $(WS_ENV) && mkdir -p bags && \

@@ -77,12 +77,16 @@ import subprocess  # noqa: E402
 import pytest  # noqa: E402
 
 PROCESS_MARK = 'process'
+SLOW_MARK = 'slow'
 
 
 def pytest_configure(config):
     config.addinivalue_line(
         'markers', f'{PROCESS_MARK}: starts a process or a DDS participant '
-        '(left out of `make test-fast`, which runs -m "not process")')
+        '(left out of `make test-fast`, which runs -m "not process and not slow")')
+    config.addinivalue_line(
+        'markers', f'{SLOW_MARK}: no process, but many seconds of numerics (left out of '
+        '`make test-fast`, run by `make test`)')
     _guard_rclpy_init()
 
 

@@ -73,6 +73,7 @@ def test_bad_arguments_name_the_value_and_exit_2(tool, capsys, argv, message):
     assert message in err and 'Traceback' not in err
 
 
+@pytest.mark.slow
 def test_small_sweep_finds_a_split_that_gives_11_and_5(tool, tmp_path):
     # One hand speed where a split exists and a 2 x 2 grid; the check run is the tool's own.
     assert tool.main(['--source', 'torque_hysteresis', '--hand-frequencies', '0.1',
@@ -90,6 +91,7 @@ def test_small_sweep_finds_a_split_that_gives_11_and_5(tool, tmp_path):
     assert '| `nonideal.torque_hysteresis` | 0.1 |' in text
 
 
+@pytest.mark.slow
 def test_hunting_is_flagged_and_left_out_of_the_fit(tool):
     # The band with motor friction and the DOB at a slow hand: a limit cycle, left out of the fit.
     fig9 = tool.scaled_experiment(load_experiment(tool.FIG9), 0.05)
