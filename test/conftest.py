@@ -10,17 +10,16 @@ these variables when a context is created (and child processes inherit them):
   (``<tmp>/sea_test_domain_<id>.lock``, ``flock``) no other test run holds: two test runs on
   one machine never share a domain (a pid-derived id alone collided about once in a hundred
   pairs). The lock is held until the process ends. 0, the default domain of interactive
-  use, is never picked.
+  use, is never picked (sea_ros_common.domains, which sea_bag replay takes its domain from too).
 """
 
 import atexit
-import fcntl
 import os
 import tempfile
 
-DOMAIN_ID_MIN = 1
-DOMAIN_ID_MAX = 101  # highest id the ROS 2 docs advise on Linux (ports above it
-#                       can fall into the ephemeral port range)
+from sea_ros_common.domains import DOMAIN_IDS, lock_free_domain
+
+DOMAIN_ID_MIN, DOMAIN_ID_MAX = DOMAIN_IDS[0], DOMAIN_IDS[-1]
 
 
 _LOCK = None   # the open lock file of the domain this run holds
@@ -28,23 +27,14 @@ _LOCK = None   # the open lock file of the domain this run holds
 
 def _locked_domain_id():
     global _LOCK
-    count = DOMAIN_ID_MAX - DOMAIN_ID_MIN + 1
-    first = os.getpid() % count
-    for offset in range(count):
-        domain_id = DOMAIN_ID_MIN + (first + offset) % count
-        path = os.path.join(tempfile.gettempdir(), f'sea_test_domain_{domain_id}.lock')
-        handle = open(path, 'a+', encoding='utf-8')
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            handle.close()
-            continue
-        _LOCK = handle
-        atexit.register(handle.close)
-        return domain_id
-    raise RuntimeError(f'every ROS domain id {DOMAIN_ID_MIN}..{DOMAIN_ID_MAX} is held by '
-                       'another test run (lock files sea_test_domain_*.lock in '
-                       f'{tempfile.gettempdir()}); set SEA_TEST_DOMAIN_ID')
+    held = lock_free_domain(DOMAIN_IDS)
+    if held is None:
+        raise RuntimeError(f'every ROS domain id {DOMAIN_ID_MIN}..{DOMAIN_ID_MAX} is held by '
+                           'another test run (lock files sea_test_domain_*.lock in '
+                           f'{tempfile.gettempdir()}); set SEA_TEST_DOMAIN_ID')
+    domain_id, _LOCK = held
+    atexit.register(_LOCK.close)
+    return domain_id
 
 
 def _pick_domain_id():

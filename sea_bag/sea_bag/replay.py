@@ -27,13 +27,11 @@ parameter services) nor talks to it.
 from __future__ import annotations
 
 import datetime
-import fcntl
 import json
 import os
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -47,6 +45,7 @@ from sea_bagfile.layout import stamp_offset
 from sea_bagfile.reader import BagError, first_line, locate_bag, read_file
 from sea_bagfile.stamps import stamp_ns, stamps_ns
 from sea_bagfile.writer import BagFolderError, BagWriter
+from sea_ros_common.domains import DOMAIN_IDS, lock_free_domain
 
 from .replay_report import (SIGNALS, OfflineController, ScheduledChange, TickInputs, compare,
                             report_dict, report_markdown, resolve_unconfirmed, schedule_changes,
@@ -444,34 +443,20 @@ def _qos(profiles, default):
                       durability=durability)
 
 
-#: The ROS domain ids a replay takes from (those the ROS 2 docs advise on Linux, but 0).
-DOMAIN_IDS = range(1, 102)
-
-
 def free_domain():
-    """A ROS domain id no other replay or test run holds, and the held lock (keep it open).
-
-    The lock files are the test runs' (``<tmp>/sea_test_domain_<id>.lock``, ``flock``; see
-    test/conftest.py), so that a replay and a test run never share a domain either.
+    """A ROS domain id no other replay or test run holds, and the held lock (keep it open):
+    :func:`sea_ros_common.domains.lock_free_domain`.
 
     Raises
     ------
     ReplayError
         If every id is held.
     """
-    first = os.getpid() % len(DOMAIN_IDS)
-    for offset in range(len(DOMAIN_IDS)):
-        domain = DOMAIN_IDS[(first + offset) % len(DOMAIN_IDS)]
-        path = os.path.join(tempfile.gettempdir(), f'sea_test_domain_{domain}.lock')
-        handle = open(path, 'a+', encoding='utf-8')
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            handle.close()
-            continue
-        return domain, handle
-    raise ReplayError(f'every ROS domain id {DOMAIN_IDS[0]}..{DOMAIN_IDS[-1]} is held '
-                      '(--domain-id picks one)')
+    held = lock_free_domain()
+    if held is None:
+        raise ReplayError(f'every ROS domain id {DOMAIN_IDS[0]}..{DOMAIN_IDS[-1]} is held '
+                          '(--domain-id picks one)')
+    return held
 
 
 class _Controller:
