@@ -353,7 +353,9 @@ def test_a_client_sees_the_loop_sets_gains_and_sends_a_reference(tmp_path):
             # Sim time (the run's 600 s at most), not the wall clock's 1.7e18 ns: the server
             # time and the messages' log times follow /clock.
             assert 0 < client.times[-1] < 600 * 10 ** 9, client.times[-1]
-            assert client.latest(subs['/controller_state'])[0] < 600 * 10 ** 9
+            # (A message the bridge took before its first /clock has the wall clock's time.)
+            wait(lambda: client.latest(subs['/controller_state'])[0] < 600 * 10 ** 9, 10.0,
+                 'a controller_state at sim time')
             # At most the display rate: 100 per second of the loop's 5,000 (1,000 paced).
             before, start = client.count(subs['/joint_states']), time.monotonic()
             time.sleep(2.0)

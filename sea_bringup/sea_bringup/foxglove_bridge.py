@@ -584,7 +584,10 @@ class SeaFoxgloveBridge:
         import foxglove
         now = time.time_ns()
         with self._reader_lock:
-            for reader in self._readers:
+            # /clock first: the other topics' messages of this take carry its sim time,
+            # never the wall clock's once /clock runs.
+            for reader in sorted(self._readers,
+                                 key=lambda r: r.spec.topic != self._clock_topic):
                 if reader.sub is not None:
                     self._take(reader, now)
         if self.clock_ns is not None:
