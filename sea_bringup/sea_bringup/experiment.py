@@ -84,6 +84,10 @@ _KEYS = {'name', 'title', 'params_file', 'duration', 'seed', 'controller', 'simu
          'events', 'report'}
 _REPORT_KEYS = {'metric', 'without', 'with', 'paper', 'name', 'joint'}
 _EVENT_KEYS = {'at', 'reference', 'set', 'label', 'joint'}
+#: [s] of sim time before a parameter change during which the simulator is paced, and its
+#: pace then (real_time_factor: 1,000 steps/s at 5 kHz), so that the change lands within a
+#: few ms of sim time of where it is planned.
+SLOW_LEAD, SLOW_FACTOR = 0.2, 0.2
 _REFERENCE_KEYS = ('position', 'velocity', 'feedforward_torque')
 
 
@@ -334,7 +338,7 @@ def run_experiment(experiment: Experiment, run_dir: str, record: bool = True,
     """
     from sea_ros_common import interfaces as io
 
-    from .client import wait_for
+    from .client import Parameters, wait_for
     from .processes import NodeProcess
     from .session import LockstepSession, wait_recorder_subscribed
 
@@ -370,7 +374,16 @@ def run_experiment(experiment: Experiment, run_dir: str, record: bool = True,
             started = time.monotonic()
             # Progress lines at every tenth of the run, between the events.
             marks = [Event(at=experiment.duration * n / 10.0) for n in range(1, 10)]
+            simulator = Parameters(run.client, '/sea_plant_sim_node')
             for event in sorted([*experiment.events, *marks], key=lambda e: e.at):
+                if event.parameters is not None:
+                    # A change goes over the parameter services, whose wall-clock latency a
+                    # free-running lockstep pair turns into sim time (0.1 s of wall at 4,000
+                    # steps/s is 0.4 s): the simulator is paced for the last SLOW_LEAD s of sim
+                    # time before it, and runs free again once the controller has it. Lockstep
+                    # results do not depend on the pace, only where the change lands.
+                    run.wait_until(max(event.at - SLOW_LEAD, 0.0))
+                    simulator.set(real_time_factor=SLOW_FACTOR)
                 run.wait_until(event.at)
                 if event.reference is None and event.parameters is None and \
                         event.label is None:
@@ -389,6 +402,7 @@ def run_experiment(experiment: Experiment, run_dir: str, record: bool = True,
                                            + '; '.join(refused))
                     applied.append((event.at, now, dict(event.parameters)))
                     log(f'  t = {now:6.3f} s: set {event.parameters}')
+                    simulator.set(real_time_factor=0.0)
                 elif event.reference is not None:
                     log(f'  t = {event.at:6.3f} s: reference {event.reference[0]:g} rad'
                         + (f' of {event.joint}' if event.joint else '')
