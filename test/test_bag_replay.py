@@ -296,14 +296,14 @@ def test_fig5_replays_bit_for_bit(fig5_bag, tmp_path):
     assert report['ticks'] == report['answered'] == 10_000
     assert {row['signal'] for row in report['signals']} == {
         'current_command', 'torque_command', 'disturbance_estimate'}
-    # The experiment's three parameter sets: the DOB on, then off with Kpt and Kdt (each its
-    # own event): the DOB switches where the recorded controller_state shows them, Kpt and
-    # Kdt where the offline controller reproduces the recorded commands.
+    # The experiment's two parameter sets: the DOB on, then off with Kpt and Kdt in one
+    # atomic change: each where the recorded controller_state shows its DOB switch (a change
+    # the state cannot show is placed offline: test_offline_controller_* without ROS).
     changes = report['parameter_changes']
-    assert [list(c['values']) for c in changes] == [['dob_enabled'], ['dob_enabled'], ['Kpt'],
-                                                    ['Kdt']]
+    assert [list(c['values']) for c in changes] == [['dob_enabled'],
+                                                    ['dob_enabled', 'Kpt', 'Kdt']]
     assert all(c['confirmed'] for c in changes), changes
-    assert 'controller_state shows it' in changes[1]['how'] and 'offline' in changes[2]['how']
+    assert 'controller_state shows it' in changes[1]['how']
     assert report['verdict'] in done.stdout
     assert os.path.isfile(out / 'metadata.yaml') and os.path.isfile(out / 'report.md')
 

@@ -394,9 +394,13 @@ def run_experiment(experiment: Experiment, run_dir: str, record: bool = True,
                         f'{steps / max(elapsed, 1e-9):.0f} steps/s)')
                 elif event.parameters is not None:
                     now = run.sim_time()
-                    results = run.parameters.set(**event.parameters)
-                    refused = [f'{name}: {r.reason}' for name, r in
-                               zip(event.parameters, results) if not r.successful]
+                    # One event, one change: atomically, so that its parameters take effect
+                    # at one tick (set_parameters applies them one by one, ticks between).
+                    from rclpy.parameter import Parameter
+                    result = run.parameters.set_atomically_raw(
+                        [Parameter(name, value=value) for name, value in event.parameters.items()])
+                    refused = [] if result.successful else [
+                        f'{", ".join(event.parameters)}: {result.reason}']
                     if refused:
                         raise RuntimeError(f'parameter change at {event.at:g} s refused: '
                                            + '; '.join(refused))
