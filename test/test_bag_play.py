@@ -698,6 +698,9 @@ def test_round_trip_through_sea_record_is_lossless(bag, tmp_path, ros_node):
                            for info in node.get_subscriptions_info_by_topic(topic))
                        for topic in TOPICS)
         _spin_until(executor, subscribed, 60, 'sea_record to subscribe to every topic')
+        # The test's graph shows the recorder's readers before the player's own discovery may
+        # have matched them (a first message would then reach no one): a moment for it.
+        time.sleep(2.0)
         _call(ros_node, Empty, 'resume')
         assert _wait_exit(ros_node, player) == 0
         assert recorder.stop() == 0

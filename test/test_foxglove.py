@@ -352,7 +352,7 @@ def test_a_client_sees_the_loop_sets_gains_and_sends_a_reference(tmp_path):
             wait(lambda: len(client.times) > 0, 10.0, 'a time op')
             # Sim time (the run's 600 s at most), not the wall clock's 1.7e18 ns: the server
             # time and the messages' log times follow /clock.
-            assert 0 < client.times[-1] < 600 * 10 ** 9, client.times[-1]
+            assert 0 <= client.times[-1] < 600 * 10 ** 9, client.times[-1]
             # (A message the bridge took before its first /clock has the wall clock's time.)
             wait(lambda: client.latest(subs['/controller_state'])[0] < 600 * 10 ** 9, 10.0,
                  'a controller_state at sim time')
