@@ -1,4 +1,4 @@
-"""config/valkyrie_leg.yaml (issue 9): six leg joints of different plants in one file for both
+"""config/valkyrie_leg.yaml: six leg joints of different plants in one file for both
 nodes. Every key is a parameter of the joints it names (a misspelled one would be ignored by
 rclpy, not refused), the controller's nominal plants are the simulator's, the hip_pitch joint
 is Table I, and every joint's gains pass the stability guard's two checks (continuous eqs.

@@ -43,7 +43,7 @@ sections:
 - the controller's compute time per tick (sea_core, median and p99) and the simulated
   actuator's per step;
 - many_joints: the tick time per sample of sea_core's ControllerBank for N = 1, 5, 25
-  and 100 joints (issue 9), and the step time of its ActuatorBank, in-process; then the
+  and 100 joints, and the step time of its ActuatorBank, in-process; then the
   two nodes with N copies of the params file's joint: lockstep steps per second and the
   late fraction in realtime at 1 kHz, per N;
 - closed-loop steps per second in lockstep at 5 kHz between the two processes: every topic

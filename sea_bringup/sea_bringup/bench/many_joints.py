@@ -29,7 +29,7 @@ __all__ = ['PER_JOINT', 'JOINT_COUNTS', 'many_joints', 'joints_params_file',
 PER_JOINT = {'sea_control_node': CONTROL_PER_JOINT,
              'sea_plant_sim_node': tuple(prefix + spec.name for table, prefix in SIM_JOINT_TABLES
                                          for spec in table)}
-#: The joint counts of the many_joints section (issue 9: a limb to a Valkyrie and beyond).
+#: The joint counts of the many_joints section (a limb, a Valkyrie, and beyond).
 JOINT_COUNTS = (1, 5, 25, 100)
 
 
